@@ -1,0 +1,256 @@
+"""Compiled kernels of the pedestrian model (SPEC section 2) over flat state arrays.
+
+Each row of the state is one pedestrian (an episode's visitor, or one sampled future of a planner's
+rollout); rows never interact, so a call advances any mix of them in parallel. The readable
+statement of the same step is ``guide_env.crowd.reference``; the two agree draw for draw.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from guide_env.config import Config
+from guide_env.crowd.rng import uniform
+from guide_env.geometry.tables import Geometry
+
+# Pedestrian modes.
+EXPLORE = 0  # searching: isovist-driven exploration
+ROUTE = 1  # knows the route: walks the shortest path
+STAND = 2  # being guided: stands still while the robot explains the route
+ARRIVED = 3  # reached the destination and left
+GAVE_UP = 4  # still searching at the time limit: censored
+WAITING = 5  # not yet entered
+
+SLOT_LOOK = 0  # draw deciding whether a voluntary look happens
+SLOT_HEADING = 1  # draw choosing the new heading of a look
+
+
+class KernelGeometry(NamedTuple):
+    origin_x: float
+    origin_y: float
+    cell_size: float
+    nx: int
+    ny: int
+    row_of_cell: np.ndarray
+    centres: np.ndarray
+    vis: np.ndarray
+    dir_cos: np.ndarray
+    dir_sin: np.ndarray
+    label: np.ndarray
+    verts: np.ndarray
+    vert_next: np.ndarray
+    cell_wp: np.ndarray
+    dest_xy: np.ndarray
+
+
+class KernelParams(NamedTuple):
+    step: float  # [m] walked per step
+    margin: float  # [m] free distance needed beyond a step
+    look_p: float  # [-] chance of a voluntary look per step
+    cos_half_fov: float  # [-] cosine of half the field of view
+    half_sectors: int  # [-] sectors either side of the heading within view
+    arrival_r: float  # [m]
+    max_steps: int  # [-] give-up age of a searcher
+
+
+class PedState(NamedTuple):
+    """Struct of arrays, one row per pedestrian; every field is modified in place."""
+
+    x: np.ndarray  # float64 [m]
+    y: np.ndarray  # float64 [m]
+    sector: np.ndarray  # int32 heading sector
+    dest: np.ndarray  # int32 destination index
+    mode: np.ndarray  # int8, one of the modes above
+    wp: np.ndarray  # int32 route vertex being walked to
+    age: np.ndarray  # int32 [steps] since entry
+    stand: np.ndarray  # int32 [steps] still to stand while guided
+    key: np.ndarray  # uint64 own random stream
+    exit_age: np.ndarray  # int32 [steps] travel time once ARRIVED or GAVE_UP, else -1
+
+
+def kernel_geometry(g: Geometry) -> KernelGeometry:
+    return KernelGeometry(float(g.origin[0]), float(g.origin[1]), float(g.cell_size), int(g.nx),
+                          int(g.ny), g.row_of_cell, g.centres, g.vis, g.dir_cos, g.dir_sin,
+                          g.label, g.verts, g.vert_next, g.cell_wp, g.dest_xy)
+
+
+def kernel_params(c: Config) -> KernelParams:
+    return KernelParams(c.step_length, c.body_margin, c.look_probability,
+                        float(np.cos(c.fov / 2)), c.half_fov_sectors, c.arrival_radius,
+                        c.max_steps)
+
+
+def empty_state(n: int) -> PedState:
+    return PedState(np.zeros(n), np.zeros(n), np.zeros(n, np.int32), np.zeros(n, np.int32),
+                    np.full(n, WAITING, np.int8), np.full(n, -1, np.int32),
+                    np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n, np.uint64),
+                    np.full(n, -1, np.int32))
+
+
+@nb.njit(cache=True, inline="always")
+def row_at(G: KernelGeometry, x: float, y: float) -> int:
+    i = int(np.floor((x - G.origin_x) / G.cell_size))
+    j = int(np.floor((y - G.origin_y) / G.cell_size))
+    if i < 0 or j < 0 or i >= G.nx or j >= G.ny:
+        return -1
+    return G.row_of_cell[j * G.nx + i]
+
+
+@nb.njit(cache=True, inline="always")
+def feasible(G: KernelGeometry, P: KernelParams, row: int, k: int, x: float, y: float) -> bool:
+    """A step along sector k is free of walls and ends in a walkable cell."""
+    if G.vis[row, k] < P.step + P.margin:
+        return False
+    return row_at(G, x + P.step * G.dir_cos[k], y + P.step * G.dir_sin[k]) >= 0
+
+
+@nb.njit(cache=True)
+def choose_heading(G: KernelGeometry, P: KernelParams, row: int, k: int, x: float, y: float,
+                   u: float) -> int:
+    """A look: a feasible sector in view, chosen with probability proportional to r^2 (the
+    sector's visible area); the full circle if none in view is feasible; -1 if none at all."""
+    n_dir = G.dir_cos.shape[0]
+    for half in (P.half_sectors, n_dir // 2):
+        lo = k - half
+        hi = k + half if 2 * half + 1 <= n_dir else k - half + n_dir - 1
+        total = 0.0
+        for jj in range(lo, hi + 1):
+            j = jj % n_dir
+            if feasible(G, P, row, j, x, y):
+                r = float(G.vis[row, j])
+                total += r * r
+        if total > 0.0:
+            target = u * total
+            acc = 0.0
+            last = -1
+            for jj in range(lo, hi + 1):
+                j = jj % n_dir
+                if feasible(G, P, row, j, x, y):
+                    r = float(G.vis[row, j])
+                    acc += r * r
+                    last = j
+                    if acc > target:
+                        return j
+            return last
+    return -1
+
+
+@nb.njit(cache=True, inline="always")
+def sees_destination(G: KernelGeometry, P: KernelParams, row: int, k: int, g: int) -> bool:
+    """Labelling: destination g is in range and sight of the cell and within the field of view."""
+    if not G.label[g, row]:
+        return False
+    dx = G.dest_xy[g, 0] - G.centres[row, 0]
+    dy = G.dest_xy[g, 1] - G.centres[row, 1]
+    d = np.hypot(dx, dy)
+    if d < 1e-9:
+        return True
+    return dx * G.dir_cos[k] + dy * G.dir_sin[k] >= P.cos_half_fov * d
+
+
+@nb.njit(cache=True, inline="always")
+def walk_route(G: KernelGeometry, S: PedState, i: int, dist: float) -> None:
+    """Walk ``dist`` metres along the shortest path, turning at its corners."""
+    g = S.dest[i]
+    while dist > 0.0:
+        w = S.wp[i]
+        dx = G.verts[w, 0] - S.x[i]
+        dy = G.verts[w, 1] - S.y[i]
+        d = np.hypot(dx, dy)
+        if d <= dist:
+            S.x[i] = G.verts[w, 0]
+            S.y[i] = G.verts[w, 1]
+            dist -= d
+            nxt = G.vert_next[g, w]
+            if nxt < 0:
+                return
+            S.wp[i] = nxt
+        else:
+            S.x[i] += dx / d * dist
+            S.y[i] += dy / d * dist
+            return
+
+
+@nb.njit(cache=True, inline="always")
+def learn_route(G: KernelGeometry, S: PedState, i: int, row: int) -> bool:
+    w = G.cell_wp[S.dest[i], row]
+    if w < 0:
+        return False
+    S.wp[i] = w
+    S.mode[i] = ROUTE
+    return True
+
+
+@nb.njit(cache=True)
+def step_one(G: KernelGeometry, P: KernelParams, S: PedState, i: int) -> None:
+    """One 0.5 s step of pedestrian i: label, then follow the route or explore, move, arrive."""
+    mode = S.mode[i]
+    if mode == ARRIVED or mode == GAVE_UP or mode == WAITING:
+        return
+    row = row_at(G, S.x[i], S.y[i])
+    if mode == STAND:
+        S.stand[i] -= 1
+        if S.stand[i] <= 0 and not learn_route(G, S, i, row):
+            S.mode[i] = EXPLORE  # no route from here (cannot happen on a validated map)
+    else:
+        if mode == EXPLORE and sees_destination(G, P, row, S.sector[i], S.dest[i]):
+            learn_route(G, S, i, row)
+        if S.mode[i] == ROUTE:
+            walk_route(G, S, i, P.step)
+        else:
+            k = S.sector[i]
+            age = S.age[i]
+            look = uniform(S.key[i], age, SLOT_LOOK) < P.look_p
+            if not look and not feasible(G, P, row, k, S.x[i], S.y[i]):
+                look = True  # forced: the next step would hit a wall
+            if look:
+                k = choose_heading(G, P, row, k, S.x[i], S.y[i],
+                                   uniform(S.key[i], age, SLOT_HEADING))
+            if k >= 0:
+                S.sector[i] = k
+                S.x[i] += P.step * G.dir_cos[k]
+                S.y[i] += P.step * G.dir_sin[k]
+    S.age[i] += 1
+    g = S.dest[i]
+    if np.hypot(S.x[i] - G.dest_xy[g, 0], S.y[i] - G.dest_xy[g, 1]) <= P.arrival_r:
+        S.mode[i] = ARRIVED
+        S.exit_age[i] = S.age[i]
+    elif S.mode[i] == EXPLORE and S.age[i] >= P.max_steps:
+        S.mode[i] = GAVE_UP
+        S.exit_age[i] = S.age[i]
+
+
+@nb.njit(cache=True, parallel=True)
+def advance(G: KernelGeometry, P: KernelParams, S: PedState, n_steps: int) -> None:
+    """Advance every present pedestrian by ``n_steps`` steps (exited ones stay exited)."""
+    for i in nb.prange(S.x.shape[0]):
+        for _ in range(n_steps):
+            if S.mode[i] >= ARRIVED:
+                break
+            step_one(G, P, S, i)
+
+
+@nb.njit(cache=True, parallel=True)
+def advance_recording(G: KernelGeometry, P: KernelParams, S: PedState, out: np.ndarray) -> None:
+    """Like :func:`advance` for ``out.shape[1]`` steps, writing positions after each step into
+    ``out[i, s] = (x, y)`` (NaN once the pedestrian has left)."""
+    for i in nb.prange(S.x.shape[0]):
+        for s in range(out.shape[1]):
+            step_one(G, P, S, i)
+            if S.mode[i] == ARRIVED or S.mode[i] == GAVE_UP or S.mode[i] == WAITING:
+                out[i, s, 0] = np.nan
+                out[i, s, 1] = np.nan
+            else:
+                out[i, s, 0] = S.x[i]
+                out[i, s, 1] = S.y[i]
+
+
+@nb.njit(cache=True, parallel=True)
+def run_to_exit(G: KernelGeometry, P: KernelParams, S: PedState) -> None:
+    """Advance every pedestrian until it arrives or gives up."""
+    for i in nb.prange(S.x.shape[0]):
+        while S.mode[i] < ARRIVED:
+            step_one(G, P, S, i)

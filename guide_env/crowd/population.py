@@ -1,0 +1,120 @@
+"""Arrivals and unguided crowds: who enters when, where, heading for what, with which stream.
+
+Everything about pedestrian ``i`` of an episode is a function of (seed, i) alone (common random
+numbers), so any policy sees the same visitors and any visitor's unguided twin can be re-run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from guide_env.config import Config
+from guide_env.crowd.kernels import (
+    ARRIVED,
+    EXPLORE,
+    GAVE_UP,
+    PedState,
+    empty_state,
+    kernel_geometry,
+    kernel_params,
+    run_to_exit,
+)
+from guide_env.crowd.rng import TAG_ATTRIBUTES, TAG_PEDESTRIAN, derive_key, seed_to_u64, uniform
+from guide_env.geometry.tables import Geometry
+
+
+@dataclass(frozen=True)
+class Arrivals:
+    """The visitors of one episode, in arrival order."""
+
+    time: np.ndarray  # float64 [s] Poisson arrival instant
+    entry_step: np.ndarray  # int64 first model step taken (the step starting at or after `time`)
+    entrance: np.ndarray  # int32
+    dest: np.ndarray  # int32
+    key: np.ndarray  # uint64 walking stream
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+
+@nb.njit(cache=True)
+def _attribute_draws(seed: np.uint64, start: int, count: int) -> np.ndarray:
+    out = np.empty((count, 3))
+    for n in range(count):
+        k = derive_key(seed, TAG_ATTRIBUTES, start + n)
+        for s in range(3):
+            out[n, s] = uniform(k, 0, s)
+    return out
+
+
+@nb.njit(cache=True)
+def _walk_keys(seed: np.uint64, count: int) -> np.ndarray:
+    out = np.empty(count, dtype=np.uint64)
+    for n in range(count):
+        out[n] = derive_key(seed, TAG_PEDESTRIAN, n)
+    return out
+
+
+def _pick(u: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    edges = np.cumsum(weights) / np.sum(weights)
+    return np.minimum(np.searchsorted(edges, u, side="right"), len(weights) - 1).astype(np.int32)
+
+
+def sample_arrivals(geometry: Geometry, config: Config, seed: int,
+                    count: int | None = None) -> Arrivals:
+    """The episode's arrivals within ``config.duration`` (or exactly ``count`` of them, ignoring
+    the duration, for statistics over many pedestrians)."""
+    s = seed_to_u64(seed)
+    rate = config.inflow if config.inflow > 0 else 1.0
+    if count is not None:
+        draws = _attribute_draws(s, 0, count)
+    elif config.inflow == 0:
+        draws = np.zeros((0, 3))
+    else:
+        # Draw in blocks until the Poisson process passes the end of the window.
+        expected = config.inflow * config.duration
+        block = int(expected + 6 * np.sqrt(expected) + 16)
+        draws = _attribute_draws(s, 0, block)
+        while np.sum(-np.log1p(-draws[:, 0])) / rate < config.duration:
+            draws = np.vstack([draws, _attribute_draws(s, len(draws), block)])
+        times = np.cumsum(-np.log1p(-draws[:, 0]) / rate)
+        draws = draws[: int(np.searchsorted(times, config.duration, side="left"))]
+    times = np.cumsum(-np.log1p(-draws[:, 0]) / rate)
+    n_ent = geometry.entry_xy.shape[0]
+    return Arrivals(
+        time=times,
+        entry_step=np.ceil(times / config.dt - 1e-9).astype(np.int64),
+        entrance=np.minimum((draws[:, 1] * n_ent).astype(np.int32), n_ent - 1),
+        dest=_pick(draws[:, 2], geometry.dest_weight),
+        key=_walk_keys(s, len(draws)),
+    )
+
+
+def enter(state: PedState, rows: np.ndarray, geometry: Geometry, arrivals: Arrivals,
+          which: np.ndarray) -> None:
+    """Place arrivals ``which`` at their entrances in state rows ``rows``, searching, age 0."""
+    ent = arrivals.entrance[which]
+    state.x[rows] = geometry.entry_xy[ent, 0]
+    state.y[rows] = geometry.entry_xy[ent, 1]
+    state.sector[rows] = geometry.entry_sector[ent]
+    state.dest[rows] = arrivals.dest[which]
+    state.mode[rows] = EXPLORE
+    state.wp[rows] = -1
+    state.age[rows] = 0
+    state.stand[rows] = 0
+    state.key[rows] = arrivals.key[which]
+    state.exit_age[rows] = -1
+
+
+def unguided_travel_times(geometry: Geometry, config: Config, arrivals: Arrivals
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Each arrival's travel time [s] with no robot, and whether it gave up (censored)."""
+    n = len(arrivals)
+    state = empty_state(n)
+    enter(state, np.arange(n), geometry, arrivals, np.arange(n))
+    run_to_exit(kernel_geometry(geometry), kernel_params(config), state)
+    assert np.all((state.mode == ARRIVED) | (state.mode == GAVE_UP))
+    return state.exit_age * config.dt, state.mode == GAVE_UP

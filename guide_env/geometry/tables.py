@@ -1,0 +1,149 @@
+"""Per-map precomputed perception and route tables on a fine grid.
+
+The pedestrian model perceives from its grid cell's centre: the isovist radii per heading sector,
+whether each destination is labellable, and the first corner of the shortest path to it. Pedestrians
+only stand in *walkable* cells (centre at least ``body_margin`` from every wall, in the part of the
+map reachable from the entrances), so a cell centre is always on the pedestrian's side of a wall.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+import shapely
+
+from guide_env.config import Config
+from guide_env.geometry.raycast import clearance_many, line_of_sight, visibility_table
+from guide_env.geometry.visgraph import (
+    reflex_vertices,
+    route_table,
+    shortest_path_graph,
+    walkable_polygon,
+    walls_of,
+)
+from guide_env.maps.model import MapSpec, entry_point
+
+GEOMETRY_VERSION = 1  # bump when the tables' meaning changes: stale caches are then rebuilt
+
+
+@dataclass(frozen=True, eq=False)
+class Geometry:
+    """Flat arrays the compiled kernels read. Rows index walkable cells; ``row_of_cell`` maps the
+    full ``ny * nx`` grid (row-major, y then x) to rows, ``-1`` where a cell is not walkable."""
+
+    origin: np.ndarray  # (2,) [m] lower-left corner of the grid
+    cell_size: float  # [m]
+    nx: int
+    ny: int
+    row_of_cell: np.ndarray  # (ny*nx,) int32
+    centres: np.ndarray  # (n, 2) float64 [m]
+    vis: np.ndarray  # (n, D) float32 [m] free distance from the centre along each direction
+    clearance: np.ndarray  # (n,) float32 [m] distance from the centre to the nearest wall
+    dir_cos: np.ndarray  # (D,) float64
+    dir_sin: np.ndarray  # (D,) float64
+    label: np.ndarray  # (G, n) bool: destination within label radius and in line of sight
+    verts: np.ndarray  # (V, 2) float64 route graph: corner nodes, then the G destinations
+    vert_dist: np.ndarray  # (G, V) float64 [m] geodesic distance from a vertex to destination g
+    vert_next: np.ndarray  # (G, V) int32 next vertex towards g (-1 at g)
+    cell_wp: np.ndarray  # (G, n) int32 first vertex of the shortest path from the cell centre
+    cell_dist: np.ndarray  # (G, n) float32 [m] geodesic distance from the cell centre
+    dest_xy: np.ndarray  # (G, 2) float64
+    dest_weight: np.ndarray  # (G,) float64, sums to 1
+    entry_xy: np.ndarray  # (E, 2) float64 where entering pedestrians are placed
+    entry_sector: np.ndarray  # (E,) int32 their initial heading sector
+    walls: np.ndarray  # (S, 4) float64 wall segments of the free space
+    walkable_walls: np.ndarray  # (S', 4) float64 boundary of the walkable polygon
+    key: str = ""
+
+    @property
+    def n_destinations(self) -> int:
+        return int(self.dest_xy.shape[0])
+
+    @property
+    def dest_vertex0(self) -> int:
+        """Index in ``verts`` of destination 0 (the destinations come last)."""
+        return int(self.verts.shape[0] - self.dest_xy.shape[0])
+
+    def row_at(self, x: float, y: float) -> int:
+        """Walkable row of the cell containing (x, y), or -1."""
+        i = math.floor((x - self.origin[0]) / self.cell_size)
+        j = math.floor((y - self.origin[1]) / self.cell_size)
+        if not (0 <= i < self.nx and 0 <= j < self.ny):
+            return -1
+        return int(self.row_of_cell[j * self.nx + i])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if isinstance(getattr(self, f.name), np.ndarray)}
+
+
+def direction_table(n_directions: int) -> tuple[np.ndarray, np.ndarray]:
+    theta = 2.0 * np.pi * np.arange(n_directions) / n_directions
+    return np.cos(theta), np.sin(theta)
+
+
+def heading_sector(heading: float, n_directions: int) -> int:
+    """The heading sector nearest to an angle in radians."""
+    return int(round(heading / (2 * math.pi) * n_directions)) % n_directions
+
+
+def geometry_key(spec: MapSpec, config: Config) -> str:
+    """Identifies the tables: the map's content, the discretisation and the tables' version."""
+    blob = json.dumps({"map": spec.content_hash(), "config": config.geometry_key(),
+                       "version": GEOMETRY_VERSION}, sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:24]
+
+
+def build_geometry(spec: MapSpec, config: Config) -> Geometry:
+    """Compute every table for a map (seconds for a building floor; see geometry.cache)."""
+    h = config.cell_size
+    x0, y0, x1, y1 = spec.free_space.bounds
+    nx = int(math.ceil((x1 - x0) / h))
+    ny = int(math.ceil((y1 - y0) / h))
+    walls = walls_of(spec.free_space)
+    entries = np.array([entry_point(e, config.entry_inset) for e in spec.entrances])
+    walkable = walkable_polygon(spec.free_space, config.body_margin, tuple(entries[0]))
+
+    # Walkable cells: centre clear of walls by the margin and inside the reachable walkable part.
+    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny))
+    cx = x0 + (ii.ravel() + 0.5) * h
+    cy = y0 + (jj.ravel() + 0.5) * h
+    inside = shapely.contains_xy(walkable, cx, cy)
+    cand = np.flatnonzero(inside)
+    pts = np.stack([cx[cand], cy[cand]], axis=1)
+    clear = clearance_many(pts, walls)
+    keep = clear >= config.body_margin
+    cells = cand[keep]
+    centres = np.ascontiguousarray(pts[keep])
+    row_of_cell = np.full(nx * ny, -1, dtype=np.int32)
+    row_of_cell[cells] = np.arange(cells.size, dtype=np.int32)
+
+    dir_cos, dir_sin = direction_table(config.n_directions)
+    rmax = float(math.hypot(x1 - x0, y1 - y0) + 1.0)
+    vis = visibility_table(centres, dir_cos, dir_sin, walls, rmax)
+
+    dest_xy = np.array([d.position for d in spec.destinations], dtype=np.float64)
+    weights = np.array([d.weight for d in spec.destinations], dtype=np.float64)
+    label = line_of_sight(centres, dest_xy, walls, config.label_radius).T.copy()
+
+    walk_walls = walls_of(walkable)
+    verts = np.vstack([reflex_vertices(walkable), dest_xy])
+    targets = np.arange(verts.shape[0] - dest_xy.shape[0], verts.shape[0])
+    vert_dist, vert_next = shortest_path_graph(verts, walk_walls, targets)
+    visible = line_of_sight(centres, verts, walk_walls, np.inf)
+    cell_wp, cell_dist = route_table(centres, verts, visible, vert_dist)
+
+    return Geometry(
+        origin=np.array([x0, y0]), cell_size=h, nx=nx, ny=ny, row_of_cell=row_of_cell,
+        centres=centres, vis=vis, clearance=clear[keep].astype(np.float32),
+        dir_cos=dir_cos, dir_sin=dir_sin, label=label, verts=verts, vert_dist=vert_dist,
+        vert_next=vert_next, cell_wp=cell_wp, cell_dist=cell_dist, dest_xy=dest_xy,
+        dest_weight=weights / weights.sum(), entry_xy=entries,
+        entry_sector=np.array([heading_sector(e.heading, config.n_directions)
+                               for e in spec.entrances], dtype=np.int32),
+        walls=walls, walkable_walls=walk_walls, key=geometry_key(spec, config),
+    )
