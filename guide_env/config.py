@@ -24,8 +24,8 @@ def _positive(name: str, value: float) -> None:
 class Config:
     """All parameters of the crowd model and its discretisation.
 
-    Construct with keyword overrides, e.g. ``Config(inflow=0.1)``; unknown names and bad values raise
-    :class:`ConfigError` naming the field.
+    Construct with keyword overrides, e.g. ``Config(inflow=0.1)``; unknown names and bad values
+    raise :class:`ConfigError` naming the field.
     """
 
     # --- time ---
@@ -38,36 +38,59 @@ class Config:
     speed: float = 1.2  # [m/s] walking speed
     label_radius: float = 5.0  # [m] a destination this close, visible and in view is labelled
     fov: float = math.radians(170.0)  # [rad] full field of view
-    look_rate: float = 1.0 / 3.0  # [1/step] lambda: a look happens with probability 1 - exp(-lambda)
+    look_rate: float = (
+        1.0 / 3.0
+    )  # [1/step] lambda: a look happens with probability 1 - exp(-lambda)
     arrival_radius: float = 1.0  # [m] within this distance of the destination a pedestrian arrives
     # --- discretisation of perception ---
     body_margin: float = 0.3  # [m] pedestrians keep this clearance from walls
     cell_size: float = 0.1  # [m] resolution of the visibility and route tables
     n_directions: int = 72  # [-] heading directions (5 degree sectors)
+    isovist_tolerance: float = 0.25  # [m] a cell's tabled isovist radius is used where it varies
+    # less than this across the cell; elsewhere (rays grazing a corner) it is cast exactly
     max_cells: int = 2_000_000  # [-] largest grid a map may need at cell_size
 
     def __post_init__(self) -> None:
-        for name in ("dt", "duration", "max_travel_time", "speed", "label_radius", "fov",
-                     "arrival_radius", "body_margin", "cell_size"):
+        for name in (
+            "dt",
+            "duration",
+            "max_travel_time",
+            "speed",
+            "label_radius",
+            "fov",
+            "arrival_radius",
+            "body_margin",
+            "cell_size",
+            "isovist_tolerance",
+        ):
             _positive(name, getattr(self, name))
-        if not (isinstance(self.inflow, int | float) and math.isfinite(self.inflow)
-                and self.inflow >= 0):
-            raise ConfigError(f"config field 'inflow' must be a finite number >= 0, got {self.inflow!r}")
+        if not (
+            isinstance(self.inflow, int | float) and math.isfinite(self.inflow) and self.inflow >= 0
+        ):
+            raise ConfigError(
+                f"config field 'inflow' must be a finite number >= 0, got {self.inflow!r}"
+            )
         if not (math.isfinite(self.look_rate) and self.look_rate >= 0):
             raise ConfigError(f"config field 'look_rate' must be >= 0, got {self.look_rate!r}")
         if self.fov > 2 * math.pi:
-            raise ConfigError(f"config field 'fov' is in radians and at most 2*pi, got {self.fov!r}")
+            raise ConfigError(
+                f"config field 'fov' is in radians and at most 2*pi, got {self.fov!r}"
+            )
         if not (isinstance(self.n_directions, int) and 8 <= self.n_directions <= 720):
             raise ConfigError(
-                f"config field 'n_directions' must be an integer in [8, 720], got {self.n_directions!r}")
+                "config field 'n_directions' must be an integer in [8, 720], "
+                f"got {self.n_directions!r}"
+            )
         if self.cell_size > self.body_margin:
             raise ConfigError(
                 f"config field 'cell_size' ({self.cell_size}) must not exceed 'body_margin' "
-                f"({self.body_margin}): a pedestrian's cell centre must stay on its side of a wall")
+                f"({self.body_margin}): a pedestrian's cell centre must stay on its side of a wall"
+            )
         if self.arrival_radius <= self.step_length / 2:
             raise ConfigError(
                 f"config field 'arrival_radius' ({self.arrival_radius}) must exceed half a step "
-                f"({self.step_length / 2}), or walkers could step over their destination")
+                f"({self.step_length / 2}), or walkers could step over their destination"
+            )
 
     # --- derived quantities (never stored, so they cannot disagree) ---
     @property
@@ -83,12 +106,12 @@ class Config:
     @property
     def max_steps(self) -> int:
         """[-] steps after which a searching pedestrian gives up."""
-        return int(round(self.max_travel_time / self.dt))
+        return round(self.max_travel_time / self.dt)
 
     @property
     def half_fov_sectors(self) -> int:
         """[-] heading sectors on each side of the current heading inside the field of view."""
-        return int(math.floor(self.fov / 2 / (2 * math.pi / self.n_directions) + 1e-9))
+        return math.floor(self.fov / 2 / (2 * math.pi / self.n_directions) + 1e-9)
 
     @property
     def entry_inset(self) -> float:
@@ -97,7 +120,7 @@ class Config:
 
     @property
     def placement_clearance(self) -> float:
-        """[m] wall clearance that entry points and destinations need to be reachable on the grid."""
+        """[m] wall clearance entry points and destinations need to be reachable on the grid."""
         return self.body_margin + self.cell_size
 
     def replace(self, **overrides: Any) -> Config:
@@ -110,8 +133,13 @@ class Config:
 
     def geometry_key(self) -> dict[str, float]:
         """The fields that shape the precomputed geometry (and so its cache key)."""
-        return {"cell_size": self.cell_size, "n_directions": self.n_directions,
-                "body_margin": self.body_margin, "label_radius": self.label_radius}
+        return {
+            "cell_size": self.cell_size,
+            "n_directions": self.n_directions,
+            "body_margin": self.body_margin,
+            "label_radius": self.label_radius,
+            "isovist_tolerance": self.isovist_tolerance,
+        }
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

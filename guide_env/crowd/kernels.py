@@ -14,6 +14,7 @@ import numpy as np
 
 from guide_env.config import Config
 from guide_env.crowd.rng import uniform
+from guide_env.geometry.raycast import ray_distance
 from guide_env.geometry.tables import Geometry
 
 # Pedestrian modes.
@@ -23,6 +24,10 @@ STAND = 2  # being guided: stands still while the robot explains the route
 ARRIVED = 3  # reached the destination and left
 GAVE_UP = 4  # still searching at the time limit: censored
 WAITING = 5  # not yet entered
+
+# The per-step functions run without reference counting: they allocate nothing, and NRT's
+# atomic increments on every array passed or read cost ten times the model's own work.
+hot = nb.njit(cache=True, _nrt=False)
 
 SLOT_LOOK = 0  # draw deciding whether a voluntary look happens
 SLOT_HEADING = 1  # draw choosing the new heading of a look
@@ -37,6 +42,9 @@ class KernelGeometry(NamedTuple):
     row_of_cell: np.ndarray
     centres: np.ndarray
     vis: np.ndarray
+    vis_exact: np.ndarray
+    walls: np.ndarray
+    rmax: float
     dir_cos: np.ndarray
     dir_sin: np.ndarray
     label: np.ndarray
@@ -72,25 +80,56 @@ class PedState(NamedTuple):
 
 
 def kernel_geometry(g: Geometry) -> KernelGeometry:
-    return KernelGeometry(float(g.origin[0]), float(g.origin[1]), float(g.cell_size), int(g.nx),
-                          int(g.ny), g.row_of_cell, g.centres, g.vis, g.dir_cos, g.dir_sin,
-                          g.label, g.verts, g.vert_next, g.cell_wp, g.dest_xy)
+    return KernelGeometry(
+        float(g.origin[0]),
+        float(g.origin[1]),
+        float(g.cell_size),
+        int(g.nx),
+        int(g.ny),
+        g.row_of_cell,
+        g.centres,
+        g.vis,
+        g.vis_exact,
+        g.walls,
+        float(g.rmax),
+        g.dir_cos,
+        g.dir_sin,
+        g.label,
+        g.verts,
+        g.vert_next,
+        g.cell_wp,
+        g.dest_xy,
+    )
 
 
 def kernel_params(c: Config) -> KernelParams:
-    return KernelParams(c.step_length, c.body_margin, c.look_probability,
-                        float(np.cos(c.fov / 2)), c.half_fov_sectors, c.arrival_radius,
-                        c.max_steps)
+    return KernelParams(
+        c.step_length,
+        c.body_margin,
+        c.look_probability,
+        float(np.cos(c.fov / 2)),
+        c.half_fov_sectors,
+        c.arrival_radius,
+        c.max_steps,
+    )
 
 
 def empty_state(n: int) -> PedState:
-    return PedState(np.zeros(n), np.zeros(n), np.zeros(n, np.int32), np.zeros(n, np.int32),
-                    np.full(n, WAITING, np.int8), np.full(n, -1, np.int32),
-                    np.zeros(n, np.int32), np.zeros(n, np.int32), np.zeros(n, np.uint64),
-                    np.full(n, -1, np.int32))
+    return PedState(
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n, np.int32),
+        np.zeros(n, np.int32),
+        np.full(n, WAITING, np.int8),
+        np.full(n, -1, np.int32),
+        np.zeros(n, np.int32),
+        np.zeros(n, np.int32),
+        np.zeros(n, np.uint64),
+        np.full(n, -1, np.int32),
+    )
 
 
-@nb.njit(cache=True, inline="always")
+@hot
 def row_at(G: KernelGeometry, x: float, y: float) -> int:
     i = int(np.floor((x - G.origin_x) / G.cell_size))
     j = int(np.floor((y - G.origin_y) / G.cell_size))
@@ -99,17 +138,32 @@ def row_at(G: KernelGeometry, x: float, y: float) -> int:
     return G.row_of_cell[j * G.nx + i]
 
 
-@nb.njit(cache=True, inline="always")
-def feasible(G: KernelGeometry, P: KernelParams, row: int, k: int, x: float, y: float) -> bool:
-    """A step along sector k is free of walls and ends in a walkable cell."""
-    if G.vis[row, k] < P.step + P.margin:
+@hot
+def isovist_radius(G: KernelGeometry, row: int, k: int, x: float, y: float) -> float:
+    """Free distance along sector k seen from (x, y): tabled at the cell centre, cast exactly
+    where it varies across the cell (a ray grazing a wall corner)."""
+    if G.vis_exact[row, k]:
+        return ray_distance(x, y, G.dir_cos[k], G.dir_sin[k], G.walls, G.rmax)
+    return G.vis[row, k]
+
+
+@hot
+def step_ok(G: KernelGeometry, P: KernelParams, r: float, k: int, x: float, y: float) -> bool:
+    """A step along sector k (free distance r) clears the walls and ends in a walkable cell."""
+    if r < P.step + P.margin:
         return False
     return row_at(G, x + P.step * G.dir_cos[k], y + P.step * G.dir_sin[k]) >= 0
 
 
-@nb.njit(cache=True)
-def choose_heading(G: KernelGeometry, P: KernelParams, row: int, k: int, x: float, y: float,
-                   u: float) -> int:
+@hot
+def feasible(G: KernelGeometry, P: KernelParams, row: int, k: int, x: float, y: float) -> bool:
+    return step_ok(G, P, isovist_radius(G, row, k, x, y), k, x, y)
+
+
+@hot
+def choose_heading(
+    G: KernelGeometry, P: KernelParams, row: int, k: int, x: float, y: float, u: float
+) -> int:
     """A look: a feasible sector in view, chosen with probability proportional to r^2 (the
     sector's visible area); the full circle if none in view is feasible; -1 if none at all."""
     n_dir = G.dir_cos.shape[0]
@@ -119,8 +173,8 @@ def choose_heading(G: KernelGeometry, P: KernelParams, row: int, k: int, x: floa
         total = 0.0
         for jj in range(lo, hi + 1):
             j = jj % n_dir
-            if feasible(G, P, row, j, x, y):
-                r = float(G.vis[row, j])
+            r = isovist_radius(G, row, j, x, y)
+            if step_ok(G, P, r, j, x, y):
                 total += r * r
         if total > 0.0:
             target = u * total
@@ -128,8 +182,8 @@ def choose_heading(G: KernelGeometry, P: KernelParams, row: int, k: int, x: floa
             last = -1
             for jj in range(lo, hi + 1):
                 j = jj % n_dir
-                if feasible(G, P, row, j, x, y):
-                    r = float(G.vis[row, j])
+                r = isovist_radius(G, row, j, x, y)
+                if step_ok(G, P, r, j, x, y):
                     acc += r * r
                     last = j
                     if acc > target:
@@ -138,7 +192,7 @@ def choose_heading(G: KernelGeometry, P: KernelParams, row: int, k: int, x: floa
     return -1
 
 
-@nb.njit(cache=True, inline="always")
+@hot
 def sees_destination(G: KernelGeometry, P: KernelParams, row: int, k: int, g: int) -> bool:
     """Labelling: destination g is in range and sight of the cell and within the field of view."""
     if not G.label[g, row]:
@@ -151,7 +205,7 @@ def sees_destination(G: KernelGeometry, P: KernelParams, row: int, k: int, g: in
     return dx * G.dir_cos[k] + dy * G.dir_sin[k] >= P.cos_half_fov * d
 
 
-@nb.njit(cache=True, inline="always")
+@hot
 def walk_route(G: KernelGeometry, S: PedState, i: int, dist: float) -> None:
     """Walk ``dist`` metres along the shortest path, turning at its corners."""
     g = S.dest[i]
@@ -174,8 +228,11 @@ def walk_route(G: KernelGeometry, S: PedState, i: int, dist: float) -> None:
             return
 
 
-@nb.njit(cache=True, inline="always")
+@hot
 def learn_route(G: KernelGeometry, S: PedState, i: int, row: int) -> bool:
+    """Switch to route following from the cell at ``row``; False if there is no route."""
+    if row < 0:
+        return False
     w = G.cell_wp[S.dest[i], row]
     if w < 0:
         return False
@@ -184,53 +241,79 @@ def learn_route(G: KernelGeometry, S: PedState, i: int, row: int) -> bool:
     return True
 
 
-@nb.njit(cache=True)
-def step_one(G: KernelGeometry, P: KernelParams, S: PedState, i: int) -> None:
-    """One 0.5 s step of pedestrian i: label, then follow the route or explore, move, arrive."""
-    mode = S.mode[i]
-    if mode == ARRIVED or mode == GAVE_UP or mode == WAITING:
-        return
-    row = row_at(G, S.x[i], S.y[i])
-    if mode == STAND:
-        S.stand[i] -= 1
-        if S.stand[i] <= 0 and not learn_route(G, S, i, row):
-            S.mode[i] = EXPLORE  # no route from here (cannot happen on a validated map)
-    else:
-        if mode == EXPLORE and sees_destination(G, P, row, S.sector[i], S.dest[i]):
-            learn_route(G, S, i, row)
-        if S.mode[i] == ROUTE:
-            walk_route(G, S, i, P.step)
+@hot
+def walk(
+    G: KernelGeometry, P: KernelParams, S: PedState, i: int, n_steps: int, out: np.ndarray
+) -> None:
+    """Advance pedestrian i by up to ``n_steps`` steps (``-1``: until it leaves), each in SPEC
+    order: label, follow the route or explore, move, arrive or give up. If ``out`` has rows,
+    ``out[i, s]`` receives the position after step s (NaN once gone)."""
+    record = out.shape[0] > 0
+    s = 0
+    while s != n_steps:
+        mode = S.mode[i]
+        if mode == ARRIVED or mode == GAVE_UP or mode == WAITING:
+            if not record:
+                return
+            out[i, s, 0] = np.nan
+            out[i, s, 1] = np.nan
+            s += 1
+            continue
+        if mode == STAND:
+            S.stand[i] -= 1
+            if S.stand[i] <= 0:
+                if S.wp[i] >= 0:
+                    S.mode[i] = ROUTE  # was already walking its route: resume it
+                elif not learn_route(G, S, i, row_at(G, S.x[i], S.y[i])):
+                    S.mode[i] = EXPLORE  # no route from here (cannot happen on a validated map)
         else:
-            k = S.sector[i]
-            age = S.age[i]
-            look = uniform(S.key[i], age, SLOT_LOOK) < P.look_p
-            if not look and not feasible(G, P, row, k, S.x[i], S.y[i]):
-                look = True  # forced: the next step would hit a wall
-            if look:
-                k = choose_heading(G, P, row, k, S.x[i], S.y[i],
-                                   uniform(S.key[i], age, SLOT_HEADING))
-            if k >= 0:
-                S.sector[i] = k
-                S.x[i] += P.step * G.dir_cos[k]
-                S.y[i] += P.step * G.dir_sin[k]
-    S.age[i] += 1
-    g = S.dest[i]
-    if np.hypot(S.x[i] - G.dest_xy[g, 0], S.y[i] - G.dest_xy[g, 1]) <= P.arrival_r:
-        S.mode[i] = ARRIVED
-        S.exit_age[i] = S.age[i]
-    elif S.mode[i] == EXPLORE and S.age[i] >= P.max_steps:
-        S.mode[i] = GAVE_UP
-        S.exit_age[i] = S.age[i]
+            # Searchers only ever stand in walkable cells, so their row is valid.
+            row = row_at(G, S.x[i], S.y[i]) if mode == EXPLORE else -1
+            if mode == EXPLORE and sees_destination(G, P, row, S.sector[i], S.dest[i]):
+                learn_route(G, S, i, row)
+            if S.mode[i] == ROUTE:
+                walk_route(G, S, i, P.step)
+            else:
+                k = S.sector[i]
+                age = S.age[i]
+                look = uniform(S.key[i], age, SLOT_LOOK) < P.look_p
+                if not look and not feasible(G, P, row, k, S.x[i], S.y[i]):
+                    look = True  # forced: the next step would hit a wall
+                if look:
+                    k = choose_heading(
+                        G, P, row, k, S.x[i], S.y[i], uniform(S.key[i], age, SLOT_HEADING)
+                    )
+                if k >= 0:
+                    S.sector[i] = k
+                    S.x[i] += P.step * G.dir_cos[k]
+                    S.y[i] += P.step * G.dir_sin[k]
+        S.age[i] += 1
+        g = S.dest[i]
+        if np.hypot(S.x[i] - G.dest_xy[g, 0], S.y[i] - G.dest_xy[g, 1]) <= P.arrival_r:
+            S.mode[i] = ARRIVED
+            S.exit_age[i] = S.age[i]
+        elif S.mode[i] == EXPLORE and S.age[i] >= P.max_steps:
+            S.mode[i] = GAVE_UP
+            S.exit_age[i] = S.age[i]
+        if record:
+            out[i, s, 0] = S.x[i]
+            out[i, s, 1] = S.y[i]
+        s += 1
+
+
+@nb.njit(cache=True)
+def start_guidance(S: PedState, i: int, stand_steps: int) -> None:
+    """The robot explains the route: the pedestrian stands, then walks its shortest path."""
+    S.mode[i] = STAND
+    S.stand[i] = stand_steps
 
 
 @nb.njit(cache=True, parallel=True)
 def advance(G: KernelGeometry, P: KernelParams, S: PedState, n_steps: int) -> None:
     """Advance every present pedestrian by ``n_steps`` steps (exited ones stay exited)."""
+    no_record = np.zeros((0, 0, 2))
     for i in nb.prange(S.x.shape[0]):
-        for _ in range(n_steps):
-            if S.mode[i] >= ARRIVED:
-                break
-            step_one(G, P, S, i)
+        walk(G, P, S, i, n_steps, no_record)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -238,19 +321,12 @@ def advance_recording(G: KernelGeometry, P: KernelParams, S: PedState, out: np.n
     """Like :func:`advance` for ``out.shape[1]`` steps, writing positions after each step into
     ``out[i, s] = (x, y)`` (NaN once the pedestrian has left)."""
     for i in nb.prange(S.x.shape[0]):
-        for s in range(out.shape[1]):
-            step_one(G, P, S, i)
-            if S.mode[i] == ARRIVED or S.mode[i] == GAVE_UP or S.mode[i] == WAITING:
-                out[i, s, 0] = np.nan
-                out[i, s, 1] = np.nan
-            else:
-                out[i, s, 0] = S.x[i]
-                out[i, s, 1] = S.y[i]
+        walk(G, P, S, i, out.shape[1], out)
 
 
 @nb.njit(cache=True, parallel=True)
 def run_to_exit(G: KernelGeometry, P: KernelParams, S: PedState) -> None:
     """Advance every pedestrian until it arrives or gives up."""
+    no_record = np.zeros((0, 0, 2))
     for i in nb.prange(S.x.shape[0]):
-        while S.mode[i] < ARRIVED:
-            step_one(G, P, S, i)
+        walk(G, P, S, i, -1, no_record)

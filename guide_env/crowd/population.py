@@ -17,6 +17,7 @@ from guide_env.crowd.kernels import (
     EXPLORE,
     GAVE_UP,
     PedState,
+    advance_recording,
     empty_state,
     kernel_geometry,
     kernel_params,
@@ -63,8 +64,9 @@ def _pick(u: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return np.minimum(np.searchsorted(edges, u, side="right"), len(weights) - 1).astype(np.int32)
 
 
-def sample_arrivals(geometry: Geometry, config: Config, seed: int,
-                    count: int | None = None) -> Arrivals:
+def sample_arrivals(
+    geometry: Geometry, config: Config, seed: int, count: int | None = None
+) -> Arrivals:
     """The episode's arrivals within ``config.duration`` (or exactly ``count`` of them, ignoring
     the duration, for statistics over many pedestrians)."""
     s = seed_to_u64(seed)
@@ -93,8 +95,9 @@ def sample_arrivals(geometry: Geometry, config: Config, seed: int,
     )
 
 
-def enter(state: PedState, rows: np.ndarray, geometry: Geometry, arrivals: Arrivals,
-          which: np.ndarray) -> None:
+def enter(
+    state: PedState, rows: np.ndarray, geometry: Geometry, arrivals: Arrivals, which: np.ndarray
+) -> None:
     """Place arrivals ``which`` at their entrances in state rows ``rows``, searching, age 0."""
     ent = arrivals.entrance[which]
     state.x[rows] = geometry.entry_xy[ent, 0]
@@ -109,8 +112,9 @@ def enter(state: PedState, rows: np.ndarray, geometry: Geometry, arrivals: Arriv
     state.exit_age[rows] = -1
 
 
-def unguided_travel_times(geometry: Geometry, config: Config, arrivals: Arrivals
-                          ) -> tuple[np.ndarray, np.ndarray]:
+def unguided_travel_times(
+    geometry: Geometry, config: Config, arrivals: Arrivals
+) -> tuple[np.ndarray, np.ndarray]:
     """Each arrival's travel time [s] with no robot, and whether it gave up (censored)."""
     n = len(arrivals)
     state = empty_state(n)
@@ -118,3 +122,19 @@ def unguided_travel_times(geometry: Geometry, config: Config, arrivals: Arrivals
     run_to_exit(kernel_geometry(geometry), kernel_params(config), state)
     assert np.all((state.mode == ARRIVED) | (state.mode == GAVE_UP))
     return state.exit_age * config.dt, state.mode == GAVE_UP
+
+
+def unguided_trajectories(
+    geometry: Geometry, config: Config, arrivals: Arrivals, n_steps: int | None = None
+) -> np.ndarray:
+    """Positions ``(n, n_steps + 1, 2)`` of each arrival from its entry (index 0) on, with no
+    robot; NaN after it has left. ``n_steps`` defaults to the give-up age."""
+    n = len(arrivals)
+    steps = config.max_steps if n_steps is None else n_steps
+    state = empty_state(n)
+    enter(state, np.arange(n), geometry, arrivals, np.arange(n))
+    out = np.empty((n, steps + 1, 2))
+    out[:, 0, 0] = state.x
+    out[:, 0, 1] = state.y
+    advance_recording(kernel_geometry(geometry), kernel_params(config), state, out[:, 1:])
+    return out

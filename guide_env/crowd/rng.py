@@ -25,14 +25,14 @@ TAG_ATTRIBUTES = 2  # its arrival gap, entrance and destination
 TAG_AGENT = 3  # an agent's own forward-model samples
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def mix64(z: np.uint64) -> np.uint64:
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
     return z ^ (z >> _S31)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def uniform(key: np.uint64, counter: np.int64, slot: np.int64) -> float:
     """A uniform draw in [0, 1) for (key, counter, slot); slots 0-3 per counter."""
     c = np.uint64(counter) * np.uint64(4) + np.uint64(slot) + np.uint64(1)

@@ -19,7 +19,7 @@ from guide_env.config import Config
 from guide_env.geometry.tables import Geometry, build_geometry, geometry_key
 from guide_env.maps.model import MapSpec
 
-_SCALARS = ("cell_size", "nx", "ny")
+_SCALARS = ("cell_size", "rmax", "nx", "ny")
 
 
 def cache_dir() -> Path:
@@ -41,14 +41,18 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
 
 def save_geometry(geom: Geometry, path: Path) -> None:
     arrays = geom.arrays()
-    meta = {"key": geom.key, "checksum": _checksum(arrays),
-            **{name: getattr(geom, name) for name in _SCALARS}}
+    meta = {
+        "key": geom.key,
+        "checksum": _checksum(arrays),
+        **{name: getattr(geom, name) for name in _SCALARS},
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, __meta__=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
-                     **arrays)
+            np.savez(
+                fh, __meta__=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays
+            )
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

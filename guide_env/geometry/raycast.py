@@ -11,9 +11,10 @@ import numpy as np
 _EPS = 1e-12
 
 
-@nb.njit(cache=True, inline="always")
-def ray_distance(ox: float, oy: float, dx: float, dy: float, walls: np.ndarray,
-                 rmax: float) -> float:
+@nb.njit(cache=True, _nrt=False)
+def ray_distance(
+    ox: float, oy: float, dx: float, dy: float, walls: np.ndarray, rmax: float
+) -> float:
     """Distance along the unit ray (o, d) to the first wall, or ``rmax`` if none is nearer."""
     best = rmax
     for s in range(walls.shape[0]):
@@ -33,7 +34,7 @@ def ray_distance(ox: float, oy: float, dx: float, dy: float, walls: np.ndarray,
     return best
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def segment_hits_walls(ax: float, ay: float, bx: float, by: float, walls: np.ndarray) -> bool:
     """Whether the closed segment a-b touches or crosses any wall (collinear overlap included)."""
     dx = bx - ax
@@ -65,7 +66,7 @@ def segment_hits_walls(ax: float, ay: float, bx: float, by: float, walls: np.nda
     return False
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def point_clearance(px: float, py: float, walls: np.ndarray) -> float:
     """Distance from a point to the nearest wall."""
     best = np.inf
@@ -94,23 +95,26 @@ def clearance_many(points: np.ndarray, walls: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(cache=True, parallel=True)
-def visibility_table(points: np.ndarray, dir_cos: np.ndarray, dir_sin: np.ndarray,
-                     walls: np.ndarray, rmax: float) -> np.ndarray:
+def visibility_table(
+    points: np.ndarray, dir_cos: np.ndarray, dir_sin: np.ndarray, walls: np.ndarray, rmax: float
+) -> np.ndarray:
     """Free distance from each point along each direction: the isovist radii."""
     n = points.shape[0]
     m = dir_cos.shape[0]
-    out = np.empty((n, m), dtype=np.float32)
+    out = np.empty((n, m))
     for i in nb.prange(n):
         for k in range(m):
-            out[i, k] = ray_distance(points[i, 0], points[i, 1], dir_cos[k], dir_sin[k], walls,
-                                     rmax)
+            out[i, k] = ray_distance(
+                points[i, 0], points[i, 1], dir_cos[k], dir_sin[k], walls, rmax
+            )
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def line_of_sight(points: np.ndarray, targets: np.ndarray, walls: np.ndarray,
-                  max_range: float) -> np.ndarray:
-    """``out[i, j]``: target j is within ``max_range`` of point i and the segment between is clear."""
+def line_of_sight(
+    points: np.ndarray, targets: np.ndarray, walls: np.ndarray, max_range: float
+) -> np.ndarray:
+    """``out[i, j]``: target j is within ``max_range`` of point i with a clear segment between."""
     n = points.shape[0]
     m = targets.shape[0]
     out = np.zeros((n, m), dtype=np.bool_)

@@ -27,7 +27,7 @@ from guide_env.geometry.visgraph import (
 )
 from guide_env.maps.model import MapSpec, entry_point
 
-GEOMETRY_VERSION = 1  # bump when the tables' meaning changes: stale caches are then rebuilt
+GEOMETRY_VERSION = 2  # bump when the tables' meaning changes: stale caches are then rebuilt
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,11 +37,13 @@ class Geometry:
 
     origin: np.ndarray  # (2,) [m] lower-left corner of the grid
     cell_size: float  # [m]
+    rmax: float  # [m] longer than any line of sight in the map
     nx: int
     ny: int
     row_of_cell: np.ndarray  # (ny*nx,) int32
     centres: np.ndarray  # (n, 2) float64 [m]
-    vis: np.ndarray  # (n, D) float32 [m] free distance from the centre along each direction
+    vis: np.ndarray  # (n, D) float64 [m] free distance from the centre along each direction
+    vis_exact: np.ndarray  # (n, D) bool: the distance varies across the cell; cast it exactly
     clearance: np.ndarray  # (n,) float32 [m] distance from the centre to the nearest wall
     dir_cos: np.ndarray  # (D,) float64
     dir_sin: np.ndarray  # (D,) float64
@@ -77,8 +79,11 @@ class Geometry:
         return int(self.row_of_cell[j * self.nx + i])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {f.name: getattr(self, f.name) for f in fields(self)
-                if isinstance(getattr(self, f.name), np.ndarray)}
+        return {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if isinstance(getattr(self, f.name), np.ndarray)
+        }
 
 
 def direction_table(n_directions: int) -> tuple[np.ndarray, np.ndarray]:
@@ -88,13 +93,47 @@ def direction_table(n_directions: int) -> tuple[np.ndarray, np.ndarray]:
 
 def heading_sector(heading: float, n_directions: int) -> int:
     """The heading sector nearest to an angle in radians."""
-    return int(round(heading / (2 * math.pi) * n_directions)) % n_directions
+    return round(heading / (2 * math.pi) * n_directions) % n_directions
+
+
+def _varies_across_cell(
+    cells: np.ndarray,
+    nx: int,
+    x0: float,
+    y0: float,
+    h: float,
+    vis: np.ndarray,
+    dir_cos: np.ndarray,
+    dir_sin: np.ndarray,
+    walls: np.ndarray,
+    rmax: float,
+    tol: float,
+) -> np.ndarray:
+    """Where the free distance from the cell's corners and centre spans more than ``tol``.
+
+    Free distance is linear across a cell unless a wall corner lies in the band of rays the cell
+    casts, and then the corners' rays fall on both sides of it; so spanning the corners and the
+    centre bounds the table's error everywhere else.
+    """
+    ci = cells % nx
+    cj = cells // nx
+    corners = np.stack([np.stack([ci + di, cj + dj], axis=1) for di in (0, 1) for dj in (0, 1)])
+    flat = corners[..., 1] * (nx + 1) + corners[..., 0]  # (4, n) node ids on the corner grid
+    nodes, inverse = np.unique(flat, return_inverse=True)
+    pts = np.stack([x0 + (nodes % (nx + 1)) * h, y0 + (nodes // (nx + 1)) * h], axis=1)
+    node_vis = visibility_table(pts, dir_cos, dir_sin, walls, rmax)
+    at_corners = node_vis[inverse.reshape(flat.shape)]  # (4, n, D)
+    hi = np.maximum(at_corners.max(axis=0), vis)
+    lo = np.minimum(at_corners.min(axis=0), vis)
+    return hi - lo > tol
 
 
 def geometry_key(spec: MapSpec, config: Config) -> str:
     """Identifies the tables: the map's content, the discretisation and the tables' version."""
-    blob = json.dumps({"map": spec.content_hash(), "config": config.geometry_key(),
-                       "version": GEOMETRY_VERSION}, sort_keys=True).encode()
+    blob = json.dumps(
+        {"map": spec.content_hash(), "config": config.geometry_key(), "version": GEOMETRY_VERSION},
+        sort_keys=True,
+    ).encode()
     return hashlib.sha256(blob).hexdigest()[:24]
 
 
@@ -102,8 +141,8 @@ def build_geometry(spec: MapSpec, config: Config) -> Geometry:
     """Compute every table for a map (seconds for a building floor; see geometry.cache)."""
     h = config.cell_size
     x0, y0, x1, y1 = spec.free_space.bounds
-    nx = int(math.ceil((x1 - x0) / h))
-    ny = int(math.ceil((y1 - y0) / h))
+    nx = math.ceil((x1 - x0) / h)
+    ny = math.ceil((y1 - y0) / h)
     walls = walls_of(spec.free_space)
     entries = np.array([entry_point(e, config.entry_inset) for e in spec.entrances])
     walkable = walkable_polygon(spec.free_space, config.body_margin, tuple(entries[0]))
@@ -125,6 +164,9 @@ def build_geometry(spec: MapSpec, config: Config) -> Geometry:
     dir_cos, dir_sin = direction_table(config.n_directions)
     rmax = float(math.hypot(x1 - x0, y1 - y0) + 1.0)
     vis = visibility_table(centres, dir_cos, dir_sin, walls, rmax)
+    vis_exact = _varies_across_cell(
+        cells, nx, x0, y0, h, vis, dir_cos, dir_sin, walls, rmax, config.isovist_tolerance
+    )
 
     dest_xy = np.array([d.position for d in spec.destinations], dtype=np.float64)
     weights = np.array([d.weight for d in spec.destinations], dtype=np.float64)
@@ -138,12 +180,31 @@ def build_geometry(spec: MapSpec, config: Config) -> Geometry:
     cell_wp, cell_dist = route_table(centres, verts, visible, vert_dist)
 
     return Geometry(
-        origin=np.array([x0, y0]), cell_size=h, nx=nx, ny=ny, row_of_cell=row_of_cell,
-        centres=centres, vis=vis, clearance=clear[keep].astype(np.float32),
-        dir_cos=dir_cos, dir_sin=dir_sin, label=label, verts=verts, vert_dist=vert_dist,
-        vert_next=vert_next, cell_wp=cell_wp, cell_dist=cell_dist, dest_xy=dest_xy,
-        dest_weight=weights / weights.sum(), entry_xy=entries,
-        entry_sector=np.array([heading_sector(e.heading, config.n_directions)
-                               for e in spec.entrances], dtype=np.int32),
-        walls=walls, walkable_walls=walk_walls, key=geometry_key(spec, config),
+        origin=np.array([x0, y0]),
+        cell_size=h,
+        rmax=rmax,
+        nx=nx,
+        ny=ny,
+        row_of_cell=row_of_cell,
+        centres=centres,
+        vis=vis,
+        vis_exact=vis_exact,
+        clearance=clear[keep].astype(np.float32),
+        dir_cos=dir_cos,
+        dir_sin=dir_sin,
+        label=label,
+        verts=verts,
+        vert_dist=vert_dist,
+        vert_next=vert_next,
+        cell_wp=cell_wp,
+        cell_dist=cell_dist,
+        dest_xy=dest_xy,
+        dest_weight=weights / weights.sum(),
+        entry_xy=entries,
+        entry_sector=np.array(
+            [heading_sector(e.heading, config.n_directions) for e in spec.entrances], dtype=np.int32
+        ),
+        walls=walls,
+        walkable_walls=walk_walls,
+        key=geometry_key(spec, config),
     )

@@ -64,26 +64,36 @@ def reflex_vertices(polygon: Polygon) -> np.ndarray:
     return np.vstack(nodes) if nodes else np.zeros((0, 2))
 
 
-def shortest_path_graph(verts: np.ndarray, walls: np.ndarray, targets: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray]:
+def shortest_path_graph(
+    verts: np.ndarray, walls: np.ndarray, targets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Geodesic distance from every vertex to each target vertex, and the next vertex on the way.
 
-    Returns ``dist[g, v]`` and ``succ[g, v]`` (``-1`` at the target itself or when unreachable).
+    Paths towards one target never pass through another target. Returns ``dist[g, v]`` (inf where
+    unreachable) and ``succ[g, v]`` (``-1`` at the target itself or where unreachable).
     """
     n = verts.shape[0]
     visible = line_of_sight(verts, verts, walls, np.inf)
     np.fill_diagonal(visible, False)
-    ii, jj = np.nonzero(visible)
-    lengths = np.hypot(*(verts[ii] - verts[jj]).T)
-    graph = csr_matrix((lengths, (ii, jj)), shape=(n, n))
-    dist, pred = dijkstra(graph, directed=False, indices=targets, return_predecessors=True)
-    succ = np.where(pred < 0, -1, pred).astype(np.int32)
+    dist = np.full((len(targets), n), np.inf)
+    succ = np.full((len(targets), n), -1, dtype=np.int32)
+    for g, target in enumerate(targets):
+        allowed = np.ones(n, dtype=bool)
+        allowed[targets] = False
+        allowed[target] = True
+        ii, jj = np.nonzero(visible & allowed[:, None] & allowed[None, :])
+        lengths = np.hypot(*(verts[ii] - verts[jj]).T)
+        graph = csr_matrix((lengths, (ii, jj)), shape=(n, n))
+        d, pred = dijkstra(graph, directed=False, indices=target, return_predecessors=True)
+        dist[g] = np.where(allowed, d, np.inf)
+        succ[g] = np.where(allowed & (pred >= 0), pred, -1)
     return dist, succ
 
 
 @nb.njit(cache=True, parallel=True)
-def route_table(points: np.ndarray, verts: np.ndarray, visible: np.ndarray,
-                vert_dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def route_table(
+    points: np.ndarray, verts: np.ndarray, visible: np.ndarray, vert_dist: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """For each point and target: the first vertex of its shortest path and the path length."""
     n_targets = vert_dist.shape[0]
     n = points.shape[0]

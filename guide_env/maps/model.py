@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 from dataclasses import dataclass
@@ -52,7 +53,7 @@ class MapSpec:
         segments = []
         for ring in rings:
             coords = list(ring.coords)
-            segments.extend(zip(coords[:-1], coords[1:], strict=True))
+            segments.extend(itertools.pairwise(coords))
         return segments
 
     def canonical(self) -> dict:
@@ -85,10 +86,14 @@ def _r(p: tuple[float, float]) -> list[float]:
 
 
 def heading_from_degrees(deg: float) -> float:
-    return math.radians(deg) % (2 * math.pi)
+    """Degrees counter-clockwise from +x as radians in [0, 2*pi)."""
+    rad = math.radians(deg) % (2 * math.pi)
+    return 0.0 if rad >= 2 * math.pi else rad
 
 
 def entry_point(entrance: Entrance, inset: float) -> tuple[float, float]:
     """Where a pedestrian entering through ``entrance`` is placed: ``inset`` metres inward."""
-    return (entrance.position[0] + inset * math.cos(entrance.heading),
-            entrance.position[1] + inset * math.sin(entrance.heading))
+    return (
+        entrance.position[0] + inset * math.cos(entrance.heading),
+        entrance.position[1] + inset * math.sin(entrance.heading),
+    )
