@@ -77,6 +77,7 @@ class PedState(NamedTuple):
     stand: np.ndarray  # int32 [steps] still to stand while guided
     key: np.ndarray  # uint64 own random stream
     exit_age: np.ndarray  # int32 [steps] travel time once ARRIVED or GAVE_UP, else -1
+    entry_step: np.ndarray  # int64 model step at which a WAITING pedestrian starts searching
 
 
 def kernel_geometry(g: Geometry) -> KernelGeometry:
@@ -126,6 +127,7 @@ def empty_state(n: int) -> PedState:
         np.zeros(n, np.int32),
         np.zeros(n, np.uint64),
         np.full(n, -1, np.int32),
+        np.zeros(n, np.int64),
     )
 
 
@@ -243,20 +245,31 @@ def learn_route(G: KernelGeometry, S: PedState, i: int, row: int) -> bool:
 
 @hot
 def walk(
-    G: KernelGeometry, P: KernelParams, S: PedState, i: int, n_steps: int, out: np.ndarray
+    G: KernelGeometry,
+    P: KernelParams,
+    S: PedState,
+    i: int,
+    t0: int,
+    n_steps: int,
+    out: np.ndarray,
 ) -> None:
-    """Advance pedestrian i by up to ``n_steps`` steps (``-1``: until it leaves), each in SPEC
-    order: label, follow the route or explore, move, arrive or give up. If ``out`` has rows,
-    ``out[i, s]`` receives the position after step s (NaN once gone)."""
+    """Advance pedestrian i through model steps ``t0 .. t0 + n_steps - 1`` (``n_steps = -1``:
+    until it leaves), each in SPEC order: label, follow the route or explore, move, arrive or
+    give up. A WAITING pedestrian starts at its ``entry_step``. If ``out`` has rows, ``out[i, s]``
+    receives the position after step ``t0 + s`` (NaN while absent)."""
     record = out.shape[0] > 0
     s = 0
     while s != n_steps:
         mode = S.mode[i]
+        if mode == WAITING and t0 + s >= S.entry_step[i]:
+            mode = EXPLORE
+            S.mode[i] = EXPLORE
         if mode == ARRIVED or mode == GAVE_UP or mode == WAITING:
-            if not record:
+            if not record and mode != WAITING:
                 return
-            out[i, s, 0] = np.nan
-            out[i, s, 1] = np.nan
+            if record:
+                out[i, s, 0] = np.nan
+                out[i, s, 1] = np.nan
             s += 1
             continue
         if mode == STAND:
@@ -309,24 +322,27 @@ def start_guidance(S: PedState, i: int, stand_steps: int) -> None:
 
 
 @nb.njit(cache=True, parallel=True)
-def advance(G: KernelGeometry, P: KernelParams, S: PedState, n_steps: int) -> None:
-    """Advance every present pedestrian by ``n_steps`` steps (exited ones stay exited)."""
+def advance(G: KernelGeometry, P: KernelParams, S: PedState, t0: int, n_steps: int) -> None:
+    """Advance every pedestrian through model steps ``t0 .. t0 + n_steps - 1``."""
     no_record = np.zeros((0, 0, 2))
     for i in nb.prange(S.x.shape[0]):
-        walk(G, P, S, i, n_steps, no_record)
+        walk(G, P, S, i, t0, n_steps, no_record)
 
 
 @nb.njit(cache=True, parallel=True)
-def advance_recording(G: KernelGeometry, P: KernelParams, S: PedState, out: np.ndarray) -> None:
-    """Like :func:`advance` for ``out.shape[1]`` steps, writing positions after each step into
-    ``out[i, s] = (x, y)`` (NaN once the pedestrian has left)."""
+def advance_recording(
+    G: KernelGeometry, P: KernelParams, S: PedState, t0: int, out: np.ndarray
+) -> None:
+    """Like :func:`advance` for ``out.shape[1]`` steps, writing each pedestrian's position after
+    every step into ``out[i, s]`` (NaN while it is not in the map)."""
     for i in nb.prange(S.x.shape[0]):
-        walk(G, P, S, i, out.shape[1], out)
+        walk(G, P, S, i, t0, out.shape[1], out)
 
 
 @nb.njit(cache=True, parallel=True)
 def run_to_exit(G: KernelGeometry, P: KernelParams, S: PedState) -> None:
-    """Advance every pedestrian until it arrives or gives up."""
+    """Advance every searching, guided or route-following pedestrian until it leaves."""
     no_record = np.zeros((0, 0, 2))
     for i in nb.prange(S.x.shape[0]):
-        walk(G, P, S, i, -1, no_record)
+        if S.mode[i] != WAITING:
+            walk(G, P, S, i, 0, -1, no_record)

@@ -16,7 +16,9 @@ from guide_env.crowd.kernels import (
     ARRIVED,
     EXPLORE,
     GAVE_UP,
+    WAITING,
     PedState,
+    advance,
     advance_recording,
     empty_state,
     kernel_geometry,
@@ -95,32 +97,28 @@ def sample_arrivals(
     )
 
 
-def enter(
-    state: PedState, rows: np.ndarray, geometry: Geometry, arrivals: Arrivals, which: np.ndarray
-) -> None:
-    """Place arrivals ``which`` at their entrances in state rows ``rows``, searching, age 0."""
-    ent = arrivals.entrance[which]
-    state.x[rows] = geometry.entry_xy[ent, 0]
-    state.y[rows] = geometry.entry_xy[ent, 1]
-    state.sector[rows] = geometry.entry_sector[ent]
-    state.dest[rows] = arrivals.dest[which]
-    state.mode[rows] = EXPLORE
-    state.wp[rows] = -1
-    state.age[rows] = 0
-    state.stand[rows] = 0
-    state.key[rows] = arrivals.key[which]
-    state.exit_age[rows] = -1
+def arrival_state(geometry: Geometry, arrivals: Arrivals, waiting: bool = True) -> PedState:
+    """One state row per arrival, at its entrance, age 0: WAITING for its entry step, or (with
+    ``waiting=False``) already searching, as for twins and statistics that count from entry."""
+    n = len(arrivals)
+    state = empty_state(n)
+    ent = arrivals.entrance
+    state.x[:] = geometry.entry_xy[ent, 0]
+    state.y[:] = geometry.entry_xy[ent, 1]
+    state.sector[:] = geometry.entry_sector[ent]
+    state.dest[:] = arrivals.dest
+    state.mode[:] = WAITING if waiting else EXPLORE
+    state.key[:] = arrivals.key
+    state.entry_step[:] = arrivals.entry_step
+    return state
 
 
 def unguided_travel_times(
     geometry: Geometry, config: Config, arrivals: Arrivals
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each arrival's travel time [s] with no robot, and whether it gave up (censored)."""
-    n = len(arrivals)
-    state = empty_state(n)
-    enter(state, np.arange(n), geometry, arrivals, np.arange(n))
+    state = arrival_state(geometry, arrivals, waiting=False)
     run_to_exit(kernel_geometry(geometry), kernel_params(config), state)
-    assert np.all((state.mode == ARRIVED) | (state.mode == GAVE_UP))
     return state.exit_age * config.dt, state.mode == GAVE_UP
 
 
@@ -129,12 +127,43 @@ def unguided_trajectories(
 ) -> np.ndarray:
     """Positions ``(n, n_steps + 1, 2)`` of each arrival from its entry (index 0) on, with no
     robot; NaN after it has left. ``n_steps`` defaults to the give-up age."""
-    n = len(arrivals)
     steps = config.max_steps if n_steps is None else n_steps
-    state = empty_state(n)
-    enter(state, np.arange(n), geometry, arrivals, np.arange(n))
-    out = np.empty((n, steps + 1, 2))
+    state = arrival_state(geometry, arrivals, waiting=False)
+    out = np.empty((len(arrivals), steps + 1, 2))
     out[:, 0, 0] = state.x
     out[:, 0, 1] = state.y
-    advance_recording(kernel_geometry(geometry), kernel_params(config), state, out[:, 1:])
+    advance_recording(kernel_geometry(geometry), kernel_params(config), state, 0, out[:, 1:])
     return out
+
+
+class Crowd:
+    """An episode's pedestrians stepped through time: arrivals enter at their entry steps."""
+
+    def __init__(self, geometry: Geometry, config: Config, seed: int) -> None:
+        self.geometry = geometry
+        self.config = config
+        self.arrivals = sample_arrivals(geometry, config, seed)
+        self.state = arrival_state(geometry, self.arrivals)
+        self.step_index = 0  # model steps taken so far
+        self._g = kernel_geometry(geometry)
+        self._p = kernel_params(config)
+
+    @property
+    def time(self) -> float:
+        """[s] simulated time."""
+        return self.step_index * self.config.dt
+
+    def advance(self, n_steps: int = 1) -> None:
+        advance(self._g, self._p, self.state, self.step_index, n_steps)
+        self.step_index += n_steps
+
+    def counts(self) -> dict[str, int]:
+        """How many have arrived in the window so far, and where they are now."""
+        mode = self.state.mode
+        entered = mode != WAITING
+        return {
+            "arrivals": int(np.count_nonzero(entered)),
+            "present": int(np.count_nonzero(entered & (mode != ARRIVED) & (mode != GAVE_UP))),
+            "arrived": int(np.count_nonzero(mode == ARRIVED)),
+            "censored": int(np.count_nonzero(mode == GAVE_UP)),
+        }

@@ -27,7 +27,7 @@ from guide_env.geometry.visgraph import (
 )
 from guide_env.maps.model import MapSpec, entry_point
 
-GEOMETRY_VERSION = 2  # bump when the tables' meaning changes: stale caches are then rebuilt
+GEOMETRY_VERSION = 3  # bump when the tables' meaning changes: stale caches are then rebuilt
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +78,14 @@ class Geometry:
             return -1
         return int(self.row_of_cell[j * self.nx + i])
 
+    def geodesic(self, x: float, y: float, g: int) -> float:
+        """[m] shortest walking distance from (x, y) in a walkable cell to destination g."""
+        row = self.row_at(x, y)
+        if row < 0:
+            raise ValueError(f"({x:.3f}, {y:.3f}) is not in a walkable cell")
+        w = int(self.cell_wp[g, row])
+        return float(math.hypot(x - self.verts[w, 0], y - self.verts[w, 1]) + self.vert_dist[g, w])
+
     def arrays(self) -> dict[str, np.ndarray]:
         return {
             f.name: getattr(self, f.name)
@@ -87,13 +95,16 @@ class Geometry:
 
 
 def direction_table(n_directions: int) -> tuple[np.ndarray, np.ndarray]:
-    theta = 2.0 * np.pi * np.arange(n_directions) / n_directions
+    """Unit vectors of the heading sectors' centre lines, half a sector off the axes: rays then
+    never run exactly along a wall or through a corner laid out on a round-number grid, where
+    a touch would be decided by rounding."""
+    theta = 2.0 * np.pi * (np.arange(n_directions) + 0.5) / n_directions
     return np.cos(theta), np.sin(theta)
 
 
 def heading_sector(heading: float, n_directions: int) -> int:
-    """The heading sector nearest to an angle in radians."""
-    return round(heading / (2 * math.pi) * n_directions) % n_directions
+    """The heading sector containing an angle in radians."""
+    return math.floor(heading / (2 * math.pi) * n_directions) % n_directions
 
 
 def _varies_across_cell(

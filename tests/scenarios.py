@@ -1,0 +1,39 @@
+"""Small maps in the map format, shared by the tests."""
+
+# Two rooms joined by a 2 m door, a pillar in the west room, a south entrance in the east room:
+# doors, a pillar corner and a dead-end corner give every case of the geometry.
+TWO_ROOMS = {
+    "format": "guideinit-map/1",
+    "name": "two rooms",
+    "free_space": [
+        [[0, 0], [10, 0], [10, 10], [0, 10]],
+        [[10, 4], [12, 4], [12, 6], [10, 6]],
+        [[12, 0], [22, 0], [22, 10], [12, 10]],
+    ],
+    "obstacles": [[[4, 4], [5.3, 4], [5.3, 6.2], [4, 6.2]]],
+    "entrances": [
+        {"name": "west", "position": [0, 5], "heading_deg": 0},
+        {"name": "south", "position": [16, 0], "heading_deg": 90},
+    ],
+    "destinations": [
+        {"name": "far corner", "position": [20.3, 8.1]},
+        {"name": "west desk", "position": [5.2, 1.3]},
+        {"name": "east desk", "position": [18.1, 2.4], "weight": 2.0},
+    ],
+}
+
+# Two corridors crossing, as in domain II: narrow, long, few sight lines.
+CROSSING = {
+    "format": "guideinit-map/1",
+    "name": "crossing corridors",
+    "free_space": [[[0, 9], [30, 9], [30, 11], [0, 11]], [[14, 0], [16, 0], [16, 24], [14, 24]]],
+    "entrances": [
+        {"name": "west", "position": [0, 10], "heading_deg": 0},
+        {"name": "south", "position": [15, 0], "heading_deg": 90},
+    ],
+    "destinations": [
+        {"name": "east end", "position": [28.7, 10.2]},
+        {"name": "north end", "position": [15.1, 22.6]},
+        {"name": "near west", "position": [6.3, 9.7]},
+    ],
+}

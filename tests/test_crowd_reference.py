@@ -1,0 +1,72 @@
+"""The compiled kernels and the plain per-pedestrian reference agree draw for draw."""
+
+from __future__ import annotations
+
+import pytest
+
+from guide_env.config import Config
+from guide_env.crowd.kernels import (
+    ARRIVED,
+    EXPLORE,
+    GAVE_UP,
+    ROUTE,
+    STAND,
+    advance,
+    kernel_geometry,
+    kernel_params,
+)
+from guide_env.crowd.population import arrival_state, sample_arrivals
+from guide_env.crowd.reference import ReferenceModel
+
+GUIDE_AT = 25  # [steps] when the kernels and the reference start guiding every third pedestrian
+STAND_STEPS = 40
+
+
+def _compare(
+    spec, geometry, config: Config, seed: int, n: int, n_steps: int
+) -> tuple[int, set[int]]:
+    """Step both models side by side; return how many steps were compared, and the modes seen."""
+    arrivals = sample_arrivals(geometry, config, seed, count=n)
+    state = arrival_state(geometry, arrivals, waiting=False)
+    G, P = kernel_geometry(geometry), kernel_params(config)
+    ref = ReferenceModel(spec, config)
+    peds = [
+        ref.enter(int(arrivals.entrance[i]), int(arrivals.dest[i]), arrivals.key[i])
+        for i in range(n)
+    ]
+    compared = 0
+    seen: set[int] = set()
+    for t in range(n_steps):
+        if t == GUIDE_AT:
+            for i in range(0, n, 3):
+                if state.mode[i] in (EXPLORE, ROUTE):
+                    state.mode[i] = STAND
+                    state.stand[i] = STAND_STEPS
+                    peds[i].mode = STAND
+                    peds[i].stand = STAND_STEPS
+        advance(G, P, state, t, 1)
+        for i, p in enumerate(peds):
+            if p.mode in (ARRIVED, GAVE_UP) and state.mode[i] == p.mode:
+                continue
+            ref.step(p)
+            assert state.mode[i] == p.mode, f"pedestrian {i} step {t}: mode"
+            assert state.x[i] == pytest.approx(p.x, abs=1e-9), f"pedestrian {i} step {t}: x"
+            assert state.y[i] == pytest.approx(p.y, abs=1e-9), f"pedestrian {i} step {t}: y"
+            assert state.sector[i] == p.sector or p.mode != EXPLORE
+            assert state.exit_age[i] == p.exit_age
+            compared += 1
+            seen.add(p.mode)
+    return compared, seen
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_kernels_match_reference_in_rooms(two_rooms, two_rooms_geometry, config, seed):
+    compared, seen = _compare(two_rooms, two_rooms_geometry, config, seed, n=12, n_steps=160)
+    assert compared > 400  # a few hundred steps of walking were compared
+    assert {EXPLORE, ROUTE, STAND, ARRIVED} <= seen
+
+
+def test_kernels_match_reference_in_corridors(crossing, crossing_geometry, config):
+    compared, seen = _compare(crossing, crossing_geometry, config, 7, n=12, n_steps=160)
+    assert compared > 400
+    assert {EXPLORE, ROUTE, STAND, ARRIVED} <= seen
