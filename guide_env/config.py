@@ -49,6 +49,18 @@ class Config:
     isovist_tolerance: float = 0.25  # [m] a cell's tabled isovist radius is used where it varies
     # less than this across the cell; elsewhere (rays grazing a corner) it is cast exactly
     max_cells: int = 2_000_000  # [-] largest grid a map may need at cell_size
+    # --- robot perception (SPEC section 4) ---
+    sigma_pos: float = 0.1  # [m] laser tracking noise per axis, per scan
+    scan_rate: float = 10.0  # [Hz] laser scans, filtered into one tracked position per step
+    detector_window: int = 3  # [-] h: velocity estimates (one per step) per detector output
+    straight_threshold: float = math.radians(15.0)  # [rad] delta: max circular std of "straight"
+    turn_probability_certain: float = 0.1  # [-] eps: P(not straight) of a goal-directed walker
+    direction_concentration: float = 2.0  # [-] beta: von Mises kappa of a walker's direction
+    decision_period: float = 1.5  # [s] between belief updates and robot decisions
+    # --- robot and guidance (SPEC section 3) ---
+    switch_cost: float = 20.0  # [s] C_init,P^R: preparing and approaching; the target walks on
+    guide_cost: float = 20.0  # [s] C_init,J^HR: grounding and explaining; the target stands
+    kappa: float = 0.0  # [-] weight of robot deployed seconds against saved pedestrian seconds
 
     def __post_init__(self) -> None:
         for name in (
@@ -81,6 +93,25 @@ class Config:
                 "config field 'n_directions' must be an integer in [8, 720], "
                 f"got {self.n_directions!r}"
             )
+        if not (isinstance(self.detector_window, int) and self.detector_window >= 2):
+            raise ConfigError(
+                f"config field 'detector_window' must be an integer >= 2, "
+                f"got {self.detector_window!r}"
+            )
+        if not (0.0 < self.turn_probability_certain < 1.0):
+            raise ConfigError(
+                "config field 'turn_probability_certain' must be in (0, 1), "
+                f"got {self.turn_probability_certain!r}"
+            )
+        if not (math.isfinite(self.kappa) and self.kappa >= 0):
+            raise ConfigError(f"config field 'kappa' must be >= 0, got {self.kappa!r}")
+        for name in ("decision_period", "switch_cost", "guide_cost"):
+            ratio = getattr(self, name) / self.dt
+            if abs(ratio - round(ratio)) > 1e-9:
+                raise ConfigError(
+                    f"config field {name!r} ({getattr(self, name)}) must be a whole number of "
+                    f"model steps of dt = {self.dt} s"
+                )
         if self.cell_size > self.body_margin:
             raise ConfigError(
                 f"config field 'cell_size' ({self.cell_size}) must not exceed 'body_margin' "
@@ -122,6 +153,16 @@ class Config:
     def placement_clearance(self) -> float:
         """[m] wall clearance entry points and destinations need to be reachable on the grid."""
         return self.body_margin + self.cell_size
+
+    @property
+    def steps_per_decision(self) -> int:
+        """[-] model steps between two robot decisions."""
+        return round(self.decision_period / self.dt)
+
+    @property
+    def scans_per_step(self) -> int:
+        """[-] laser scans averaged into one tracked position."""
+        return max(1, round(self.scan_rate * self.dt))
 
     def replace(self, **overrides: Any) -> Config:
         """A copy with some fields changed; unknown names raise :class:`ConfigError`."""

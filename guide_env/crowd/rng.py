@@ -23,6 +23,7 @@ _TWO_M53 = 1.0 / 9007199254740992.0
 TAG_PEDESTRIAN = 1  # a pedestrian's walking draws
 TAG_ATTRIBUTES = 2  # its arrival gap, entrance and destination
 TAG_AGENT = 3  # an agent's own forward-model samples
+TAG_TRACKER = 4  # the robot's tracking noise for one pedestrian
 
 
 @nb.njit(cache=True)
