@@ -36,9 +36,7 @@ def test_draws_are_a_pure_function_of_key_counter_and_slot():
 
 
 def test_streams_of_different_items_tags_and_seeds_differ():
-    keys = {
-        int(_key(s, t, i)) for s in range(5) for t in (1, 2, 3) for i in range(50)
-    }
+    keys = {int(_key(s, t, i)) for s in range(5) for t in (1, 2, 3) for i in range(50)}
     assert len(keys) == 5 * 3 * 50
     a = _draws(_key(1, TAG_PEDESTRIAN, 0), 5000)
     b = _draws(_key(1, TAG_AGENT, 0), 5000)

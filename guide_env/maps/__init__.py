@@ -1,16 +1,21 @@
 """Map format: loading, validation, ROS occupancy import and the built-in domains."""
 
+from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_map, builtin_map_path, resolve_map
 from guide_env.maps.loader import load_map, map_from_dict, save_map, validate
 from guide_env.maps.model import Destination, Entrance, MapError, MapSpec, entry_point
 
 __all__ = [
+    "BUILTIN_DOMAINS",
     "Destination",
     "Entrance",
     "MapError",
     "MapSpec",
+    "builtin_map",
+    "builtin_map_path",
     "entry_point",
     "load_map",
     "map_from_dict",
+    "resolve_map",
     "save_map",
     "validate",
 ]
