@@ -1,0 +1,104 @@
+"""The robot's task switching (SPEC section 3): available, switching to a target, guiding it.
+
+The robot's own background task runs while it is AVAILABLE. Initiating guidance costs a switch
+(``switch_cost``: preparing and approaching, the target keeps walking) and then the joint
+grounding and route explanation (``guide_cost``: the target stands still). A switch fails if the
+target leaves (arrives or gives up) before it completes; the robot may also abort it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+from guide_env.config import Config
+
+
+class RobotMode(IntEnum):
+    AVAILABLE = 0
+    SWITCHING = 1
+    GUIDING = 2
+
+
+@dataclass
+class Service:
+    """One attempted task switch and how it ended."""
+
+    target: int  # pedestrian (arrival index)
+    start_step: int  # model step the switch began
+    outcome: str = "switching"  # switching | guiding | completed | failed | aborted
+    guide_step: int = -1  # model step the guidance began
+
+
+@dataclass
+class Robot:
+    """The task-switch state machine, advanced one model step at a time."""
+
+    config: Config
+    mode: RobotMode = RobotMode.AVAILABLE
+    target: int = -1
+    remaining: int = 0  # [steps] left in the current mode
+    undeployed_steps: int = 0
+    deployed_steps: int = 0
+    services: list[Service] = field(default_factory=list)
+
+    @property
+    def switch_steps(self) -> int:
+        return round(self.config.switch_cost / self.config.dt)
+
+    @property
+    def guide_steps(self) -> int:
+        return round(self.config.guide_cost / self.config.dt)
+
+    @property
+    def attempted_switches(self) -> int:
+        return len(self.services)
+
+    def can_initiate(self) -> bool:
+        return self.mode == RobotMode.AVAILABLE
+
+    def initiate(self, target: int, step: int) -> None:
+        """Begin switching to ``target`` (the caller has checked the target is eligible)."""
+        if not self.can_initiate():
+            raise RuntimeError(f"robot is {self.mode.name}, it cannot initiate guidance")
+        self.mode = RobotMode.SWITCHING
+        self.target = target
+        self.remaining = self.switch_steps
+        self.services.append(Service(target=target, start_step=step))
+
+    def abort(self) -> None:
+        if self.mode != RobotMode.SWITCHING:
+            raise RuntimeError(f"robot is {self.mode.name}: only a switch can be aborted")
+        self.services[-1].outcome = "aborted"
+        self._release()
+
+    def tick(self, step: int, target_present: bool) -> str | None:
+        """Account one model step; returns ``"guide"`` when guidance of the target must begin,
+        ``"completed"`` or ``"failed"`` when a service ends, else None."""
+        if self.mode == RobotMode.AVAILABLE:
+            self.undeployed_steps += 1
+            return None
+        self.deployed_steps += 1
+        self.remaining -= 1
+        if self.mode == RobotMode.SWITCHING:
+            if not target_present:
+                self.services[-1].outcome = "failed"
+                self._release()
+                return "failed"
+            if self.remaining <= 0:
+                self.mode = RobotMode.GUIDING
+                self.remaining = self.guide_steps
+                self.services[-1].outcome = "guiding"
+                self.services[-1].guide_step = step
+                return "guide"
+            return None
+        if self.remaining <= 0:
+            self.services[-1].outcome = "completed"
+            self._release()
+            return "completed"
+        return None
+
+    def _release(self) -> None:
+        self.mode = RobotMode.AVAILABLE
+        self.target = -1
+        self.remaining = 0
