@@ -1,3 +1,40 @@
-"""GuideInit: when and whom a service robot should offer wayfinding guidance."""
+"""GuideInit: when and whom a service robot should offer wayfinding guidance.
+
+Importing the package registers the Gymnasium ids ``GuideInit-DomainI-v0``,
+``GuideInit-DomainII-v0``, ``GuideInit-DomainIII-v0`` and ``GuideInit-Custom-v0`` (pass
+``domain="path/to/map.json"``); ``guide_env.parallel_env(...)`` builds the PettingZoo env.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
 
 __version__ = "0.1.0"
+
+ENV_IDS = {
+    "GuideInit-DomainI-v0": "I",
+    "GuideInit-DomainII-v0": "II",
+    "GuideInit-DomainIII-v0": "III",
+    "GuideInit-Custom-v0": None,
+}
+_ENTRY = "guide_env.env:GuidanceInitiationEnv"
+
+
+def register_envs() -> None:
+    """Register every id once (safe to call again)."""
+    for env_id, domain in ENV_IDS.items():
+        if env_id in gym.registry:
+            continue
+        gym.register(id=env_id, entry_point=_ENTRY, kwargs={"domain": domain})
+
+
+def parallel_env(**kwargs: Any) -> Any:
+    """The PettingZoo ParallelEnv (``guide_env.parallel.GuidanceParallelEnv``), imported lazily."""
+    from guide_env.parallel import parallel_env as make
+
+    return make(**kwargs)
+
+
+register_envs()

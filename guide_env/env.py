@@ -1,0 +1,178 @@
+"""The Gymnasium environment: one robot deciding whom to offer guidance to, and when."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from guide_env.config import Config, ConfigError
+from guide_env.encoding import SlotEncoder
+from guide_env.geometry import get_geometry
+from guide_env.maps.builtin import resolve_map
+from guide_env.render import Renderer
+from guide_env.world import GuidanceWorld, RobotView
+
+
+def build_world(domain: str, n_robots: int, **overrides: Any) -> GuidanceWorld:
+    """A world for a built-in domain id or a map file, with config fields overridden."""
+    try:
+        config = Config().replace(**overrides)
+    except TypeError as exc:  # a field given a value of the wrong type
+        raise ConfigError(str(exc)) from exc
+    spec = resolve_map(domain, config)
+    return GuidanceWorld(spec, get_geometry(spec, config), config, n_robots=n_robots)
+
+
+class GuidanceInitiationEnv(gym.Env):
+    """
+    ## Description
+
+    A service robot with a background task (cleaning, say) shares a public building with
+    visitors who search for their destinations by looking around and walking towards open views
+    (an isovist-driven exploration model after Turner & Penn). Every 1.5 s the robot may offer
+    wayfinding guidance to one visitor. Offering costs 20 s of preparing and approaching, during
+    which the visitor walks on, then 20 s of explaining while the visitor stands; after that the
+    visitor walks the shortest path. Guiding someone about to find their goal wastes both their
+    time; waiting to observe a visitor first tells the robot more but leaves less time to save.
+    The robot sees only noisy tracks of the visitors and its belief over each one's destination
+    and certainty, never their true goals.
+
+    ## Action Space
+
+    `Discrete(n_slots + 2)`: `0` keep course; `1 .. n_slots` initiate guidance to the pedestrian in
+    that observation slot; `n_slots + 1` abort the switch under way. An action that is not
+    possible now (robot busy, empty slot, pedestrian already served or gone, nothing to abort)
+    is ignored, reported as `info["invalid_action"]`; `action_masks()` lists the valid ones.
+
+    ## Observation Space
+
+    `Box(-1, 1, (5 + n_slots * (9 + 2G),), float32)` with G the number of destinations: the robot
+    (one-hot mode available/switching/guiding, fraction of the current switch or guidance left,
+    fraction of the episode elapsed), then per slot: present, tracked position scaled to the map's
+    box, velocity / 3 m/s, time in map / 1200 s, served, attempted, is this robot's target, and the
+    belief: P(destination g, certain) for each g, then P(g, uncertain). Empty slots are zeros.
+    A pedestrian keeps its slot while in the map. `env.unwrapped.view()` returns the same
+    information as a typed `RobotView` (for scripted agents).
+
+    ## Rewards
+
+    At each decision: the pedestrian seconds saved by services completed during it (a guided
+    pedestrian's unguided twin's travel time minus its actual one; negative when guidance came
+    too late to help) minus `kappa` times the robot's deployed seconds. `info["reward_terms"]`
+    holds both terms.
+
+    ## Starting State
+
+    No pedestrian in the map; visitors arrive by a Poisson process (`inflow` per second) at
+    uniformly chosen entrances, each with a destination drawn by the map's weights. Every visitor
+    and its walk are fixed by the seed alone, so all policies meet the same visitors.
+
+    ## Episode End
+
+    The episode terminates after `duration` seconds (1000 s: 667 decisions). Services under way
+    then are carried through and their saved time is paid in the last reward. The episode report
+    (saved time, guided, attempted task switches,
+    undeployed time, net value, arrivals, arrived, censored, travel-time statistics) is in the last
+    step's `info["metrics"]` (and at any time in `env.unwrapped.world.metrics()`).
+
+    ## Arguments
+
+    `gym.make("GuideInit-DomainII-v0", render_mode=None, n_slots=24, **config)` where config is
+    any field of `guide_env.config.Config` (e.g. `inflow=0.1`, `kappa=0.5`, `switch_cost=30.0`).
+    `gym.make("GuideInit-Custom-v0", domain="my_map.json")` runs a map file of your own.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
+
+    def __init__(
+        self,
+        domain: str | None = "II",
+        render_mode: str | None = None,
+        n_slots: int = 24,
+        **config: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        if domain is None:
+            raise ConfigError(
+                "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
+                "gym.make('GuideInit-Custom-v0', domain='my_map.json')"
+            )
+        self.domain = domain
+        self.world = build_world(domain, n_robots=1, **config)
+        self.config = self.world.config
+        self.encoder = SlotEncoder(self.world, n_slots)
+        self.observation_space = self.encoder.observation_space
+        self.action_space = self.encoder.action_space
+        self.render_mode = render_mode
+        self._renderer: Renderer | None = None
+        self._started = False
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(0, 2**63 - 1))
+        self.world.reset(episode_seed)
+        self.encoder.reset()
+        self.encoder.assign()
+        self._started = True
+        info = {"episode_seed": episode_seed, "metrics": self.world.metrics()}
+        if self.render_mode == "human":
+            self.render()
+        return self.encoder.encode(self.world.view(0)), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        if self.world.done:
+            raise RuntimeError("the episode has ended: call reset()")
+        outcome = self.world.decide([self.encoder.decode(action)])[0]
+        self.encoder.assign()
+        saved = outcome.saved
+        cost = self.config.kappa * outcome.deployed
+        info = {
+            "invalid_action": outcome.invalid,
+            "invalid_reason": outcome.reason,
+            "reward_terms": {"saved_time": saved, "deployment_cost": -cost},
+        }
+        if self.world.done:
+            info["metrics"] = self.world.metrics()
+        if self.render_mode == "human":
+            self.render()
+        obs = self.encoder.encode(self.world.view(0))
+        return obs, float(saved - cost), bool(self.world.done), False, info
+
+    def action_masks(self) -> np.ndarray:
+        """Valid actions now (MaskablePPO reads this from the environment itself)."""
+        return self.encoder.mask(0)
+
+    def view(self) -> RobotView:
+        """The robot's view: the input of scripted agents, the source of the observation."""
+        return self.world.view(0)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode= to make()")
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.world)
+        frame = self._renderer.frame(self.world.view(0), self.world)
+        if self.render_mode == "rgb_array":
+            return frame
+        self._renderer.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,118 @@
+"""The PettingZoo ParallelEnv: several robots share one building and its visitors.
+
+Each robot is an agent with the Gymnasium environment's observation and action spaces (its own
+mode and target in its observation). Robots act in index order within a decision: if two pick
+the same pedestrian, the lower index gets it and the other's action is invalid (a no-op reported
+in its info). With one robot, the episode is the Gymnasium environment's for the same seed.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from guide_env.encoding import SlotEncoder
+from guide_env.env import build_world
+from guide_env.render import Renderer
+
+
+class GuidanceParallelEnv(ParallelEnv):
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "name": "guide_init_v0",
+        "render_fps": 4,
+    }
+
+    def __init__(
+        self,
+        domain: str = "II",
+        n_robots: int = 2,
+        n_slots: int = 24,
+        render_mode: str | None = None,
+        **config: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        self.world = build_world(domain, n_robots=n_robots, **config)
+        self.config = self.world.config
+        self.encoder = SlotEncoder(self.world, n_slots)
+        self.possible_agents = [f"robot_{i}" for i in range(n_robots)]
+        self.agents: list[str] = []
+        # One space object per agent, returned on every call (PettingZoo's convention).
+        self._observation_spaces = {a: self.encoder.observation_space for a in self.possible_agents}
+        self._action_spaces = {a: self.encoder.action_space for a in self.possible_agents}
+        self.render_mode = render_mode
+        self._renderer: Renderer | None = None
+        self._np_random, _ = seeding.np_random(None)
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        return self._action_spaces[agent]
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        return {
+            a: self.encoder.encode(self.world.view(i)) for i, a in enumerate(self.possible_agents)
+        }
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        if seed is not None:
+            self._np_random, _ = seeding.np_random(seed)
+        episode_seed = int(self._np_random.integers(0, 2**63 - 1))
+        self.world.reset(episode_seed)
+        self.encoder.reset()
+        self.encoder.assign()
+        self.agents = list(self.possible_agents)
+        infos = {a: {"episode_seed": episode_seed} for a in self.agents}
+        return self._observations(), infos
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if not self.agents:
+            raise RuntimeError("the episode has ended: call reset()")
+        decoded = [self.encoder.decode(actions.get(a, 0)) for a in self.possible_agents]
+        outcomes = self.world.decide(decoded)
+        self.encoder.assign()
+        done = self.world.done
+        obs = self._observations()
+        rewards, infos = {}, {}
+        for agent, out in zip(self.possible_agents, outcomes, strict=True):
+            cost = self.config.kappa * out.deployed
+            rewards[agent] = float(out.saved - cost)
+            infos[agent] = {
+                "invalid_action": out.invalid,
+                "invalid_reason": out.reason,
+                "reward_terms": {"saved_time": out.saved, "deployment_cost": -cost},
+                "action_mask": self.encoder.mask(self.possible_agents.index(agent)),
+            }
+            if done:
+                infos[agent]["metrics"] = self.world.metrics()
+        terminations = {a: done for a in self.possible_agents}
+        truncations = {a: False for a in self.possible_agents}
+        if done:
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    def action_mask(self, agent: str) -> np.ndarray:
+        return self.encoder.mask(self.possible_agents.index(agent))
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.world)
+        return self._renderer.frame(self.world.view(0), self.world)
+
+    def close(self) -> None:
+        self._renderer = None
+
+
+def parallel_env(**kwargs: Any) -> GuidanceParallelEnv:
+    """PettingZoo convention: ``guide_env.parallel_env(domain="II", n_robots=2, ...)``."""
+    return GuidanceParallelEnv(**kwargs)

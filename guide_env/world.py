@@ -1,0 +1,286 @@
+"""One episode of the guidance world: the crowd, the robots' task switching and perception.
+
+Kept apart from the Gymnasium and PettingZoo classes (which only encode and decode), so both run
+exactly the same world. Time advances one *decision* at a time (``decision_period``, three model
+steps); every robot acts at each decision, in index order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from guide_env.config import Config
+from guide_env.crowd.kernels import (
+    ARRIVED,
+    GAVE_UP,
+    STAND,
+    WAITING,
+    empty_state,
+    kernel_geometry,
+    kernel_params,
+    run_to_exit,
+)
+from guide_env.crowd.population import Crowd, unguided_travel_times
+from guide_env.geometry import Geometry
+from guide_env.maps.model import MapSpec
+from guide_env.perception import Perception
+from guide_env.robot import Robot, RobotMode
+
+KEEP, INITIATE, ABORT = "keep", "initiate", "abort"
+
+
+@dataclass(frozen=True)
+class Action:
+    """What a robot does at a decision: keep course, initiate guidance to a pedestrian, or abort."""
+
+    kind: str = KEEP
+    target: int = -1  # pedestrian id (arrival index) for INITIATE
+
+    @staticmethod
+    def keep() -> Action:
+        return Action(KEEP)
+
+    @staticmethod
+    def initiate(pedestrian: int) -> Action:
+        return Action(INITIATE, int(pedestrian))
+
+    @staticmethod
+    def abort() -> Action:
+        return Action(ABORT)
+
+
+@dataclass(frozen=True)
+class PedestriansView:
+    """What the robot perceives of the pedestrians in the map: one row each, in id order."""
+
+    ids: np.ndarray  # (m,) int64 arrival index: stable while in the map
+    position: np.ndarray  # (m, 2) [m] tracked, filtered
+    velocity: np.ndarray  # (m, 2) [m/s] estimated from the track
+    time_in_map: np.ndarray  # (m,) [s]
+    belief: np.ndarray  # (m, 2G) P(destination g, certain) for g < G, then P(g, uncertain)
+    p_uncertain: np.ndarray  # (m,)
+    served: np.ndarray  # (m,) bool: already guided (by any robot)
+    attempted: np.ndarray  # (m,) bool: some robot has switched towards them
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+
+@dataclass(frozen=True)
+class RobotView:
+    """Everything an agent may know at a decision (SPEC section 5): no hidden pedestrian state."""
+
+    time: float  # [s] since the episode began
+    robot: int  # index of the robot this view is for
+    mode: RobotMode
+    target: int  # pedestrian id being switched to or guided, or -1
+    remaining: float  # [s] left in the current switch or guidance
+    pedestrians: PedestriansView
+
+
+@dataclass
+class Outcome:
+    """How a decision went for one robot."""
+
+    invalid: bool = False  # the action was not possible here and was ignored
+    reason: str = ""
+    saved: float = 0.0  # [s] pedestrian time saved by services completed in this decision
+    deployed: float = 0.0  # [s] robot time spent switching or guiding in this decision
+    completed: int = 0
+    failed: int = 0
+
+
+class GuidanceWorld:
+    """The simulation behind both environments. Call :meth:`reset` before :meth:`decide`."""
+
+    def __init__(
+        self, spec: MapSpec, geometry: Geometry, config: Config, n_robots: int = 1
+    ) -> None:
+        if n_robots < 1:
+            raise ValueError(f"n_robots must be at least 1, got {n_robots}")
+        self.spec = spec
+        self.geometry = geometry
+        self.config = config
+        self.n_robots = n_robots
+        self.n_decisions = int(np.ceil(config.duration / config.decision_period - 1e-9))
+        self._g = kernel_geometry(geometry)
+        self._p = kernel_params(config)
+
+    # --- episode lifecycle ---
+    def reset(self, seed: int) -> None:
+        cfg = self.config
+        self.seed = int(seed)
+        self.crowd = Crowd(self.geometry, cfg, self.seed)
+        n = len(self.crowd.arrivals)
+        self.twin_time, self.twin_censored = unguided_travel_times(
+            self.geometry, cfg, self.crowd.arrivals
+        )
+        self.actual_time = self.twin_time.copy()
+        self.actual_censored = self.twin_censored.copy()
+        self.perception = Perception(self.geometry, cfg, self.seed, n)
+        self.robots = [Robot(cfg) for _ in range(self.n_robots)]
+        self.served = np.zeros(n, dtype=bool)
+        self.attempted = np.zeros(n, dtype=bool)
+        self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
+        self.decision = 0
+        self._drained = False
+
+    @property
+    def time(self) -> float:
+        return self.crowd.time
+
+    @property
+    def done(self) -> bool:
+        return self.decision >= self.n_decisions
+
+    def present(self) -> np.ndarray:
+        """Mask of pedestrians in the map now."""
+        s = self.crowd.state
+        return (s.mode != WAITING) & (s.mode != ARRIVED) & (s.mode != GAVE_UP)
+
+    def eligible(self, pedestrian: int) -> str:
+        """Why ``pedestrian`` cannot be a target now, or "" if it can."""
+        n = len(self.served)
+        if not 0 <= pedestrian < n or not self.present()[pedestrian]:
+            return f"pedestrian {pedestrian} is not in the map"
+        if self.served[pedestrian]:
+            return f"pedestrian {pedestrian} was already guided"
+        if any(r.target == pedestrian for r in self.robots):
+            return f"pedestrian {pedestrian} is already another robot's target"
+        return ""
+
+    def decide(self, actions: list[Action]) -> list[Outcome]:
+        """Apply one action per robot (in index order), then advance one decision period."""
+        if self.done:
+            raise RuntimeError("the episode is over: call reset()")
+        if len(actions) != self.n_robots:
+            raise ValueError(f"expected {self.n_robots} actions, got {len(actions)}")
+        outcomes = [self._apply(r, a) for r, a in enumerate(actions)]
+        for _ in range(self.config.steps_per_decision):
+            self._model_step(outcomes)
+        self.perception.update(self.present())
+        self.decision += 1
+        if self.done:
+            self._drain(outcomes)
+        return outcomes
+
+    # --- internals ---
+    def _apply(self, r: int, action: Action) -> Outcome:
+        robot = self.robots[r]
+        if action.kind == KEEP:
+            return Outcome()
+        if action.kind == ABORT:
+            if robot.mode != RobotMode.SWITCHING:
+                return Outcome(invalid=True, reason=f"robot {r} has no switch to abort")
+            robot.abort()
+            return Outcome()
+        if action.kind != INITIATE:
+            return Outcome(invalid=True, reason=f"unknown action kind {action.kind!r}")
+        if not robot.can_initiate():
+            return Outcome(invalid=True, reason=f"robot {r} is {robot.mode.name}")
+        why = self.eligible(action.target)
+        if why:
+            return Outcome(invalid=True, reason=why)
+        robot.initiate(action.target, self.crowd.step_index)
+        self.attempted[action.target] = True
+        return Outcome()
+
+    def _model_step(self, outcomes: list[Outcome], observe: bool = True) -> None:
+        crowd = self.crowd
+        crowd.advance(1)
+        present = self.present()
+        if observe:
+            self.perception.observe(crowd.step_index, crowd.state.x, crowd.state.y, present)
+        for robot, out in zip(self.robots, outcomes, strict=True):
+            target = robot.target
+            busy = robot.mode != RobotMode.AVAILABLE
+            event = robot.tick(crowd.step_index, target >= 0 and bool(present[target]))
+            if busy:
+                out.deployed += self.config.dt
+            if event == "guide":
+                crowd.state.mode[target] = STAND
+                crowd.state.stand[target] = robot.guide_steps
+            elif event == "completed":
+                self._complete(target, out)
+            elif event == "failed":
+                out.failed += 1
+
+    def _complete(self, pedestrian: int, out: Outcome) -> None:
+        """The target now knows its route: its travel time is that of its remaining walk."""
+        self.served[pedestrian] = True
+        s = self.crowd.state
+        walker = empty_state(1)
+        for src, dst in zip(s, walker, strict=True):
+            dst[0] = src[pedestrian]
+        run_to_exit(self._g, self._p, walker)
+        self.actual_time[pedestrian] = walker.exit_age[0] * self.config.dt
+        self.actual_censored[pedestrian] = walker.mode[0] == GAVE_UP
+        saved = self.twin_time[pedestrian] - self.actual_time[pedestrian]
+        self.saved[pedestrian] = saved
+        out.saved += saved
+        out.completed += 1
+
+    def _drain(self, outcomes: list[Outcome]) -> None:
+        """Services under way when the episode ends are carried through and accounted in full."""
+        while any(r.mode != RobotMode.AVAILABLE for r in self.robots):
+            before = [r.undeployed_steps for r in self.robots]
+            self._model_step(outcomes, observe=False)
+            for r, b in zip(self.robots, before, strict=True):
+                r.undeployed_steps = b  # the robot's own time after the episode is not counted
+        self._drained = True
+
+    # --- what agents and reports see ---
+    def view(self, robot: int = 0) -> RobotView:
+        present = np.flatnonzero(self.present())
+        p = self.perception
+        s = self.crowd.state
+        r = self.robots[robot]
+        peds = PedestriansView(
+            ids=present.astype(np.int64),
+            position=p.tracked_positions[present].copy(),
+            velocity=p.velocities[present].copy(),
+            time_in_map=s.age[present] * self.config.dt,
+            belief=p.beliefs[present].copy(),
+            p_uncertain=p.p_uncertain()[present],
+            served=self.served[present].copy(),
+            attempted=self.attempted[present].copy(),
+        )
+        return RobotView(
+            time=self.time,
+            robot=robot,
+            mode=r.mode,
+            target=r.target,
+            remaining=r.remaining * self.config.dt,
+            pedestrians=peds,
+        )
+
+    def metrics(self) -> dict[str, float]:
+        """The episode's report (SPEC section 6), for robots together; final once done."""
+        cfg = self.config
+        entered = self.crowd.state.mode != WAITING
+        if self.done:
+            entered = np.ones_like(entered)
+        guided = self.served & entered
+        deployed = sum(r.deployed_steps for r in self.robots) * cfg.dt
+        saved = float(self.saved[guided].sum())
+        twin, actual = self.twin_time[entered], self.actual_time[entered]
+        return {
+            "saved_time": saved,
+            "guided": int(guided.sum()),
+            "attempted_switches": sum(r.attempted_switches for r in self.robots),
+            "failed_switches": sum(
+                sum(s.outcome == "failed" for s in r.services) for r in self.robots
+            ),
+            "undeployed_time": sum(r.undeployed_steps for r in self.robots) * cfg.dt,
+            "deployed_time": deployed,
+            "net_value": saved - cfg.kappa * deployed,
+            "arrivals": int(entered.sum()),
+            "arrived": int((entered & ~self.actual_censored).sum()),
+            "censored": int((entered & self.actual_censored).sum()),
+            "unguided_mean": float(twin.mean()) if twin.size else 0.0,
+            "unguided_std": float(twin.std()) if twin.size else 0.0,
+            "actual_mean": float(actual.mean()) if actual.size else 0.0,
+            "actual_std": float(actual.std()) if actual.size else 0.0,
+        }

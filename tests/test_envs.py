@@ -1,0 +1,265 @@
+"""Every registered environment against the peers' checkers and our own promises."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.registration import EnvSpec
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import guide_env
+from guide_env.config import ConfigError
+from guide_env.crowd.kernels import ARRIVED, EXPLORE, ROUTE
+from guide_env.crowd.population import unguided_travel_times
+
+BUILTIN_IDS = [i for i, d in guide_env.ENV_IDS.items() if d is not None]
+SHORT = {"duration": 90.0, "inflow": 0.1}  # short episodes keep the suite fast
+
+# Warnings the checkers may raise that do not apply here, each with its reason.
+ALLOWED_WARNINGS = (
+    # Our episodes end by themselves at `duration`; no TimeLimit wrapper is needed.
+    "max_episode_steps",
+)
+
+
+def _random_valid(env, rng):
+    mask = env.unwrapped.action_masks() if hasattr(env, "unwrapped") else env.action_masks()
+    return int(rng.choice(np.flatnonzero(mask)))
+
+
+def _eager(env):
+    """Initiate to the first pedestrian that can be served, never abort."""
+    mask = env.action_masks()
+    choices = np.flatnonzero(mask[1:-1])
+    return int(choices[0] + 1) if choices.size else 0
+
+
+def _rollout(env, seed, n_steps, policy_seed=0):
+    rng = np.random.default_rng(policy_seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for _ in range(n_steps):
+        obs, reward, term, trunc, _ = env.step(_random_valid(env, rng))
+        out.extend([obs, np.array([reward])])
+        if term or trunc:
+            break
+    return out
+
+
+def _unexpected(records):
+    return [
+        str(w.message)
+        for w in records
+        if not any(allowed in str(w.message) for allowed in ALLOWED_WARNINGS)
+    ]
+
+
+@pytest.mark.parametrize("env_id", BUILTIN_IDS)
+def test_gymnasium_check_env(env_id):
+    env = gym.make(env_id, **SHORT)
+    with warnings.catch_warnings(record=True) as records:
+        warnings.simplefilter("always")
+        gym_check_env(env.unwrapped, skip_render_check=False)
+    assert _unexpected(records) == []
+
+
+@pytest.mark.parametrize("env_id", BUILTIN_IDS)
+def test_stable_baselines3_check_env(env_id):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id, **SHORT)
+    with warnings.catch_warnings(record=True) as records:
+        warnings.simplefilter("always")
+        sb3_checker.check_env(env.unwrapped, warn=True)
+    assert _unexpected(records) == []
+
+
+@pytest.mark.parametrize("env_id", BUILTIN_IDS)
+def test_same_seed_same_episode(env_id):
+    a = _rollout(gym.make(env_id, **SHORT), seed=5, n_steps=80)
+    b = _rollout(gym.make(env_id, **SHORT), seed=5, n_steps=80)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    c = _rollout(gym.make(env_id, **SHORT), seed=6, n_steps=80)
+    assert any(not np.array_equal(x, y) for x, y in zip(a, c, strict=False))
+
+
+@pytest.mark.parametrize("mode", ["rgb_array", "human"])
+def test_render_modes(mode, monkeypatch):
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    env = gym.make("GuideInit-DomainIII-v0", render_mode=mode, **SHORT)
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(0)
+    frame = env.render()
+    if mode == "rgb_array":
+        assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+        assert frame.shape[0] > 50 and frame.shape[1] > 50
+        assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3  # walls, floor, goals, people
+    else:
+        assert frame is None
+    env.close()
+
+
+def test_pickling_keeps_the_episode():
+    env = gym.make("GuideInit-DomainII-v0", **SHORT)
+    env.reset(seed=3)
+    for _ in range(10):
+        env.step(0)
+    twin = pickle.loads(pickle.dumps(env))
+    rng_a, rng_b = np.random.default_rng(1), np.random.default_rng(1)
+    for _ in range(30):
+        oa, ra, *_ = env.step(_random_valid(env, rng_a))
+        ob, rb, *_ = twin.step(_random_valid(twin, rng_b))
+        np.testing.assert_array_equal(oa, ob)
+        assert ra == rb
+
+
+def test_spec_json_round_trip():
+    env = gym.make("GuideInit-DomainI-v0", inflow=0.1)
+    spec = EnvSpec.from_json(env.spec.to_json())
+    again = gym.make(spec)
+    assert again.unwrapped.config.inflow == 0.1
+
+
+def test_config_overrides_and_clear_errors(tmp_path):
+    env = gym.make("GuideInit-DomainII-v0", inflow=0.025, kappa=0.5, switch_cost=30.0)
+    cfg = env.unwrapped.config
+    assert (cfg.inflow, cfg.kappa, cfg.switch_cost) == (0.025, 0.5, 30.0)
+    with pytest.raises(ConfigError, match="inflow"):
+        gym.make("GuideInit-DomainII-v0", inflow=-1.0)
+    with pytest.raises(ConfigError, match="unknown config field"):
+        gym.make("GuideInit-DomainII-v0", inflw=0.1)
+    with pytest.raises(ConfigError, match="no map given"):
+        gym.make("GuideInit-Custom-v0")
+    with pytest.raises(ValueError, match="neither a built-in domain"):
+        gym.make("GuideInit-Custom-v0", domain=str(tmp_path / "missing.json"))
+
+
+def test_custom_map_file(tmp_path, two_rooms):
+    from guide_env.maps import save_map
+
+    path = tmp_path / "rooms.json"
+    save_map(two_rooms, path)
+    env = gym.make("GuideInit-Custom-v0", domain=str(path), **SHORT)
+    env.reset(seed=0)
+    assert env.unwrapped.world.geometry.n_destinations == 3
+
+
+def test_fresh_subprocess_vector_envs_match_a_sync_one():
+    kwargs = dict(SHORT)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("GuideInit-DomainII-v0", **kwargs)] * 2)
+    fns = [lambda: gym.make("guide_env:GuideInit-DomainII-v0", **kwargs)] * 2
+    asyn = gym.vector.AsyncVectorEnv(fns, context="spawn")
+    try:
+        so, _ = sync.reset(seed=[1, 2])
+        ao, _ = asyn.reset(seed=[1, 2])
+        np.testing.assert_array_equal(so, ao)
+        for _ in range(20):
+            s = sync.step(np.zeros(2, dtype=np.int64))
+            a = asyn.step(np.zeros(2, dtype=np.int64))
+            np.testing.assert_array_equal(s[0], a[0])
+            np.testing.assert_array_equal(s[1], a[1])
+    finally:
+        asyn.close()
+        sync.close()
+
+
+def test_sb3_subproc_vec_env_matches_dummy():
+    vec = pytest.importorskip("stable_baselines3.common.vec_env")
+
+    def make():
+        return gym.make("guide_env:GuideInit-DomainI-v0", **SHORT)
+
+    dummy = vec.DummyVecEnv([make, make])
+    sub = vec.SubprocVecEnv([make, make], start_method="spawn")
+    try:
+        dummy.seed(4)
+        sub.seed(4)
+        np.testing.assert_array_equal(dummy.reset(), sub.reset())
+        for _ in range(20):
+            d = dummy.step(np.zeros(2, dtype=np.int64))
+            s = sub.step(np.zeros(2, dtype=np.int64))
+            np.testing.assert_array_equal(d[0], s[0])
+            np.testing.assert_array_equal(d[1], s[1])
+    finally:
+        sub.close()
+
+
+def test_observation_ignores_hidden_state():
+    """Shuffling destinations and route knowledge behind identical tracks changes nothing seen."""
+    env = gym.make("GuideInit-DomainIII-v0", **SHORT).unwrapped
+    env.reset(seed=8)
+    while np.count_nonzero(env.world.present()) < 3:
+        env.step(0)
+    other = copy.deepcopy(env)
+    s = other.world.crowd.state
+    present = np.flatnonzero(other.world.present())
+    s.dest[present] = np.roll(s.dest[present], 1)
+    s.dest[present] = (s.dest[present] + 1) % other.world.geometry.n_destinations
+    s.mode[present] = np.where(s.mode[present] == EXPLORE, ROUTE, EXPLORE)
+    np.testing.assert_array_equal(
+        env.encoder.encode(env.view()), other.encoder.encode(other.view())
+    )
+    env.world.perception.update(env.world.present())
+    other.world.perception.update(other.world.present())
+    np.testing.assert_array_equal(env.view().pedestrians.belief, other.view().pedestrians.belief)
+    np.testing.assert_array_equal(env.action_masks(), other.action_masks())
+
+
+@pytest.mark.parametrize("domain", ["I", "II", "III"])
+@pytest.mark.parametrize("inflow", [0.025, 0.05, 0.1])
+def test_random_valid_agent_runs_full_episodes(domain, inflow):
+    env = gym.make(f"GuideInit-Domain{domain}-v0", inflow=inflow)
+    rng = np.random.default_rng(0)
+    env.reset(seed=1)
+    steps, done, info = 0, False, {}
+    while not done:
+        _, reward, done, trunc, info = env.step(_random_valid(env, rng))
+        assert isinstance(reward, float) and not trunc
+        assert not info["invalid_action"]
+        steps += 1
+    m = info["metrics"]
+    assert steps == env.unwrapped.world.n_decisions == 667
+    assert m["arrivals"] == m["arrived"] + m["censored"]
+    assert m["attempted_switches"] > 0 and m["attempted_switches"] >= m["guided"]
+    assert 0 <= m["undeployed_time"] <= 1000.5
+
+
+def test_saved_time_is_twin_minus_actual():
+    env = gym.make("GuideInit-DomainIII-v0").unwrapped
+    env.reset(seed=2)
+    done = False
+    while not done:
+        *_, done, _, info = env.step(_eager(env))
+    world = env.world
+    # Let every pedestrian finish, then read actual travel times off the crowd itself.
+    while np.any(world.present()):
+        world.crowd.advance(10)
+    guided = np.flatnonzero(world.served)
+    assert guided.size > 3
+    twin, _ = unguided_travel_times(world.geometry, world.config, world.crowd.arrivals)
+    s = world.crowd.state
+    assert np.all(s.mode[guided] == ARRIVED)
+    actual = s.exit_age[guided] * world.config.dt
+    np.testing.assert_allclose(world.saved[guided], twin[guided] - actual)
+    assert info["metrics"]["saved_time"] == pytest.approx(float((twin[guided] - actual).sum()))
+    unguided = np.setdiff1d(np.flatnonzero(s.exit_age >= 0), guided)
+    np.testing.assert_array_equal(s.exit_age[unguided] * world.config.dt, twin[unguided])
+
+
+def test_invalid_actions_are_reported_noops():
+    env = gym.make("GuideInit-DomainII-v0", **SHORT).unwrapped
+    env.reset(seed=0)
+    n_slots = env.encoder.n_slots
+    _, _, _, _, info = env.step(n_slots + 1)  # abort with nothing to abort
+    assert info["invalid_action"] and "abort" in info["invalid_reason"]
+    _, _, _, _, info = env.step(n_slots)  # initiate to an empty slot
+    assert info["invalid_action"]
+    with pytest.raises(ValueError, match="outside Discrete"):
+        env.step(n_slots + 2)

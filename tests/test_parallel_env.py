@@ -1,0 +1,59 @@
+"""The PettingZoo ParallelEnv: API conformance, robot conflicts, and equality with Gymnasium."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+import guide_env
+
+SHORT = {"duration": 60.0, "inflow": 0.1}
+
+
+@pytest.mark.parametrize("n_robots", [1, 2])
+def test_parallel_api(n_robots):
+    env = guide_env.parallel_env(domain="II", n_robots=n_robots, **SHORT)
+    parallel_api_test(env, num_cycles=100)
+
+
+def test_spaces_are_the_same_object_each_call():
+    env = guide_env.parallel_env(domain="I", n_robots=2, **SHORT)
+    assert env.observation_space("robot_0") is env.observation_space("robot_0")
+    assert env.action_space("robot_1") is env.action_space("robot_1")
+
+
+def test_one_robot_is_the_gymnasium_env():
+    par = guide_env.parallel_env(domain="III", n_robots=1, duration=200.0, inflow=0.1)
+    gym_env = gym.make("GuideInit-DomainIII-v0", duration=200.0, inflow=0.1).unwrapped
+    obs_p, _ = par.reset(seed=12)
+    obs_g, _ = gym_env.reset(seed=12)
+    np.testing.assert_array_equal(obs_p["robot_0"], obs_g)
+    rng = np.random.default_rng(0)
+    done = False
+    while not done:
+        mask = gym_env.action_masks()
+        a = int(rng.choice(np.flatnonzero(mask)))
+        np.testing.assert_array_equal(par.action_mask("robot_0"), mask)
+        obs_p, rew_p, term_p, _, _ = par.step({"robot_0": a})
+        obs_g, rew_g, done, _, _ = gym_env.step(a)
+        np.testing.assert_array_equal(obs_p["robot_0"], obs_g)
+        assert rew_p["robot_0"] == rew_g and term_p["robot_0"] == done
+
+
+def test_two_robots_never_serve_the_same_pedestrian():
+    env = guide_env.parallel_env(domain="II", n_robots=2, duration=300.0, inflow=0.1)
+    env.reset(seed=3)
+    conflicts = 0
+    while env.agents:
+        m0 = env.action_mask("robot_0")
+        choices = np.flatnonzero(m0[1:-1])
+        a = int(choices[0] + 1) if choices.size else 0
+        _, _, _, _, infos = env.step({"robot_0": a, "robot_1": a})
+        if a and infos["robot_1"]["invalid_action"]:
+            conflicts += 1
+            assert "another robot" in infos["robot_1"]["invalid_reason"]
+        targets = [r.target for r in env.world.robots if r.target >= 0]
+        assert len(targets) == len(set(targets))
+    assert conflicts > 0
