@@ -54,8 +54,10 @@ class Config:
     scan_rate: float = 10.0  # [Hz] laser scans, filtered into one tracked position per step
     detector_window: int = 3  # [-] h: velocity estimates (one per step) per detector output
     straight_threshold: float = math.radians(15.0)  # [rad] delta: max circular std of "straight"
-    turn_probability_certain: float = 0.1  # [-] eps: P(not straight) of a goal-directed walker
-    direction_concentration: float = 2.0  # [-] beta: von Mises kappa of a walker's direction
+    turn_probability_certain: float = 0.05  # [-] eps: P(not straight) of a goal-directed walker
+    # (calibrated, SPEC section 4: tracked route walkers turn in 0.1-4% of windows)
+    direction_concentration: float = 32.0  # [-] beta: von Mises kappa of a walker's direction
+    # (calibrated, SPEC section 4: about 10 degrees of spread; tracked error is 2-5 degrees rms)
     decision_period: float = 1.5  # [s] between belief updates and robot decisions
     # --- robot and guidance (SPEC section 3) ---
     switch_cost: float = 20.0  # [s] C_init,P^R: preparing and approaching; the target walks on

@@ -1,0 +1,50 @@
+"""Robot perception (SPEC section 4): laser tracker, state detector and belief over
+(destination, certainty), compiled and batched so planners can run them on sampled futures."""
+
+from guide_env.perception.belief import (
+    BeliefParams,
+    BeliefTables,
+    belief_params,
+    belief_tables,
+    destination_marginal,
+    observe_row,
+    p_uncertain,
+    transition_row,
+    uniform_belief,
+    update_beliefs,
+    update_row,
+)
+from guide_env.perception.detector import (
+    STANDING,
+    STRAIGHT,
+    TURNING,
+    detect,
+    detect_batch,
+    detect_window,
+)
+from guide_env.perception.perception import Perception
+from guide_env.perception.tracking import track_step, tracked_position, tracker_keys
+
+__all__ = [
+    "STANDING",
+    "STRAIGHT",
+    "TURNING",
+    "BeliefParams",
+    "BeliefTables",
+    "Perception",
+    "belief_params",
+    "belief_tables",
+    "destination_marginal",
+    "detect",
+    "detect_batch",
+    "detect_window",
+    "observe_row",
+    "p_uncertain",
+    "track_step",
+    "tracked_position",
+    "tracker_keys",
+    "transition_row",
+    "uniform_belief",
+    "update_beliefs",
+    "update_row",
+]

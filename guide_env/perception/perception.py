@@ -1,0 +1,192 @@
+"""The robot's perception of one episode's crowd: tracks, detector windows and beliefs per row.
+
+Rows are aligned with a :class:`~guide_env.crowd.population.Crowd`'s state rows (row ``i`` is the
+``i``-th arrival). Perception sees positions and presence only, never destinations, modes or
+random streams: :meth:`Perception.observe` takes the true positions of the pedestrians in the map
+and adds the tracker's noise, :meth:`Perception.update` runs the detector and belief update.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from guide_env.config import Config
+from guide_env.geometry.tables import Geometry
+from guide_env.perception.belief import (
+    BeliefParams,
+    BeliefTables,
+    belief_params,
+    belief_tables,
+    p_uncertain,
+    uniform_belief,
+    update_row,
+)
+from guide_env.perception.tracking import tracked_position, tracker_keys
+
+
+@nb.njit(cache=True)
+def _observe(
+    step: int,
+    x: np.ndarray,
+    y: np.ndarray,
+    present: np.ndarray,
+    was_present: np.ndarray,
+    keys: np.ndarray,
+    window: np.ndarray,
+    count: np.ndarray,
+    used: np.ndarray,
+    velocity: np.ndarray,
+    belief: np.ndarray,
+    sigma: float,
+    n_scans: int,
+    dt: float,
+) -> None:
+    h = window.shape[1] - 1
+    prior = 1.0 / belief.shape[1]
+    for i in range(x.shape[0]):
+        if not present[i]:
+            was_present[i] = False
+            continue
+        px, py = tracked_position(keys[i], step, x[i], y[i], sigma, n_scans)
+        if not was_present[i]:  # a new entrant: fresh track, even prior
+            count[i] = 0
+            used[i] = 0
+            velocity[i, 0] = 0.0
+            velocity[i, 1] = 0.0
+            belief[i, :] = prior
+        else:
+            velocity[i, 0] = (px - window[i, h, 0]) / dt
+            velocity[i, 1] = (py - window[i, h, 1]) / dt
+        for k in range(h):
+            window[i, k, 0] = window[i, k + 1, 0]
+            window[i, k, 1] = window[i, k + 1, 1]
+        window[i, h, 0] = px
+        window[i, h, 1] = py
+        count[i] += 1
+        was_present[i] = True
+
+
+@nb.njit(cache=True)
+def _update(
+    T: BeliefTables,
+    P: BeliefParams,
+    present: np.ndarray,
+    window: np.ndarray,
+    count: np.ndarray,
+    used: np.ndarray,
+    belief: np.ndarray,
+) -> None:
+    h = window.shape[1] - 1
+    for i in range(belief.shape[0]):
+        # A full window of h velocity estimates, not already used.
+        if present[i] and count[i] > h and used[i] != count[i]:
+            update_row(T, P, belief, i, window)
+            used[i] = count[i]
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+class Perception:
+    """Tracker, detector windows and belief ``b^R`` of ``n`` pedestrian rows.
+
+    Call :meth:`observe` after every model step and :meth:`update` at every decision (every
+    ``steps_per_decision`` steps). A row that is not present keeps its last values; a row that
+    becomes present starts a fresh track and the even prior. A row gets its first belief update
+    once its track holds ``h`` velocity estimates (``h + 1`` tracked positions). Until then its
+    velocity reads zero; rows never present read position and velocity zero.
+    """
+
+    def __init__(self, geometry: Geometry, config: Config, seed: int, n: int) -> None:
+        self.geometry = geometry
+        self.config = config
+        self.n = n
+        self.n_destinations = geometry.n_destinations
+        h = config.detector_window
+        self._tables = belief_tables(geometry)
+        self._params = belief_params(config)
+        self._keys = tracker_keys(seed, n)
+        self._window = np.zeros((n, h + 1, 2))
+        self._count = np.zeros(n, np.int64)
+        self._used = np.zeros(n, np.int64)
+        self._velocity = np.zeros((n, 2))
+        self._present = np.zeros(n, np.bool_)
+        self._belief = uniform_belief(n, self.n_destinations)
+        self._last_step: int | None = None
+
+    def observe(
+        self, step_index: int, x: np.ndarray, y: np.ndarray, present_mask: np.ndarray
+    ) -> None:
+        """Track the present rows at model step ``step_index`` from their true positions [m]."""
+        if self._last_step is not None and step_index <= self._last_step:
+            raise ValueError(
+                f"observe() steps must increase: got {step_index} after {self._last_step}"
+            )
+        self._last_step = int(step_index)
+        _observe(
+            int(step_index),
+            np.ascontiguousarray(x, dtype=np.float64),
+            np.ascontiguousarray(y, dtype=np.float64),
+            self._mask(present_mask),
+            self._present,
+            self._keys,
+            self._window,
+            self._count,
+            self._used,
+            self._velocity,
+            self._belief,
+            float(self.config.sigma_pos),
+            int(self.config.scans_per_step),
+            float(self.config.dt),
+        )
+
+    def update(self, present_mask: np.ndarray) -> None:
+        """Run the detector on each present row's last window and update its belief."""
+        _update(
+            self._tables,
+            self._params,
+            self._mask(present_mask),
+            self._window,
+            self._count,
+            self._used,
+            self._belief,
+        )
+
+    def _mask(self, present_mask: np.ndarray) -> np.ndarray:
+        mask = np.ascontiguousarray(present_mask, dtype=np.bool_)
+        if mask.shape != (self.n,):
+            raise ValueError(f"present_mask must have shape ({self.n},), got {mask.shape}")
+        return mask
+
+    @property
+    def tracked_positions(self) -> np.ndarray:
+        """(n, 2) [m] latest tracked position of each row (read-only)."""
+        return _readonly(self._window[:, -1, :])
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(n, 2) [m/s] latest velocity estimate of each row (read-only)."""
+        return _readonly(self._velocity)
+
+    @property
+    def beliefs(self) -> np.ndarray:
+        """(n, 2G) belief rows: ``[:, :G]`` (g, certain), ``[:, G:]`` (g, uncertain) (read-only)."""
+        return _readonly(self._belief)
+
+    @property
+    def window(self) -> np.ndarray:
+        """(n, h + 1, 2) [m] each row's last h + 1 tracked positions, oldest first (read-only)."""
+        return _readonly(self._window)
+
+    @property
+    def track_length(self) -> np.ndarray:
+        """(n,) tracked positions since each row's track started (read-only)."""
+        return _readonly(self._count)
+
+    def p_uncertain(self) -> np.ndarray:
+        """(n,) P(uncertain) of each row."""
+        return p_uncertain(self._belief)

@@ -1,0 +1,85 @@
+"""The robot's laser tracker (SPEC section 4): noisy, filtered positions and 2 Hz velocities.
+
+Reading of the paper's "filtered at 10 Hz, velocity at 2 Hz": during each model step (``dt`` =
+0.5 s) the laser sees the pedestrian ``scans_per_step`` times (5 at 10 Hz), each scan with
+N(0, sigma_pos) noise per axis, and the filter averages the step's scans into one tracked position
+per step. The model has no positions between steps, so every scan of a step measures the position
+the pedestrian holds at the end of that step. The tracked noise is then N(0, sigma_pos / sqrt(5))
+per axis, independent from step to step. The velocity estimate (one per step, 2 Hz) is the
+difference of consecutive tracked positions over ``dt``.
+
+The noise of pedestrian ``i`` at model step ``t`` is a pure function of (its tracker key, t): a
+counter-based uniform pair per scan through Box-Muller. So one seed gives one set of tracks,
+whatever else happens, and the noise never depends on the pedestrian's hidden state.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from guide_env.crowd.rng import TAG_TRACKER, derive_keys, seed_to_u64, uniform
+
+# Per-element functions allocate nothing: compile them without reference counting (see kernels).
+hot = nb.njit(cache=True, _nrt=False)
+
+_TWO_PI = 2.0 * np.pi
+
+
+def tracker_keys(seed: int, n: int, start: int = 0) -> np.ndarray:
+    """Tracker stream keys (uint64) of pedestrian rows ``start .. start + n - 1`` under ``seed``."""
+    return derive_keys(seed_to_u64(seed), TAG_TRACKER, start, n)
+
+
+@hot
+def scan_noise(key: np.uint64, step: int, scan: int, n_scans: int) -> tuple[float, float]:
+    """Standard normal (x, y) noise of one laser scan: Box-Muller on the draws of counter
+    ``step * n_scans + scan`` (slots 0 and 1)."""
+    counter = step * n_scans + scan
+    u1 = uniform(key, counter, 0)
+    u2 = uniform(key, counter, 1)
+    r = np.sqrt(-2.0 * np.log(1.0 - u1))  # 1 - u1 is in (0, 1]: the log is finite
+    return r * np.cos(_TWO_PI * u2), r * np.sin(_TWO_PI * u2)
+
+
+@hot
+def tracked_position(
+    key: np.uint64, step: int, x: float, y: float, sigma: float, n_scans: int
+) -> tuple[float, float]:
+    """The filtered position of step ``step``: the mean of ``n_scans`` noisy scans of (x, y)."""
+    sx = 0.0
+    sy = 0.0
+    for s in range(n_scans):
+        nx, ny = scan_noise(key, step, s, n_scans)
+        sx += nx
+        sy += ny
+    return x + sigma * sx / n_scans, y + sigma * sy / n_scans
+
+
+@nb.njit(cache=True)
+def track_step(
+    x: np.ndarray,
+    y: np.ndarray,
+    keys: np.ndarray,
+    step: int,
+    prev_x: np.ndarray,
+    prev_y: np.ndarray,
+    sigma: float,
+    n_scans: int,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One tracker step for a batch: from true positions ``(x, y)`` at model step ``step``, the
+    rows' tracker ``keys`` and their previous tracked positions, the new tracked positions and
+    velocity estimates ``(tx, ty, vx, vy)`` [m, m/s]."""
+    n = x.shape[0]
+    tx = np.empty(n)
+    ty = np.empty(n)
+    vx = np.empty(n)
+    vy = np.empty(n)
+    for i in range(n):
+        px, py = tracked_position(keys[i], step, x[i], y[i], sigma, n_scans)
+        tx[i] = px
+        ty[i] = py
+        vx[i] = (px - prev_x[i]) / dt
+        vy[i] = (py - prev_y[i]) / dt
+    return tx, ty, vx, vy
