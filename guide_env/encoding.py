@@ -8,11 +8,12 @@ such decisions. Everything is encoded from the robot's view only.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 from gymnasium import spaces
 
 from guide_env.robot import RobotMode
-from guide_env.world import Action, GuidanceWorld, RobotView
+from guide_env.world import Action, GuidanceWorld
 
 ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
 SLOT_FEATURES = (
@@ -52,44 +53,27 @@ class SlotEncoder:
 
     def assign(self) -> None:
         """Free the slots of leavers, give free slots to entrants (call once per decision)."""
-        present = self.world.present()
-        held = self.slot_ped >= 0
-        gone = held & ~present[np.where(held, self.slot_ped, 0)]
-        self.slot_ped[gone] = -1
-        placed = np.zeros(present.shape[0], dtype=bool)
-        placed[self.slot_ped[self.slot_ped >= 0]] = True
-        waiting = np.flatnonzero(present & ~placed)
-        free = np.flatnonzero(self.slot_ped < 0)
-        k = min(len(waiting), len(free))
-        self.slot_ped[free[:k]] = waiting[:k]
-        if len(waiting) > k:
+        if _assign(self.world.present(), self.slot_ped):
             self.overflow += 1
 
-    def encode(self, view: RobotView) -> np.ndarray:
+    def encode(self, robot: int = 0) -> np.ndarray:
+        """The observation of ``robot``: the fields of its view (``world.view``), slot by slot."""
+        world = self.world
+        cfg = world.config
+        r = world.robots[robot]
         obs = np.zeros(self.size, dtype=np.float32)
-        cfg = self.world.config
-        obs[view.mode.value] = 1.0
-        busy = cfg.switch_cost if view.mode == RobotMode.SWITCHING else cfg.guide_cost
-        obs[3] = min(1.0, view.remaining / busy) if view.mode != RobotMode.AVAILABLE else 0.0
-        obs[4] = min(1.0, view.time / cfg.duration)
-        peds = view.pedestrians
-        slots = obs[len(ROBOT_FEATURES) :].reshape(self.n_slots, self.slot_size)
-        occupied = np.flatnonzero(self.slot_ped >= 0)
-        pids = self.slot_ped[occupied]
-        rows = np.searchsorted(peds.ids, pids)  # view rows are in id order
-        seen = rows < len(peds)
-        seen[seen] = peds.ids[rows[seen]] == pids[seen]
-        occupied, pids, rows = occupied[seen], pids[seen], rows[seen]
-        f = slots[occupied]
-        f[:, 0] = 1.0
-        f[:, 1:3] = np.clip((peds.position[rows] - self._origin) / self._extent, 0.0, 1.0)
-        f[:, 3:5] = np.clip(peds.velocity[rows] / MAX_SPEED, -1.0, 1.0)
-        f[:, 5] = np.minimum(1.0, peds.time_in_map[rows] / cfg.max_travel_time)
-        f[:, 6] = peds.served[rows]
-        f[:, 7] = peds.attempted[rows]
-        f[:, 8] = pids == view.target
-        f[:, len(SLOT_FEATURES) :] = peds.belief[rows]
-        slots[occupied] = f
+        obs[int(r.mode)] = 1.0
+        if r.mode != RobotMode.AVAILABLE:
+            busy = r.switch_steps if r.mode == RobotMode.SWITCHING else r.guide_steps
+            obs[3] = min(1.0, r.remaining / busy)
+        obs[4] = min(1.0, world.time / cfg.duration)
+        p = world.perception
+        _encode_slots(
+            self.slot_ped, p.window, p.velocities, p.beliefs, world.crowd.state.age,
+            world.served, world.attempted, r.target, self._origin, self._extent,
+            cfg.dt / cfg.max_travel_time, 1.0 / MAX_SPEED,
+            obs[len(ROBOT_FEATURES) :].reshape(self.n_slots, self.slot_size),
+        )  # fmt: skip
         return obs
 
     def decode(self, action: int) -> Action:
@@ -114,3 +98,60 @@ class SlotEncoder:
             for slot, pid in enumerate(self.slot_ped):
                 m[slot + 1] = pid >= 0 and not self.world.eligible(int(pid))
         return m
+
+
+@nb.njit(cache=True)
+def _assign(present: np.ndarray, slot_ped: np.ndarray) -> bool:
+    """Slots of pedestrians who left become free; entrants take the lowest free slots in id
+    order. Returns whether some present pedestrian found no slot."""
+    placed = np.zeros(present.shape[0], dtype=np.bool_)
+    for k in range(slot_ped.shape[0]):
+        pid = slot_ped[k]
+        if pid >= 0:
+            if present[pid]:
+                placed[pid] = True
+            else:
+                slot_ped[k] = -1
+    k = 0
+    for pid in range(present.shape[0]):
+        if present[pid] and not placed[pid]:
+            while k < slot_ped.shape[0] and slot_ped[k] >= 0:
+                k += 1
+            if k == slot_ped.shape[0]:
+                return True
+            slot_ped[k] = pid
+    return False
+
+
+@nb.njit(cache=True)
+def _encode_slots(
+    slot_ped: np.ndarray,
+    window: np.ndarray,
+    velocity: np.ndarray,
+    belief: np.ndarray,
+    age: np.ndarray,
+    served: np.ndarray,
+    attempted: np.ndarray,
+    target: int,
+    origin: np.ndarray,
+    extent: np.ndarray,
+    age_scale: float,
+    speed_scale: float,
+    out: np.ndarray,
+) -> None:
+    last = window.shape[1] - 1
+    n_feat = out.shape[1] - belief.shape[1]
+    for k in range(slot_ped.shape[0]):
+        pid = slot_ped[k]
+        if pid < 0:
+            continue
+        out[k, 0] = 1.0
+        for a in range(2):
+            out[k, 1 + a] = min(1.0, max(0.0, (window[pid, last, a] - origin[a]) / extent[a]))
+            out[k, 3 + a] = min(1.0, max(-1.0, velocity[pid, a] * speed_scale))
+        out[k, 5] = min(1.0, age[pid] * age_scale)
+        out[k, 6] = served[pid]
+        out[k, 7] = attempted[pid]
+        out[k, 8] = pid == target
+        for j in range(belief.shape[1]):
+            out[k, n_feat + j] = belief[pid, j]

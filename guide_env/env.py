@@ -129,7 +129,7 @@ class GuidanceInitiationEnv(gym.Env):
         info = {"episode_seed": episode_seed, "metrics": self.world.metrics()}
         if self.render_mode == "human":
             self.render()
-        return self.encoder.encode(self.world.view(0)), info
+        return self.encoder.encode(0), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:
@@ -149,7 +149,7 @@ class GuidanceInitiationEnv(gym.Env):
             info["metrics"] = self.world.metrics()
         if self.render_mode == "human":
             self.render()
-        obs = self.encoder.encode(self.world.view(0))
+        obs = self.encoder.encode(0)
         return obs, float(saved - cost), bool(self.world.done), False, info
 
     def action_masks(self) -> np.ndarray:

@@ -56,9 +56,7 @@ class GuidanceParallelEnv(ParallelEnv):
         return self._action_spaces[agent]
 
     def _observations(self) -> dict[str, np.ndarray]:
-        return {
-            a: self.encoder.encode(self.world.view(i)) for i, a in enumerate(self.possible_agents)
-        }
+        return {a: self.encoder.encode(i) for i, a in enumerate(self.possible_agents)}
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None

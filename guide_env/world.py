@@ -13,9 +13,7 @@ import numpy as np
 
 from guide_env.config import Config
 from guide_env.crowd.kernels import (
-    ARRIVED,
     GAVE_UP,
-    STAND,
     WAITING,
     empty_state,
     kernel_geometry,
@@ -23,6 +21,7 @@ from guide_env.crowd.kernels import (
     run_to_exit,
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
+from guide_env.episode_kernel import advance_observed
 from guide_env.geometry import Geometry
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
@@ -124,6 +123,9 @@ class GuidanceWorld:
         self.served = np.zeros(n, dtype=bool)
         self.attempted = np.zeros(n, dtype=bool)
         self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
+        self.stand_at = np.full(n, -1, dtype=np.int64)  # model step a guidance begins
+        self._present = np.zeros(n, dtype=bool)
+        self._perception_args = self.perception.kernel_args()
         self.decision = 0
         self._drained = False
 
@@ -136,14 +138,15 @@ class GuidanceWorld:
         return self.decision >= self.n_decisions
 
     def present(self) -> np.ndarray:
-        """Mask of pedestrians in the map now."""
-        s = self.crowd.state
-        return (s.mode != WAITING) & (s.mode != ARRIVED) & (s.mode != GAVE_UP)
+        """Mask of pedestrians in the map now (read-only)."""
+        v = self._present.view()
+        v.flags.writeable = False
+        return v
 
     def eligible(self, pedestrian: int) -> str:
         """Why ``pedestrian`` cannot be a target now, or "" if it can."""
         n = len(self.served)
-        if not 0 <= pedestrian < n or not self.present()[pedestrian]:
+        if not 0 <= pedestrian < n or not self._present[pedestrian]:
             return f"pedestrian {pedestrian} is not in the map"
         if self.served[pedestrian]:
             return f"pedestrian {pedestrian} was already guided"
@@ -158,9 +161,7 @@ class GuidanceWorld:
         if len(actions) != self.n_robots:
             raise ValueError(f"expected {self.n_robots} actions, got {len(actions)}")
         outcomes = [self._apply(r, a) for r, a in enumerate(actions)]
-        for _ in range(self.config.steps_per_decision):
-            self._model_step(outcomes)
-        self.perception.update(self.present())
+        self._advance(self.config.steps_per_decision, outcomes, update=True)
         self.decision += 1
         if self.done:
             self._drain(outcomes)
@@ -174,6 +175,7 @@ class GuidanceWorld:
         if action.kind == ABORT:
             if robot.mode != RobotMode.SWITCHING:
                 return Outcome(invalid=True, reason=f"robot {r} has no switch to abort")
+            self.stand_at[robot.target] = -1
             robot.abort()
             return Outcome()
         if action.kind != INITIATE:
@@ -185,27 +187,40 @@ class GuidanceWorld:
             return Outcome(invalid=True, reason=why)
         robot.initiate(action.target, self.crowd.step_index)
         self.attempted[action.target] = True
+        # The explanation begins once the switch is done, if the target is still there.
+        self.stand_at[action.target] = self.crowd.step_index + robot.switch_steps
         return Outcome()
 
-    def _model_step(self, outcomes: list[Outcome], observe: bool = True) -> None:
+    def _advance(self, n_steps: int, outcomes: list[Outcome], update: bool) -> None:
+        """Advance the crowd and the tracker ``n_steps`` model steps in one compiled call, then
+        account the robots step by step (who left when is read off the exit ages)."""
         crowd = self.crowd
-        crowd.advance(1)
-        present = self.present()
-        if observe:
-            self.perception.observe(crowd.step_index, crowd.state.x, crowd.state.y, present)
+        t0 = crowd.step_index
+        tracker, tables, params = self._perception_args
+        advance_observed(
+            self._g, self._p, crowd.state, t0, n_steps, self.stand_at,
+            self.robots[0].guide_steps, tracker, tables, params, update, self._present,
+        )  # fmt: skip
+        crowd.step_index += n_steps
+        s = crowd.state
         for robot, out in zip(self.robots, outcomes, strict=True):
-            target = robot.target
-            busy = robot.mode != RobotMode.AVAILABLE
-            event = robot.tick(crowd.step_index, target >= 0 and bool(present[target]))
-            if busy:
+            if robot.mode == RobotMode.AVAILABLE:  # stays so: only a decision changes that
+                robot.undeployed_steps += n_steps
+                continue
+            for k in range(t0, t0 + n_steps):
+                target = robot.target
+                if robot.mode == RobotMode.AVAILABLE:
+                    robot.tick(k + 1, False)
+                    continue
+                left = (
+                    s.exit_age[target] >= 0 and s.entry_step[target] + s.exit_age[target] <= k + 1
+                )
                 out.deployed += self.config.dt
-            if event == "guide":
-                crowd.state.mode[target] = STAND
-                crowd.state.stand[target] = robot.guide_steps
-            elif event == "completed":
-                self._complete(target, out)
-            elif event == "failed":
-                out.failed += 1
+                event = robot.tick(k + 1, not left)
+                if event == "completed":
+                    self._complete(target, out)
+                elif event == "failed":
+                    out.failed += 1
 
     def _complete(self, pedestrian: int, out: Outcome) -> None:
         """The target now knows its route: its travel time is that of its remaining walk."""
@@ -226,7 +241,7 @@ class GuidanceWorld:
         """Services under way when the episode ends are carried through and accounted in full."""
         while any(r.mode != RobotMode.AVAILABLE for r in self.robots):
             before = [r.undeployed_steps for r in self.robots]
-            self._model_step(outcomes, observe=False)
+            self._advance(1, outcomes, update=False)
             for r, b in zip(self.robots, before, strict=True):
                 r.undeployed_steps = b  # the robot's own time after the episode is not counted
         self._drained = True

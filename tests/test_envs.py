@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import guide_env
 from guide_env.config import ConfigError
-from guide_env.crowd.kernels import ARRIVED, EXPLORE, ROUTE
+from guide_env.crowd.kernels import ARRIVED, EXPLORE, ROUTE, STAND
 from guide_env.crowd.population import unguided_travel_times
 
 BUILTIN_IDS = [i for i, d in guide_env.ENV_IDS.items() if d is not None]
@@ -203,9 +203,7 @@ def test_observation_ignores_hidden_state():
     s.dest[present] = np.roll(s.dest[present], 1)
     s.dest[present] = (s.dest[present] + 1) % other.world.geometry.n_destinations
     s.mode[present] = np.where(s.mode[present] == EXPLORE, ROUTE, EXPLORE)
-    np.testing.assert_array_equal(
-        env.encoder.encode(env.view()), other.encoder.encode(other.view())
-    )
+    np.testing.assert_array_equal(env.encoder.encode(0), other.encoder.encode(0))
     env.world.perception.update(env.world.present())
     other.world.perception.update(other.world.present())
     np.testing.assert_array_equal(env.view().pedestrians.belief, other.view().pedestrians.belief)
@@ -239,12 +237,12 @@ def test_saved_time_is_twin_minus_actual():
         *_, done, _, info = env.step(_eager(env))
     world = env.world
     # Let every pedestrian finish, then read actual travel times off the crowd itself.
-    while np.any(world.present()):
+    s = world.crowd.state
+    while np.any(np.isin(s.mode, [EXPLORE, ROUTE, STAND])):
         world.crowd.advance(10)
     guided = np.flatnonzero(world.served)
     assert guided.size > 3
     twin, _ = unguided_travel_times(world.geometry, world.config, world.crowd.arrivals)
-    s = world.crowd.state
     assert np.all(s.mode[guided] == ARRIVED)
     actual = s.exit_age[guided] * world.config.dt
     np.testing.assert_allclose(world.saved[guided], twin[guided] - actual)
@@ -263,3 +261,24 @@ def test_invalid_actions_are_reported_noops():
     assert info["invalid_action"]
     with pytest.raises(ValueError, match="outside Discrete"):
         env.step(n_slots + 2)
+
+
+def test_observation_encodes_the_robot_view():
+    """The flat observation holds exactly the view's fields, slot by slot (one source)."""
+    env = gym.make("GuideInit-DomainIII-v0", **SHORT).unwrapped
+    env.reset(seed=4)
+    while np.count_nonzero(env.world.present()) < 3:
+        env.step(_eager(env))
+    obs, view, enc = env.encoder.encode(0), env.view(), env.encoder
+    slots = obs[5:].reshape(enc.n_slots, enc.slot_size)
+    origin, extent = enc._origin, enc._extent
+    for row, pid in enumerate(view.pedestrians.ids):
+        slot = int(np.flatnonzero(enc.slot_ped == pid)[0])
+        f = slots[slot]
+        p = view.pedestrians
+        np.testing.assert_allclose(f[1:3], np.clip((p.position[row] - origin) / extent, 0, 1), 1e-6)
+        np.testing.assert_allclose(f[3:5], np.clip(p.velocity[row] / 3.0, -1, 1), 1e-6)
+        assert f[5] == pytest.approx(min(1.0, p.time_in_map[row] / 1200.0), rel=1e-6)
+        assert (f[6], f[7], f[8]) == (p.served[row], p.attempted[row], pid == view.target)
+        np.testing.assert_allclose(f[9:], p.belief[row], rtol=1e-6, atol=1e-7)
+    assert np.count_nonzero(slots[:, 0]) == len(view.pedestrians)

@@ -16,6 +16,7 @@ from guide_env.config import Config
 from guide_env.crowd.rng import uniform
 from guide_env.geometry.raycast import ray_distance
 from guide_env.geometry.tables import Geometry
+from guide_env.jit import hot
 
 # Pedestrian modes.
 EXPLORE = 0  # searching: isovist-driven exploration
@@ -25,9 +26,6 @@ ARRIVED = 3  # reached the destination and left
 GAVE_UP = 4  # still searching at the time limit: censored
 WAITING = 5  # not yet entered
 
-# The per-step functions run without reference counting: they allocate nothing, and NRT's
-# atomic increments on every array passed or read cost ten times the model's own work.
-hot = nb.njit(cache=True, _nrt=False)
 
 SLOT_LOOK = 0  # draw deciding whether a voluntary look happens
 SLOT_HEADING = 1  # draw choosing the new heading of a look

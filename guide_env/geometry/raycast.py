@@ -8,10 +8,12 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from guide_env.jit import hot
+
 _EPS = 1e-12
 
 
-@nb.njit(cache=True, _nrt=False)
+@hot
 def ray_distance(
     ox: float, oy: float, dx: float, dy: float, walls: np.ndarray, rmax: float
 ) -> float:

@@ -34,6 +34,7 @@ from scipy.special import i0e
 
 from guide_env.config import Config
 from guide_env.geometry.tables import Geometry
+from guide_env.jit import hot
 from guide_env.perception.detector import (
     STANDING,
     STRAIGHT,
@@ -41,8 +42,6 @@ from guide_env.perception.detector import (
     still_speed,
     straight_resultant,
 )
-
-hot = nb.njit(cache=True, _nrt=False)
 
 SNAP_RADIUS = 1.0  # [m] farthest walkable cell centre an off-grid tracked position snaps to
 WAYPOINT_REACHED = 0.3  # [m] a route vertex this close is passed: aim at the next one

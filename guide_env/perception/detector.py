@@ -23,8 +23,7 @@ import numba as nb
 import numpy as np
 
 from guide_env.config import Config
-
-hot = nb.njit(cache=True, _nrt=False)
+from guide_env.jit import hot
 
 STANDING = -1  # no estimate of the window moves: no observation
 TURNING = 0  # the directions spread more than delta (or the pedestrian stopped or started)

@@ -13,6 +13,7 @@ import numpy as np
 
 from guide_env.config import Config
 from guide_env.geometry.tables import Geometry
+from guide_env.jit import hot
 from guide_env.perception.belief import (
     BeliefParams,
     BeliefTables,
@@ -23,6 +24,66 @@ from guide_env.perception.belief import (
     update_row,
 )
 from guide_env.perception.tracking import tracked_position, tracker_keys
+
+
+@hot
+def observe_row(
+    i: int,
+    step: int,
+    x: float,
+    y: float,
+    present: bool,
+    was_present: np.ndarray,
+    keys: np.ndarray,
+    window: np.ndarray,
+    count: np.ndarray,
+    used: np.ndarray,
+    velocity: np.ndarray,
+    belief: np.ndarray,
+    sigma: float,
+    n_scans: int,
+    dt: float,
+) -> None:
+    """Track row i at model step ``step`` from its true position (if it is in the map)."""
+    if not present:
+        was_present[i] = False
+        return
+    h = window.shape[1] - 1
+    px, py = tracked_position(keys[i], step, x, y, sigma, n_scans)
+    if not was_present[i]:  # a new entrant: fresh track, even prior
+        count[i] = 0
+        used[i] = 0
+        velocity[i, 0] = 0.0
+        velocity[i, 1] = 0.0
+        prior = 1.0 / belief.shape[1]
+        for j in range(belief.shape[1]):
+            belief[i, j] = prior
+    else:
+        velocity[i, 0] = (px - window[i, h, 0]) / dt
+        velocity[i, 1] = (py - window[i, h, 1]) / dt
+    for k in range(h):
+        window[i, k, 0] = window[i, k + 1, 0]
+        window[i, k, 1] = window[i, k + 1, 1]
+    window[i, h, 0] = px
+    window[i, h, 1] = py
+    count[i] += 1
+    was_present[i] = True
+
+
+@hot
+def update_if_due(
+    T: BeliefTables,
+    P: BeliefParams,
+    i: int,
+    window: np.ndarray,
+    count: np.ndarray,
+    used: np.ndarray,
+    belief: np.ndarray,
+) -> None:
+    """Update row i's belief on its window if the window is full and not used yet."""
+    if count[i] > window.shape[1] - 1 and used[i] != count[i]:
+        update_row(T, P, belief, i, window)
+        used[i] = count[i]
 
 
 @nb.njit(cache=True)
@@ -42,29 +103,11 @@ def _observe(
     n_scans: int,
     dt: float,
 ) -> None:
-    h = window.shape[1] - 1
-    prior = 1.0 / belief.shape[1]
     for i in range(x.shape[0]):
-        if not present[i]:
-            was_present[i] = False
-            continue
-        px, py = tracked_position(keys[i], step, x[i], y[i], sigma, n_scans)
-        if not was_present[i]:  # a new entrant: fresh track, even prior
-            count[i] = 0
-            used[i] = 0
-            velocity[i, 0] = 0.0
-            velocity[i, 1] = 0.0
-            belief[i, :] = prior
-        else:
-            velocity[i, 0] = (px - window[i, h, 0]) / dt
-            velocity[i, 1] = (py - window[i, h, 1]) / dt
-        for k in range(h):
-            window[i, k, 0] = window[i, k + 1, 0]
-            window[i, k, 1] = window[i, k + 1, 1]
-        window[i, h, 0] = px
-        window[i, h, 1] = py
-        count[i] += 1
-        was_present[i] = True
+        observe_row(
+            i, step, x[i], y[i], present[i], was_present, keys, window, count, used, velocity,
+            belief, sigma, n_scans, dt,
+        )  # fmt: skip
 
 
 @nb.njit(cache=True)
@@ -77,12 +120,9 @@ def _update(
     used: np.ndarray,
     belief: np.ndarray,
 ) -> None:
-    h = window.shape[1] - 1
     for i in range(belief.shape[0]):
-        # A full window of h velocity estimates, not already used.
-        if present[i] and count[i] > h and used[i] != count[i]:
-            update_row(T, P, belief, i, window)
-            used[i] = count[i]
+        if present[i]:
+            update_if_due(T, P, i, window, count, used, belief)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -155,6 +195,15 @@ class Perception:
             self._used,
             self._belief,
         )
+
+    def kernel_args(self) -> tuple[tuple, BeliefTables, BeliefParams]:
+        """The arrays a fused kernel needs to observe and update in place (see episode_kernel)."""
+        cfg = self.config
+        tracker = (
+            self._present, self._keys, self._window, self._count, self._used, self._velocity,
+            self._belief, float(cfg.sigma_pos), int(cfg.scans_per_step), float(cfg.dt),
+        )  # fmt: skip
+        return tracker, self._tables, self._params
 
     def _mask(self, present_mask: np.ndarray) -> np.ndarray:
         mask = np.ascontiguousarray(present_mask, dtype=np.bool_)

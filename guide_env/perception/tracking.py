@@ -19,9 +19,7 @@ import numba as nb
 import numpy as np
 
 from guide_env.crowd.rng import TAG_TRACKER, derive_keys, seed_to_u64, uniform
-
-# Per-element functions allocate nothing: compile them without reference counting (see kernels).
-hot = nb.njit(cache=True, _nrt=False)
+from guide_env.jit import hot
 
 _TWO_PI = 2.0 * np.pi
 

@@ -1,0 +1,57 @@
+"""Environment speed: decision steps per second with a keep-course agent.
+
+``GuidanceInitiationEnv`` on domain III at inflow 0.05 (the issue's reference case), resets
+included; also through ``gym.make`` (Gymnasium's checker and order-enforcing wrappers) for
+comparison. Compilation happens in a warm-up episode first. The last line is one JSON object.
+
+    python benchmarks/bench_env.py [--episodes 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import gymnasium as gym
+
+import guide_env  # noqa: F401 - registers the ids
+from guide_env.env import GuidanceInitiationEnv
+
+
+def steps_per_second(env: gym.Env, episodes: int, first_seed: int) -> float:
+    steps = 0
+    start = time.perf_counter()
+    for ep in range(episodes):
+        env.reset(seed=first_seed + ep)
+        done = False
+        while not done:
+            _, _, done, truncated, _ = env.step(0)
+            done = done or truncated
+            steps += 1
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--domain", default="III")
+    parser.add_argument("--inflow", type=float, default=0.05)
+    parser.add_argument("--episodes", type=int, default=10)
+    args = parser.parse_args()
+    raw = GuidanceInitiationEnv(domain=args.domain, inflow=args.inflow)
+    steps_per_second(raw, 1, first_seed=10_000)  # warm-up: compile or load the kernels
+    rate = steps_per_second(raw, args.episodes, first_seed=0)
+    wrapped = gym.make(f"GuideInit-Domain{args.domain}-v0", inflow=args.inflow)
+    wrapped_rate = steps_per_second(wrapped, args.episodes, first_seed=0)
+    print(f"GuidanceInitiationEnv: {rate:,.0f} decision steps/s (resets included)")
+    print(f"through gym.make wrappers: {wrapped_rate:,.0f} decision steps/s")
+    print(json.dumps({
+        "domain": args.domain,
+        "inflow": args.inflow,
+        "env_steps_per_s": round(rate),
+        "env_steps_per_s_gym_make": round(wrapped_rate),
+    }))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
