@@ -51,13 +51,10 @@ class SlotEncoder:
         self.slot_ped = np.full(self.n_slots, -1, dtype=np.int64)  # pedestrian id per slot
         self.overflow = 0
 
-    def assign(self) -> None:
-        """Free the slots of leavers, give free slots to entrants (call once per decision)."""
-        if _assign(self.world.present(), self.slot_ped):
-            self.overflow += 1
-
-    def encode(self, robot: int = 0) -> np.ndarray:
-        """The observation of ``robot``: the fields of its view (``world.view``), slot by slot."""
+    def encode(self, robot: int = 0, assign: bool = False) -> np.ndarray:
+        """The observation of ``robot``: the fields of its view (``world.view``), slot by slot;
+        with ``assign`` (once per decision), the slots of leavers are first freed and entrants
+        given free slots, in the same compiled call."""
         world = self.world
         cfg = world.config
         r = world.robots[robot]
@@ -67,13 +64,14 @@ class SlotEncoder:
             busy = r.switch_steps if r.mode == RobotMode.SWITCHING else r.guide_steps
             obs[3] = min(1.0, r.remaining / busy)
         obs[4] = min(1.0, world.time / cfg.duration)
-        p = world.perception
-        _encode_slots(
-            self.slot_ped, p.window, p.velocities, p.beliefs, world.crowd.state.age,
+        _, _, window, _, _, velocity, belief, *_ = world.perception.kernel_args()[0]
+        if _encode_slots(
+            assign, world.present(), self.slot_ped, window, velocity, belief, world.crowd.state.age,
             world.served, world.attempted, r.target, self._origin, self._extent,
             cfg.dt / cfg.max_travel_time, 1.0 / MAX_SPEED,
             obs[len(ROBOT_FEATURES) :].reshape(self.n_slots, self.slot_size),
-        )  # fmt: skip
+        ):  # fmt: skip
+            self.overflow += 1
         return obs
 
     def decode(self, action: int) -> Action:
@@ -125,6 +123,8 @@ def _assign(present: np.ndarray, slot_ped: np.ndarray) -> bool:
 
 @nb.njit(cache=True)
 def _encode_slots(
+    assign: bool,
+    present: np.ndarray,
     slot_ped: np.ndarray,
     window: np.ndarray,
     velocity: np.ndarray,
@@ -138,7 +138,9 @@ def _encode_slots(
     age_scale: float,
     speed_scale: float,
     out: np.ndarray,
-) -> None:
+) -> bool:
+    """Write the slot features into ``out``; returns whether slot assignment overflowed."""
+    overflow = _assign(present, slot_ped) if assign else False
     last = window.shape[1] - 1
     n_feat = out.shape[1] - belief.shape[1]
     for k in range(slot_ped.shape[0]):
@@ -155,3 +157,4 @@ def _encode_slots(
         out[k, 8] = pid == target
         for j in range(belief.shape[1]):
             out[k, n_feat + j] = belief[pid, j]
+    return overflow

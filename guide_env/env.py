@@ -124,12 +124,11 @@ class GuidanceInitiationEnv(gym.Env):
         episode_seed = int(self.np_random.integers(0, 2**63 - 1))
         self.world.reset(episode_seed)
         self.encoder.reset()
-        self.encoder.assign()
         self._started = True
         info = {"episode_seed": episode_seed, "metrics": self.world.metrics()}
         if self.render_mode == "human":
             self.render()
-        return self.encoder.encode(0), info
+        return self.encoder.encode(0, assign=True), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:
@@ -137,7 +136,6 @@ class GuidanceInitiationEnv(gym.Env):
         if self.world.done:
             raise RuntimeError("the episode has ended: call reset()")
         outcome = self.world.decide([self.encoder.decode(action)])[0]
-        self.encoder.assign()
         saved = outcome.saved
         cost = self.config.kappa * outcome.deployed
         info = {
@@ -149,7 +147,7 @@ class GuidanceInitiationEnv(gym.Env):
             info["metrics"] = self.world.metrics()
         if self.render_mode == "human":
             self.render()
-        obs = self.encoder.encode(0)
+        obs = self.encoder.encode(0, assign=True)
         return obs, float(saved - cost), bool(self.world.done), False, info
 
     def action_masks(self) -> np.ndarray:

@@ -26,23 +26,32 @@ from guide_env.perception.perception import observe_row, update_if_due
 
 @nb.njit(cache=True)
 def advance_observed(
-    G: KernelGeometry,
-    P: KernelParams,
-    S: PedState,
+    g: tuple,
+    p: tuple,
+    s_: tuple,
     t0: int,
     n_steps: int,
     stand_at: np.ndarray,
     stand_steps: int,
     tracker: tuple,
-    T: BeliefTables,
-    BP: BeliefParams,
+    t: tuple,
+    bp: tuple,
     update: bool,
     present: np.ndarray,
 ) -> None:
     """Advance every pedestrian through model steps ``t0 .. t0 + n_steps - 1``; a pedestrian
     whose guidance begins at step ``stand_at[i]`` stands from then on for ``stand_steps``. After
     each step the tracker observes those in the map; with ``update``, beliefs are then updated.
-    ``present`` receives who is in the map at the end."""
+    ``present`` receives who is in the map at the end.
+
+    The geometry, parameters, state and belief tables come as plain tuples of the named tuples'
+    fields (``tuple(kernel_geometry(...))`` etc.): numba types a plain tuple three times faster
+    than a named one, and this call is made at every decision."""
+    G = KernelGeometry(*g)
+    P = KernelParams(*p)
+    S = PedState(*s_)
+    T = BeliefTables(*t)
+    BP = BeliefParams(*bp)
     was_present, keys, window, count, used, velocity, belief, sigma, n_scans, dt = tracker
     no_record = np.zeros((0, 0, 2))
     for i in range(S.x.shape[0]):
@@ -52,16 +61,16 @@ def advance_observed(
         ):
             present[i] = False
             continue
-        for s in range(n_steps):
-            t = t0 + s
-            if stand_at[i] == t and (S.mode[i] == EXPLORE or S.mode[i] == ROUTE):
+        for k in range(n_steps):
+            step = t0 + k
+            if stand_at[i] == step and (S.mode[i] == EXPLORE or S.mode[i] == ROUTE):
                 S.mode[i] = STAND
                 S.stand[i] = stand_steps
-            walk(G, P, S, i, t, 1, no_record)
+            walk(G, P, S, i, step, 1, no_record)
             m = S.mode[i]
             here = m == EXPLORE or m == ROUTE or m == STAND
             observe_row(
-                i, t + 1, S.x[i], S.y[i], here, was_present, keys, window, count, used,
+                i, step + 1, S.x[i], S.y[i], here, was_present, keys, window, count, used,
                 velocity, belief, sigma, n_scans, dt,
             )  # fmt: skip
         m = S.mode[i]

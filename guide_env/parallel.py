@@ -56,7 +56,9 @@ class GuidanceParallelEnv(ParallelEnv):
         return self._action_spaces[agent]
 
     def _observations(self) -> dict[str, np.ndarray]:
-        return {a: self.encoder.encode(i) for i, a in enumerate(self.possible_agents)}
+        # Slots are updated once per decision, with the first robot's observation.
+        agents = self.possible_agents
+        return {a: self.encoder.encode(i, assign=i == 0) for i, a in enumerate(agents)}
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
@@ -66,7 +68,6 @@ class GuidanceParallelEnv(ParallelEnv):
         episode_seed = int(self._np_random.integers(0, 2**63 - 1))
         self.world.reset(episode_seed)
         self.encoder.reset()
-        self.encoder.assign()
         self.agents = list(self.possible_agents)
         infos = {a: {"episode_seed": episode_seed} for a in self.agents}
         return self._observations(), infos
@@ -76,7 +77,6 @@ class GuidanceParallelEnv(ParallelEnv):
             raise RuntimeError("the episode has ended: call reset()")
         decoded = [self.encoder.decode(actions.get(a, 0)) for a in self.possible_agents]
         outcomes = self.world.decide(decoded)
-        self.encoder.assign()
         done = self.world.done
         obs = self._observations()
         rewards, infos = {}, {}

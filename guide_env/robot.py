@@ -42,13 +42,9 @@ class Robot:
     deployed_steps: int = 0
     services: list[Service] = field(default_factory=list)
 
-    @property
-    def switch_steps(self) -> int:
-        return round(self.config.switch_cost / self.config.dt)
-
-    @property
-    def guide_steps(self) -> int:
-        return round(self.config.guide_cost / self.config.dt)
+    def __post_init__(self) -> None:
+        self.switch_steps = round(self.config.switch_cost / self.config.dt)
+        self.guide_steps = round(self.config.guide_cost / self.config.dt)
 
     @property
     def attempted_switches(self) -> int:

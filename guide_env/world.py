@@ -39,7 +39,7 @@ class Action:
 
     @staticmethod
     def keep() -> Action:
-        return Action(KEEP)
+        return _KEEP
 
     @staticmethod
     def initiate(pedestrian: int) -> Action:
@@ -48,6 +48,9 @@ class Action:
     @staticmethod
     def abort() -> Action:
         return Action(ABORT)
+
+
+_KEEP = Action(KEEP)
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,7 @@ class GuidanceWorld:
         self.n_decisions = int(np.ceil(config.duration / config.decision_period - 1e-9))
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
+        self._steps_per_decision = config.steps_per_decision
 
     # --- episode lifecycle ---
     def reset(self, seed: int) -> None:
@@ -125,7 +129,11 @@ class GuidanceWorld:
         self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
         self.stand_at = np.full(n, -1, dtype=np.int64)  # model step a guidance begins
         self._present = np.zeros(n, dtype=bool)
-        self._perception_args = self.perception.kernel_args()
+        tracker, tables, params = self.perception.kernel_args()
+        self._kernel_args = (
+            tuple(self._g), tuple(self._p), tuple(self.crowd.state), tracker, tuple(tables),
+            tuple(params),
+        )  # fmt: skip
         self.decision = 0
         self._drained = False
 
@@ -161,7 +169,7 @@ class GuidanceWorld:
         if len(actions) != self.n_robots:
             raise ValueError(f"expected {self.n_robots} actions, got {len(actions)}")
         outcomes = [self._apply(r, a) for r, a in enumerate(actions)]
-        self._advance(self.config.steps_per_decision, outcomes, update=True)
+        self._advance(self._steps_per_decision, outcomes, update=True)
         self.decision += 1
         if self.done:
             self._drain(outcomes)
@@ -196,10 +204,10 @@ class GuidanceWorld:
         account the robots step by step (who left when is read off the exit ages)."""
         crowd = self.crowd
         t0 = crowd.step_index
-        tracker, tables, params = self._perception_args
+        g, p, s, tracker, tables, params = self._kernel_args
         advance_observed(
-            self._g, self._p, crowd.state, t0, n_steps, self.stand_at,
-            self.robots[0].guide_steps, tracker, tables, params, update, self._present,
+            g, p, s, t0, n_steps, self.stand_at, self.robots[0].guide_steps, tracker, tables,
+            params, update, self._present,
         )  # fmt: skip
         crowd.step_index += n_steps
         s = crowd.state

@@ -30,10 +30,8 @@ def tracker_keys(seed: int, n: int, start: int = 0) -> np.ndarray:
 
 
 @hot
-def scan_noise(key: np.uint64, step: int, scan: int, n_scans: int) -> tuple[float, float]:
-    """Standard normal (x, y) noise of one laser scan: Box-Muller on the draws of counter
-    ``step * n_scans + scan`` (slots 0 and 1)."""
-    counter = step * n_scans + scan
+def normal_pair(key: np.uint64, counter: int) -> tuple[float, float]:
+    """Two independent standard normals: Box-Muller on the draws of ``counter`` (slots 0, 1)."""
     u1 = uniform(key, counter, 0)
     u2 = uniform(key, counter, 1)
     r = np.sqrt(-2.0 * np.log(1.0 - u1))  # 1 - u1 is in (0, 1]: the log is finite
@@ -44,14 +42,13 @@ def scan_noise(key: np.uint64, step: int, scan: int, n_scans: int) -> tuple[floa
 def tracked_position(
     key: np.uint64, step: int, x: float, y: float, sigma: float, n_scans: int
 ) -> tuple[float, float]:
-    """The filtered position of step ``step``: the mean of ``n_scans`` noisy scans of (x, y)."""
-    sx = 0.0
-    sy = 0.0
-    for s in range(n_scans):
-        nx, ny = scan_noise(key, step, s, n_scans)
-        sx += nx
-        sy += ny
-    return x + sigma * sx / n_scans, y + sigma * sy / n_scans
+    """The filtered position of step ``step``: the mean of ``n_scans`` noisy scans of (x, y).
+
+    The mean of n independent N(0, sigma) scans is N(0, sigma / sqrt(n)): it is drawn as one
+    normal pair, which is the same distribution at a fifth of the cost."""
+    nx, ny = normal_pair(key, step)
+    scale = sigma / np.sqrt(n_scans)
+    return x + scale * nx, y + scale * ny
 
 
 @nb.njit(cache=True)
