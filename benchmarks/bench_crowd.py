@@ -16,10 +16,11 @@ import time
 import numpy as np
 
 from guide_env.config import Config
-from guide_env.crowd.kernels import advance, kernel_geometry, kernel_params
+from guide_env.crowd.kernels import advance, kernel_params
 from guide_env.crowd.population import arrival_state, sample_arrivals
 from guide_env.crowd.reference import ReferenceModel
 from guide_env.geometry import get_geometry
+from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps.builtin import resolve_map
 
 

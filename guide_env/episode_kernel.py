@@ -15,12 +15,12 @@ from guide_env.crowd.kernels import (
     ROUTE,
     STAND,
     WAITING,
-    KernelGeometry,
     KernelParams,
     PedState,
     walk,
 )
-from guide_env.perception.belief import BeliefParams, BeliefTables
+from guide_env.geometry.tables import KernelGeometry
+from guide_env.perception.belief import BeliefParams
 from guide_env.perception.perception import observe_row, update_if_due
 
 
@@ -34,7 +34,6 @@ def advance_observed(
     stand_at: np.ndarray,
     stand_steps: int,
     tracker: tuple,
-    t: tuple,
     bp: tuple,
     update: bool,
     present: np.ndarray,
@@ -44,13 +43,12 @@ def advance_observed(
     each step the tracker observes those in the map; with ``update``, beliefs are then updated.
     ``present`` receives who is in the map at the end.
 
-    The geometry, parameters, state and belief tables come as plain tuples of the named tuples'
+    The geometry, parameters, state and belief parameters come as plain tuples of the named tuples'
     fields (``tuple(kernel_geometry(...))`` etc.): numba types a plain tuple three times faster
     than a named one, and this call is made at every decision."""
     G = KernelGeometry(*g)
     P = KernelParams(*p)
     S = PedState(*s_)
-    T = BeliefTables(*t)
     BP = BeliefParams(*bp)
     was_present, keys, window, count, used, velocity, belief, sigma, n_scans, dt = tracker
     no_record = np.zeros((0, 0, 2))
@@ -76,4 +74,4 @@ def advance_observed(
         m = S.mode[i]
         present[i] = m == EXPLORE or m == ROUTE or m == STAND
         if update and present[i]:
-            update_if_due(T, BP, i, window, count, used, belief)
+            update_if_due(G, BP, i, window, count, used, belief)

@@ -16,13 +16,13 @@ from guide_env.crowd.kernels import (
     GAVE_UP,
     WAITING,
     empty_state,
-    kernel_geometry,
     kernel_params,
     run_to_exit,
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
 from guide_env.episode_kernel import advance_observed
 from guide_env.geometry import Geometry
+from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
 from guide_env.robot import Robot, RobotMode
@@ -129,10 +129,9 @@ class GuidanceWorld:
         self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
         self.stand_at = np.full(n, -1, dtype=np.int64)  # model step a guidance begins
         self._present = np.zeros(n, dtype=bool)
-        tracker, tables, params = self.perception.kernel_args()
+        tracker, params = self.perception.kernel_args()
         self._kernel_args = (
-            tuple(self._g), tuple(self._p), tuple(self.crowd.state), tracker, tuple(tables),
-            tuple(params),
+            tuple(self._g), tuple(self._p), tuple(self.crowd.state), tracker, tuple(params),
         )  # fmt: skip
         self.decision = 0
         self._drained = False
@@ -204,10 +203,10 @@ class GuidanceWorld:
         account the robots step by step (who left when is read off the exit ages)."""
         crowd = self.crowd
         t0 = crowd.step_index
-        g, p, s, tracker, tables, params = self._kernel_args
+        g, p, s, tracker, params = self._kernel_args
         advance_observed(
-            g, p, s, t0, n_steps, self.stand_at, self.robots[0].guide_steps, tracker, tables,
-            params, update, self._present,
+            g, p, s, t0, n_steps, self.stand_at, self.robots[0].guide_steps, tracker, params,
+            update, self._present,
         )  # fmt: skip
         crowd.step_index += n_steps
         s = crowd.state

@@ -12,11 +12,11 @@ from guide_env.crowd.kernels import (
     ROUTE,
     STAND,
     advance,
-    kernel_geometry,
     kernel_params,
 )
 from guide_env.crowd.population import arrival_state, sample_arrivals
 from guide_env.crowd.reference import ReferenceModel
+from guide_env.geometry.tables import kernel_geometry
 
 GUIDE_AT = 25  # [steps] when the kernels and the reference start guiding every third pedestrian
 STAND_STEPS = 40

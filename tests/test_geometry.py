@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point
 
-from guide_env.crowd.kernels import isovist_radius, kernel_geometry
+from guide_env.crowd.kernels import isovist_radius
 from guide_env.crowd.reference import ReferenceModel
+from guide_env.geometry.tables import kernel_geometry
 
 
 def _walkable_points(geometry, rng, n, near=None, radius=1.5):

@@ -21,11 +21,11 @@ from guide_env.crowd.kernels import (
     STAND,
     PedState,
     advance,
-    kernel_geometry,
     kernel_params,
 )
 from guide_env.crowd.population import Crowd, arrival_state, sample_arrivals
 from guide_env.geometry import Geometry, get_geometry
+from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps import map_from_dict
 from guide_env.perception import (
     STANDING,
@@ -33,7 +33,6 @@ from guide_env.perception import (
     TURNING,
     Perception,
     belief_params,
-    belief_tables,
     destination_marginal,
     detect,
     p_uncertain,
@@ -227,7 +226,7 @@ def test_transition__moves_uncertain_mass_of_labelled_destinations(
 ):
     """At the hall's middle (6.05, 4.05): east and west are 4.5 m away, north 2.95 m; the field
     of view (85 degrees either side) decides which are labelled."""
-    T, P = belief_tables(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config)
     n_g = hall_geometry.n_destinations
     before = _random_belief(n_g, 1)
     after = before.copy()
@@ -246,7 +245,7 @@ def test_transition__moves_uncertain_mass_of_labelled_destinations(
 def test_transition__off_grid_position_uses_the_nearest_walkable_cell(
     hall_geometry: Geometry, config: Config
 ):
-    T, P = belief_tables(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config)
     assert hall_geometry.row_at(6.05, 7.85) == -1  # inside the wall margin
     row = nearest_row(T, P, 6.05, 7.85)
     assert row >= 0
@@ -261,7 +260,7 @@ def test_transition__off_grid_position_uses_the_nearest_walkable_cell(
 def test_update__equals_transition_then_bayes_rule(hall_geometry: Geometry, config: Config):
     """A noise-free straight window walking east along y = 4.05: the update is the transition at
     its end (east is labelled) times the likelihoods of SPEC section 4, normalised."""
-    T, P = belief_tables(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config)
     n_g = hall_geometry.n_destinations
     w = _window((4.85, 4.05), [(1.2, 0.0)] * 3, config.dt)
     belief = _random_belief(n_g, 3)
@@ -286,7 +285,7 @@ def test_update__equals_transition_then_bayes_rule(hall_geometry: Geometry, conf
 def test_update__standing_window_leaves_the_belief_unchanged(
     hall_geometry: Geometry, config: Config
 ):
-    T, P = belief_tables(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config)
     belief = _random_belief(hall_geometry.n_destinations, 4)
     before = belief.copy()
     w = _window((6.05, 4.05), [(0.1, 0.0), (-0.1, 0.1), (0.0, -0.1)], config.dt)
@@ -298,7 +297,7 @@ def test_update__no_underflow_with_extreme_evidence(hall_geometry: Geometry):
     """A very sharp direction model and hundreds of contradicting windows: rows stay finite and
     sum to one."""
     config = Config(direction_concentration=5000.0, turn_probability_certain=1e-12)
-    T, P = belief_tables(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config)
     belief = uniform_belief(2, hall_geometry.n_destinations)
     east = _window((4.85, 2.05), [(1.2, 0.0)] * 3, config.dt)
     west = _window((7.85, 2.05), [(-1.2, 0.0)] * 3, config.dt)

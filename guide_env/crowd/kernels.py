@@ -15,7 +15,7 @@ import numpy as np
 from guide_env.config import Config
 from guide_env.crowd.rng import uniform
 from guide_env.geometry.raycast import ray_distance
-from guide_env.geometry.tables import Geometry
+from guide_env.geometry.tables import KernelGeometry
 from guide_env.jit import hot
 
 # Pedestrian modes.
@@ -29,27 +29,6 @@ WAITING = 5  # not yet entered
 
 SLOT_LOOK = 0  # draw deciding whether a voluntary look happens
 SLOT_HEADING = 1  # draw choosing the new heading of a look
-
-
-class KernelGeometry(NamedTuple):
-    origin_x: float
-    origin_y: float
-    cell_size: float
-    nx: int
-    ny: int
-    row_of_cell: np.ndarray
-    centres: np.ndarray
-    vis: np.ndarray
-    vis_exact: np.ndarray
-    walls: np.ndarray
-    rmax: float
-    dir_cos: np.ndarray
-    dir_sin: np.ndarray
-    label: np.ndarray
-    verts: np.ndarray
-    vert_next: np.ndarray
-    cell_wp: np.ndarray
-    dest_xy: np.ndarray
 
 
 class KernelParams(NamedTuple):
@@ -76,29 +55,6 @@ class PedState(NamedTuple):
     key: np.ndarray  # uint64 own random stream
     exit_age: np.ndarray  # int32 [steps] travel time once ARRIVED or GAVE_UP, else -1
     entry_step: np.ndarray  # int64 model step at which a WAITING pedestrian starts searching
-
-
-def kernel_geometry(g: Geometry) -> KernelGeometry:
-    return KernelGeometry(
-        float(g.origin[0]),
-        float(g.origin[1]),
-        float(g.cell_size),
-        int(g.nx),
-        int(g.ny),
-        g.row_of_cell,
-        g.centres,
-        g.vis,
-        g.vis_exact,
-        g.walls,
-        float(g.rmax),
-        g.dir_cos,
-        g.dir_sin,
-        g.label,
-        g.verts,
-        g.vert_next,
-        g.cell_wp,
-        g.dest_xy,
-    )
 
 
 def kernel_params(c: Config) -> KernelParams:

@@ -21,12 +21,11 @@ from guide_env.crowd.kernels import (
     advance,
     advance_recording,
     empty_state,
-    kernel_geometry,
     kernel_params,
     run_to_exit,
 )
 from guide_env.crowd.rng import TAG_ATTRIBUTES, TAG_PEDESTRIAN, derive_key, seed_to_u64, uniform
-from guide_env.geometry.tables import Geometry
+from guide_env.geometry.tables import Geometry, kernel_geometry
 
 
 @dataclass(frozen=True)

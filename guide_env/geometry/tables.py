@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -218,4 +219,50 @@ def build_geometry(spec: MapSpec, config: Config) -> Geometry:
         walls=walls,
         walkable_walls=walk_walls,
         key=geometry_key(spec, config),
+    )
+
+
+class KernelGeometry(NamedTuple):
+    """The tables as the compiled kernels read them (crowd steps and belief updates)."""
+
+    origin_x: float
+    origin_y: float
+    cell_size: float
+    nx: int
+    ny: int
+    row_of_cell: np.ndarray
+    centres: np.ndarray
+    vis: np.ndarray
+    vis_exact: np.ndarray
+    walls: np.ndarray
+    rmax: float
+    dir_cos: np.ndarray
+    dir_sin: np.ndarray
+    label: np.ndarray
+    verts: np.ndarray
+    vert_next: np.ndarray
+    cell_wp: np.ndarray
+    dest_xy: np.ndarray
+
+
+def kernel_geometry(g: Geometry) -> KernelGeometry:
+    return KernelGeometry(
+        float(g.origin[0]),
+        float(g.origin[1]),
+        float(g.cell_size),
+        int(g.nx),
+        int(g.ny),
+        g.row_of_cell,
+        g.centres,
+        g.vis,
+        g.vis_exact,
+        g.walls,
+        float(g.rmax),
+        g.dir_cos,
+        g.dir_sin,
+        g.label,
+        g.verts,
+        g.vert_next,
+        g.cell_wp,
+        g.dest_xy,
     )

@@ -3,9 +3,7 @@
 
 from guide_env.perception.belief import (
     BeliefParams,
-    BeliefTables,
     belief_params,
-    belief_tables,
     destination_marginal,
     observe_row,
     p_uncertain,
@@ -30,10 +28,8 @@ __all__ = [
     "STRAIGHT",
     "TURNING",
     "BeliefParams",
-    "BeliefTables",
     "Perception",
     "belief_params",
-    "belief_tables",
     "destination_marginal",
     "detect",
     "detect_batch",

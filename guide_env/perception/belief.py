@@ -33,7 +33,7 @@ import numpy as np
 from scipy.special import i0e
 
 from guide_env.config import Config
-from guide_env.geometry.tables import Geometry
+from guide_env.geometry.tables import KernelGeometry
 from guide_env.jit import hot
 from guide_env.perception.detector import (
     STANDING,
@@ -45,23 +45,6 @@ from guide_env.perception.detector import (
 
 SNAP_RADIUS = 1.0  # [m] farthest walkable cell centre an off-grid tracked position snaps to
 WAYPOINT_REACHED = 0.3  # [m] a route vertex this close is passed: aim at the next one
-
-
-class BeliefTables(NamedTuple):
-    """The geometry the belief update reads (a subset of :class:`Geometry`)."""
-
-    origin_x: float
-    origin_y: float
-    cell_size: float
-    nx: int
-    ny: int
-    row_of_cell: np.ndarray
-    centres: np.ndarray
-    label: np.ndarray
-    verts: np.ndarray
-    vert_next: np.ndarray
-    cell_wp: np.ndarray
-    dest_xy: np.ndarray
 
 
 class BeliefParams(NamedTuple):
@@ -81,24 +64,6 @@ class BeliefParams(NamedTuple):
     snap_cells: int  # [-] cells searched around an off-grid position
     snap_radius: float  # [m]
     waypoint_reached: float  # [m]
-
-
-def belief_tables(geometry: Geometry) -> BeliefTables:
-    g = geometry
-    return BeliefTables(
-        float(g.origin[0]),
-        float(g.origin[1]),
-        float(g.cell_size),
-        int(g.nx),
-        int(g.ny),
-        g.row_of_cell,
-        g.centres,
-        g.label,
-        g.verts,
-        g.vert_next,
-        g.cell_wp,
-        g.dest_xy,
-    )
 
 
 def belief_params(config: Config) -> BeliefParams:
@@ -141,14 +106,14 @@ def destination_marginal(belief: np.ndarray) -> np.ndarray:
 
 
 @hot
-def cell_row(T: BeliefTables, i: int, j: int) -> int:
+def cell_row(T: KernelGeometry, i: int, j: int) -> int:
     if i < 0 or j < 0 or i >= T.nx or j >= T.ny:
         return -1
     return T.row_of_cell[j * T.nx + i]
 
 
 @hot
-def nearest_row(T: BeliefTables, P: BeliefParams, x: float, y: float) -> int:
+def nearest_row(T: KernelGeometry, P: BeliefParams, x: float, y: float) -> int:
     """The walkable row of (x, y)'s cell, else of the nearest walkable cell centre within
     ``snap_radius``, else -1. Rings of cells are searched outwards until no farther ring can hold
     a nearer centre."""
@@ -186,7 +151,7 @@ def nearest_row(T: BeliefTables, P: BeliefParams, x: float, y: float) -> int:
 
 
 @hot
-def sees(T: BeliefTables, P: BeliefParams, row: int, hx: float, hy: float, g: int) -> bool:
+def sees(T: KernelGeometry, P: BeliefParams, row: int, hx: float, hy: float, g: int) -> bool:
     """Destination g would be labelled from the cell ``row`` with heading (hx, hy) (unit)."""
     if not T.label[g, row]:
         return False
@@ -200,7 +165,7 @@ def sees(T: BeliefTables, P: BeliefParams, row: int, hx: float, hy: float, g: in
 
 @hot
 def goal_direction(
-    T: BeliefTables, P: BeliefParams, row: int, x: float, y: float, g: int
+    T: KernelGeometry, P: BeliefParams, row: int, x: float, y: float, g: int
 ) -> tuple[bool, float, float]:
     """Unit shortest-path direction from (x, y) in cell ``row`` towards destination g:
     ``(defined, dx, dy)``."""
@@ -219,7 +184,7 @@ def goal_direction(
 
 @hot
 def transition_row(
-    T: BeliefTables,
+    T: KernelGeometry,
     P: BeliefParams,
     belief: np.ndarray,
     i: int,
@@ -242,7 +207,7 @@ def transition_row(
 
 @hot
 def observe_row(
-    T: BeliefTables,
+    T: KernelGeometry,
     P: BeliefParams,
     belief: np.ndarray,
     i: int,
@@ -282,7 +247,7 @@ def observe_row(
 
 @hot
 def update_row(
-    T: BeliefTables, P: BeliefParams, belief: np.ndarray, i: int, window: np.ndarray
+    T: KernelGeometry, P: BeliefParams, belief: np.ndarray, i: int, window: np.ndarray
 ) -> int:
     """Update ``belief[i]`` in place on ``window[i]`` (h + 1 tracked positions, oldest first):
     transition, then observation; returns the detector status (STANDING: belief unchanged)."""
@@ -303,7 +268,7 @@ def update_row(
 
 @nb.njit(cache=True)
 def update_beliefs(
-    T: BeliefTables, P: BeliefParams, belief: np.ndarray, window: np.ndarray, active: np.ndarray
+    T: KernelGeometry, P: BeliefParams, belief: np.ndarray, window: np.ndarray, active: np.ndarray
 ) -> np.ndarray:
     """Update the rows of ``belief`` (n, 2G) where ``active`` (n,) is set, each on its window
     ``window[i]`` (n, h + 1, 2); returns the detector status per row (STANDING where inactive)."""

@@ -12,13 +12,11 @@ import numba as nb
 import numpy as np
 
 from guide_env.config import Config
-from guide_env.geometry.tables import Geometry
+from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
 from guide_env.jit import hot
 from guide_env.perception.belief import (
     BeliefParams,
-    BeliefTables,
     belief_params,
-    belief_tables,
     p_uncertain,
     uniform_belief,
     update_row,
@@ -72,7 +70,7 @@ def observe_row(
 
 @hot
 def update_if_due(
-    T: BeliefTables,
+    T: KernelGeometry,
     P: BeliefParams,
     i: int,
     window: np.ndarray,
@@ -112,7 +110,7 @@ def _observe(
 
 @nb.njit(cache=True)
 def _update(
-    T: BeliefTables,
+    T: KernelGeometry,
     P: BeliefParams,
     present: np.ndarray,
     window: np.ndarray,
@@ -147,7 +145,7 @@ class Perception:
         self.n = n
         self.n_destinations = geometry.n_destinations
         h = config.detector_window
-        self._tables = belief_tables(geometry)
+        self._tables = kernel_geometry(geometry)
         self._params = belief_params(config)
         self._keys = tracker_keys(seed, n)
         self._window = np.zeros((n, h + 1, 2))
@@ -196,14 +194,14 @@ class Perception:
             self._belief,
         )
 
-    def kernel_args(self) -> tuple[tuple, BeliefTables, BeliefParams]:
+    def kernel_args(self) -> tuple[tuple, BeliefParams]:
         """The arrays a fused kernel needs to observe and update in place (see episode_kernel)."""
         cfg = self.config
         tracker = (
             self._present, self._keys, self._window, self._count, self._used, self._velocity,
             self._belief, float(cfg.sigma_pos), int(cfg.scans_per_step), float(cfg.dt),
         )  # fmt: skip
-        return tracker, self._tables, self._params
+        return tracker, self._params
 
     def _mask(self, present_mask: np.ndarray) -> np.ndarray:
         mask = np.ascontiguousarray(present_mask, dtype=np.bool_)
