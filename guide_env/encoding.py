@@ -33,10 +33,15 @@ class SlotEncoder:
         self.n_beliefs = 2 * world.geometry.n_destinations
         self.slot_size = len(SLOT_FEATURES) + self.n_beliefs
         self.size = len(ROBOT_FEATURES) + n_slots * self.slot_size
-        x0, y0 = world.geometry.origin
-        self._origin = np.array([x0, y0])
-        self._extent = np.array([world.geometry.nx, world.geometry.ny]) * world.geometry.cell_size
-        self.reset()
+        g, cfg = world.geometry, world.config
+        extent = np.array([g.nx, g.ny]) * g.cell_size
+        self._origin = np.asarray(g.origin, dtype=float)
+        self._extent = extent
+        # origin x, y; 1 / extent x, y; 1 / age limit in steps; 1 / speed limit
+        self._scales = np.array([
+            g.origin[0], g.origin[1], 1 / extent[0], 1 / extent[1],
+            cfg.dt / cfg.max_travel_time, 1.0 / MAX_SPEED,
+        ])  # fmt: skip
 
     @property
     def observation_space(self) -> spaces.Box:
@@ -48,29 +53,26 @@ class SlotEncoder:
         return spaces.Discrete(self.n_slots + 2)
 
     def reset(self) -> None:
+        """Forget the slots; call after the world's reset (it binds this episode's arrays)."""
         self.slot_ped = np.full(self.n_slots, -1, dtype=np.int64)  # pedestrian id per slot
         self.overflow = 0
+        # One plain tuple: numba types it faster than seven separate array arguments.
+        self._sources = self.world.view_sources()
 
     def encode(self, robot: int = 0, assign: bool = False) -> np.ndarray:
         """The observation of ``robot``: the fields of its view (``world.view``), slot by slot;
         with ``assign`` (once per decision), the slots of leavers are first freed and entrants
         given free slots, in the same compiled call."""
         world = self.world
-        cfg = world.config
         r = world.robots[robot]
         obs = np.zeros(self.size, dtype=np.float32)
         obs[int(r.mode)] = 1.0
         if r.mode != RobotMode.AVAILABLE:
             busy = r.switch_steps if r.mode == RobotMode.SWITCHING else r.guide_steps
             obs[3] = min(1.0, r.remaining / busy)
-        obs[4] = min(1.0, world.time / cfg.duration)
-        _, _, window, _, _, velocity, belief, *_ = world.perception.kernel_args()[0]
-        if _encode_slots(
-            assign, world.present(), self.slot_ped, window, velocity, belief, world.crowd.state.age,
-            world.served, world.attempted, r.target, self._origin, self._extent,
-            cfg.dt / cfg.max_travel_time, 1.0 / MAX_SPEED,
-            obs[len(ROBOT_FEATURES) :].reshape(self.n_slots, self.slot_size),
-        ):  # fmt: skip
+        obs[4] = min(1.0, world.decision / world.n_decisions)
+        slots = obs[len(ROBOT_FEATURES) :].reshape(self.n_slots, self.slot_size)
+        if _encode_slots(assign, self._sources, self.slot_ped, r.target, self._scales, slots):
             self.overflow += 1
         return obs
 
@@ -124,22 +126,14 @@ def _assign(present: np.ndarray, slot_ped: np.ndarray) -> bool:
 @nb.njit(cache=True)
 def _encode_slots(
     assign: bool,
-    present: np.ndarray,
+    sources: tuple,
     slot_ped: np.ndarray,
-    window: np.ndarray,
-    velocity: np.ndarray,
-    belief: np.ndarray,
-    age: np.ndarray,
-    served: np.ndarray,
-    attempted: np.ndarray,
     target: int,
-    origin: np.ndarray,
-    extent: np.ndarray,
-    age_scale: float,
-    speed_scale: float,
+    scales: np.ndarray,
     out: np.ndarray,
 ) -> bool:
     """Write the slot features into ``out``; returns whether slot assignment overflowed."""
+    present, window, velocity, belief, age, served, attempted = sources
     overflow = _assign(present, slot_ped) if assign else False
     last = window.shape[1] - 1
     n_feat = out.shape[1] - belief.shape[1]
@@ -149,9 +143,10 @@ def _encode_slots(
             continue
         out[k, 0] = 1.0
         for a in range(2):
-            out[k, 1 + a] = min(1.0, max(0.0, (window[pid, last, a] - origin[a]) / extent[a]))
-            out[k, 3 + a] = min(1.0, max(-1.0, velocity[pid, a] * speed_scale))
-        out[k, 5] = min(1.0, age[pid] * age_scale)
+            x = (window[pid, last, a] - scales[a]) * scales[2 + a]
+            out[k, 1 + a] = min(1.0, max(0.0, x))
+            out[k, 3 + a] = min(1.0, max(-1.0, velocity[pid, a] * scales[5]))
+        out[k, 5] = min(1.0, age[pid] * scales[4])
         out[k, 6] = served[pid]
         out[k, 7] = attempted[pid]
         out[k, 8] = pid == target

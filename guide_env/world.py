@@ -25,6 +25,7 @@ from guide_env.geometry import Geometry
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
+from guide_env.perception.belief import p_uncertain
 from guide_env.robot import Robot, RobotMode
 
 KEEP, INITIATE, ABORT = "keep", "initiate", "abort"
@@ -254,21 +255,29 @@ class GuidanceWorld:
         self._drained = True
 
     # --- what agents and reports see ---
-    def view(self, robot: int = 0) -> RobotView:
-        present = np.flatnonzero(self.present())
-        p = self.perception
+    def view_sources(self) -> tuple[np.ndarray, ...]:
+        """The live arrays every view is made of (all indexed by pedestrian id): present,
+        tracked windows, velocities, beliefs, ages in steps, served, attempted. For encoders
+        that read them in compiled code; never to be written."""
+        _, _, window, _, _, velocity, belief, *_ = self.perception.kernel_args()[0]
         s = self.crowd.state
-        r = self.robots[robot]
+        return (self._present, window, velocity, belief, s.age, self.served, self.attempted)
+
+    def view(self, robot: int = 0) -> RobotView:
+        present, window, velocity, belief, age, served, attempted = self.view_sources()
+        ids = np.flatnonzero(present)
+        beliefs = belief[ids]
         peds = PedestriansView(
-            ids=present.astype(np.int64),
-            position=p.tracked_positions[present].copy(),
-            velocity=p.velocities[present].copy(),
-            time_in_map=s.age[present] * self.config.dt,
-            belief=p.beliefs[present].copy(),
-            p_uncertain=p.p_uncertain()[present],
-            served=self.served[present].copy(),
-            attempted=self.attempted[present].copy(),
+            ids=ids.astype(np.int64),
+            position=window[ids, -1, :],
+            velocity=velocity[ids],
+            time_in_map=age[ids] * self.config.dt,
+            belief=beliefs,
+            p_uncertain=p_uncertain(beliefs),
+            served=served[ids],
+            attempted=attempted[ids],
         )
+        r = self.robots[robot]
         return RobotView(
             time=self.time,
             robot=robot,
