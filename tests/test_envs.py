@@ -141,7 +141,7 @@ def test_config_overrides_and_clear_errors(tmp_path):
         gym.make("GuideInit-Custom-v0", domain=str(tmp_path / "missing.json"))
 
 
-def test_custom_map_file(tmp_path, two_rooms):
+def test_custom_map_file_passes_both_checkers(tmp_path, two_rooms):
     from guide_env.maps import save_map
 
     path = tmp_path / "rooms.json"
@@ -149,6 +149,12 @@ def test_custom_map_file(tmp_path, two_rooms):
     env = gym.make("GuideInit-Custom-v0", domain=str(path), **SHORT)
     env.reset(seed=0)
     assert env.unwrapped.world.geometry.n_destinations == 3
+    with warnings.catch_warnings(record=True) as records:
+        warnings.simplefilter("always")
+        gym_check_env(env.unwrapped)
+        sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+        sb3_checker.check_env(env.unwrapped, warn=True)
+    assert _unexpected(records) == []
 
 
 def test_fresh_subprocess_vector_envs_match_a_sync_one():

@@ -243,6 +243,7 @@ class KernelGeometry(NamedTuple):
     vert_next: np.ndarray
     cell_wp: np.ndarray
     dest_xy: np.ndarray
+    vert_dist: np.ndarray
 
 
 def kernel_geometry(g: Geometry) -> KernelGeometry:
@@ -265,4 +266,5 @@ def kernel_geometry(g: Geometry) -> KernelGeometry:
         g.vert_next,
         g.cell_wp,
         g.dest_xy,
+        g.vert_dist,
     )
