@@ -1,0 +1,32 @@
+"""Scripted agents behind one interface: ``baselines.make(name, env)``, ``baselines.names()``.
+
+Registered here: ``keep`` (never guides), ``now`` (pi-Now), ``uncertainty``
+(pi-UncertaintyDetect); ``baselines.value`` registers the value-based planners ``v0`` (pi-V0)
+and ``vt`` (pi-Vt).
+"""
+
+from __future__ import annotations
+
+from baselines.agent import Agent
+from baselines.registry import make, names, register, world_of
+from baselines.runner import run_episode, slot_action
+from baselines.simple import KeepAgent, NowAgent, UncertaintyAgent
+
+__all__ = [
+    "Agent",
+    "KeepAgent",
+    "NowAgent",
+    "UncertaintyAgent",
+    "make",
+    "names",
+    "register",
+    "run_episode",
+    "slot_action",
+    "world_of",
+]
+
+register("keep", KeepAgent)
+register("now", NowAgent)
+register("uncertainty", UncertaintyAgent)
+
+import baselines.value  # noqa: E402, F401 - registers v0 and vt (it imports this package)

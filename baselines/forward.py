@@ -1,0 +1,263 @@
+"""The value agents' forward model: sampled futures of tracked pedestrians, rolled out with the
+crowd kernels on the agent's own random stream.
+
+For each candidate and each of K samples drawn from its belief (a destination and a certainty),
+one rollout gives: the unguided remaining time, the positions at every step of the planning
+horizon (where guidance would begin after a switch started at each deferral), the guided remaining
+time for each deferral, and the belief the robot would hold at each later decision given the
+detector observations that future would produce (tracker noise from the agent's stream too).
+All candidates and samples go through the kernels in one batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from guide_env.config import Config
+from guide_env.crowd.kernels import (
+    EXPLORE,
+    ROUTE,
+    PedState,
+    advance_recording,
+    empty_state,
+    kernel_params,
+    run_to_exit,
+)
+from guide_env.crowd.rng import TAG_AGENT, derive_keys, uniform
+from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
+from guide_env.perception.belief import BeliefParams, belief_params, nearest_row, update_row
+from guide_env.perception.tracking import tracked_position
+
+
+@dataclass(frozen=True)
+class Futures:
+    """Sampled futures of C candidates, K samples each, for D deferrals."""
+
+    hypothesis: np.ndarray  # (C, K) int: g for (g, certain), G + g for (g, uncertain)
+    unguided: np.ndarray  # (C, K) [s] remaining travel time with no guidance
+    guided: np.ndarray  # (C, K, D) [s] remaining travel time if a switch starts at deferral d
+    posterior: np.ndarray  # (C, K, D, 2G) the robot's belief at deferral d on sample k's path
+    prior: np.ndarray  # (C, 2G) the belief the samples were drawn from
+    gone: np.ndarray  # (C, K, D) bool: sample k has left before deferral d
+
+
+class ForwardModel:
+    """Samples and rolls out futures; ``deferrals`` are in model steps (multiples of a decision)."""
+
+    def __init__(
+        self, geometry: Geometry, config: Config, deferrals: np.ndarray, seed: int
+    ) -> None:
+        self.geometry = geometry
+        self.config = config
+        self.deferrals = np.asarray(deferrals, dtype=np.int64)
+        if np.any(self.deferrals % config.steps_per_decision):
+            raise ValueError("deferrals must be whole decision periods (in model steps)")
+        self.switch_steps = round(config.switch_cost / config.dt)
+        self.guide_steps = round(config.guide_cost / config.dt)
+        self.horizon = int(self.deferrals.max()) + self.switch_steps  # steps recorded
+        self.seed = np.uint64(seed % (1 << 64))
+        self._g = kernel_geometry(geometry)
+        self._p = kernel_params(config)
+        self._bp = belief_params(config)
+        self._calls = 0
+
+    def sample(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        time_in_map: np.ndarray,
+        belief: np.ndarray,
+        k: int,
+    ) -> Futures:
+        """Futures of C candidates: tracked ``position`` (C, 2), ``velocity`` (C, 2), time in
+        map (C,) [s] and ``belief`` (C, 2G), each with ``k`` samples."""
+        cfg = self.config
+        c_n = position.shape[0]
+        n_g = self.geometry.n_destinations
+        n = c_n * k
+        first = self._calls * (1 << 20)
+        self._calls += 1
+        keys = derive_keys(self.seed, TAG_AGENT, first, 2 * n)
+        state = empty_state(n)
+        hyp = np.empty(n, dtype=np.int64)
+        _init_samples(
+            self._g,
+            self._bp,
+            state,
+            hyp,
+            keys[:n],
+            position,
+            velocity,
+            np.round(np.asarray(time_in_map) / cfg.dt).astype(np.int64),
+            np.ascontiguousarray(belief, dtype=np.float64),
+            k,
+        )
+        path = np.empty((n, self.horizon + 1, 2))
+        path[:, 0, 0] = state.x
+        path[:, 0, 1] = state.y
+        age0 = state.age.copy()
+        advance_recording(self._g, self._p, state, 0, path[:, 1:])
+        run_to_exit(self._g, self._p, state)
+        unguided = (state.exit_age - age0) * cfg.dt
+        gone_at = np.where(state.exit_age >= 0, state.exit_age - age0, np.iinfo(np.int64).max)
+        guided = _guided_times(
+            self._g,
+            self._bp,
+            path,
+            hyp % n_g,
+            gone_at,
+            unguided,
+            self.deferrals,
+            self.switch_steps,
+            self.guide_steps,
+            cfg.dt,
+            cfg.speed,
+            cfg.arrival_radius,
+        )
+        posterior = _posteriors(
+            self._g,
+            self._bp,
+            path,
+            keys[n:],
+            np.repeat(np.ascontiguousarray(belief, np.float64), k, axis=0),
+            self.deferrals,
+            cfg.steps_per_decision,
+            cfg.sigma_pos,
+            cfg.scans_per_step,
+        )
+        gone = gone_at[:, None] <= self.deferrals[None, :]
+        return Futures(
+            hypothesis=hyp.reshape(c_n, k),
+            unguided=unguided.reshape(c_n, k),
+            guided=guided.reshape(c_n, k, -1),
+            posterior=posterior.reshape(c_n, k, len(self.deferrals), 2 * n_g),
+            prior=np.asarray(belief, dtype=np.float64),
+            gone=gone.reshape(c_n, k, -1),
+        )
+
+
+@nb.njit(cache=True)
+def _init_samples(
+    G: KernelGeometry,
+    BP: BeliefParams,
+    S: PedState,
+    hyp: np.ndarray,
+    keys: np.ndarray,
+    position: np.ndarray,
+    velocity: np.ndarray,
+    age: np.ndarray,
+    belief: np.ndarray,
+    k: int,
+) -> None:
+    """Draw each sample's hypothesis from its candidate's belief and place it at the track."""
+    n_dir = G.dir_cos.shape[0]
+    n_g = G.dest_xy.shape[0]
+    for i in range(S.x.shape[0]):
+        c = i // k
+        u = uniform(keys[i], 0, 0)
+        acc = 0.0
+        h = belief.shape[1] - 1
+        for j in range(belief.shape[1]):
+            acc += belief[c, j]
+            if u < acc:
+                h = j
+                break
+        hyp[i] = h
+        row = nearest_row(G, BP, position[c, 0], position[c, 1])
+        S.x[i] = G.centres[row, 0]
+        S.y[i] = G.centres[row, 1]
+        vx = velocity[c, 0]
+        vy = velocity[c, 1]
+        if vx * vx + vy * vy > 1e-4:
+            ang = np.arctan2(vy, vx) % (2.0 * np.pi)
+            S.sector[i] = int(np.floor(ang / (2.0 * np.pi) * n_dir)) % n_dir
+        else:
+            S.sector[i] = int(uniform(keys[i], 0, 1) * n_dir) % n_dir
+        g = h % n_g
+        S.dest[i] = g
+        S.key[i] = keys[i]
+        S.age[i] = age[c]
+        S.exit_age[i] = -1
+        S.mode[i] = EXPLORE
+        S.wp[i] = -1
+        if h < n_g:  # certain: already walking its shortest path
+            S.mode[i] = ROUTE
+            S.wp[i] = G.cell_wp[g, row]
+
+
+@nb.njit(cache=True)
+def _guided_times(
+    G: KernelGeometry,
+    BP: BeliefParams,
+    path: np.ndarray,
+    dest: np.ndarray,
+    gone_at: np.ndarray,
+    unguided: np.ndarray,
+    deferrals: np.ndarray,
+    switch_steps: int,
+    guide_steps: int,
+    dt: float,
+    speed: float,
+    arrival_r: float,
+) -> np.ndarray:
+    """Remaining time if a switch starts after each deferral: walk on through the switch, stand
+    through the explanation, then the shortest path. If the sample leaves before the switch is
+    done, the guidance fails and it keeps its unguided time."""
+    n = path.shape[0]
+    out = np.empty((n, deferrals.shape[0]))
+    for i in range(n):
+        for j in range(deferrals.shape[0]):
+            start = deferrals[j] + switch_steps
+            if gone_at[i] <= start:
+                out[i, j] = unguided[i]
+                continue
+            x = path[i, start, 0]
+            y = path[i, start, 1]
+            row = nearest_row(G, BP, x, y)
+            g = dest[i]
+            w = G.cell_wp[g, row]
+            dist = np.hypot(x - G.verts[w, 0], y - G.verts[w, 1]) + G.vert_dist[g, w]
+            out[i, j] = (start + guide_steps) * dt + max(0.0, dist - arrival_r) / speed
+    return out
+
+
+@nb.njit(cache=True)
+def _posteriors(
+    G: KernelGeometry,
+    BP: BeliefParams,
+    path: np.ndarray,
+    keys: np.ndarray,
+    belief0: np.ndarray,
+    deferrals: np.ndarray,
+    per_decision: int,
+    sigma: float,
+    n_scans: int,
+) -> np.ndarray:
+    """The robot's belief at each deferral, updated every decision on the detector windows the
+    sample's path would produce (tracked with noise from the agent's stream)."""
+    n = path.shape[0]
+    n_b = belief0.shape[1]
+    last = deferrals.max()
+    out = np.empty((n, deferrals.shape[0], n_b))
+    window = np.empty((n, per_decision + 1, 2))
+    belief = belief0.copy()
+    for i in range(n):
+        j = 0
+        for step in range(0, last + 1, per_decision):
+            if step > 0 and not np.isnan(path[i, step, 0]):
+                for w in range(per_decision + 1):
+                    s = step - per_decision + w
+                    tx, ty = tracked_position(
+                        keys[i], s, path[i, s, 0], path[i, s, 1], sigma, n_scans
+                    )
+                    window[i, w, 0] = tx
+                    window[i, w, 1] = ty
+                update_row(G, BP, belief, i, window)
+            while j < deferrals.shape[0] and deferrals[j] == step:
+                for b in range(n_b):
+                    out[i, j, b] = belief[i, b]
+                j += 1
+    return out

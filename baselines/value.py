@@ -1,0 +1,143 @@
+"""The value-based initiators: pi-V0 (the paper's Eq. 2) and pi-Vt (Eq. 3, the paper's planner).
+
+Both estimate, for each unserved pedestrian, the travel time a guidance would save, from sampled
+futures of the agent's own forward model (``baselines.forward``). pi-V0 decides on the value of
+guiding now. pi-Vt also values deciding later: for each deferral on the decision grid, each sampled
+future's observations update the belief, and the decision then is taken on that updated belief;
+it initiates only if deciding now is best, planning over sequences of at most two services.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from baselines.agent import Agent
+from baselines.forward import ForwardModel, Futures
+from baselines.registry import register
+from guide_env.crowd.rng import TAG_AGENT, derive_key, seed_to_u64
+from guide_env.robot import RobotMode
+from guide_env.world import Action, GuidanceWorld, RobotView
+
+Estimator = Literal["mean", "median", "trimmed"]
+
+
+def estimate(x: np.ndarray, how: Estimator, axis: int = -1) -> np.ndarray:
+    """The expectation over sampled futures: the mean, or a robust stand-in against the rare
+    lengthy wandering futures that the paper notes inflate value estimates."""
+    if how == "mean":
+        return x.mean(axis=axis)
+    if how == "median":
+        return np.median(x, axis=axis)
+    if how == "trimmed":  # drop the top and bottom 10% of samples
+        s = np.sort(x, axis=axis)
+        n = s.shape[axis]
+        cut = n // 10
+        return np.take(s, np.arange(cut, n - cut), axis=axis).mean(axis=axis)
+    raise ValueError(f"estimator must be 'mean', 'median' or 'trimmed', got {how!r}")
+
+
+class _ValueAgent(Agent):
+    """What pi-V0 and pi-Vt share: candidates, the forward model, the service cost."""
+
+    deferrals_s: tuple[float, ...] = (0.0,)
+
+    def __init__(
+        self,
+        world: GuidanceWorld,
+        seed: int = 0,
+        robot: int = 0,
+        k: int = 10,
+        estimator: Estimator = "mean",
+    ) -> None:
+        super().__init__(world, seed=seed, robot=robot)
+        if k < 1:
+            raise ValueError(f"k (samples per candidate) must be at least 1, got {k}")
+        estimate(np.zeros(10), estimator)  # refuse a bad estimator name now, not mid-episode
+        self.k = k
+        self.estimator: Estimator = estimator
+        self.service_cost = self.config.switch_cost + self.config.guide_cost  # [s] robot time
+        self.reset()
+
+    def reset(self, episode: int = 0) -> None:
+        super().reset(episode)
+        cfg = self.config
+        steps = [round(d / cfg.dt) for d in self.deferrals_s]
+        stream = int(derive_key(seed_to_u64(self.seed), TAG_AGENT, episode))
+        self.model = ForwardModel(self.geometry, cfg, np.array(steps), seed=stream)
+
+    def candidates(self, view: RobotView) -> np.ndarray:
+        """Rows of the view this robot may initiate to now (none while it is busy)."""
+        if view.mode != RobotMode.AVAILABLE:
+            return np.zeros(0, dtype=np.int64)
+        return np.flatnonzero(~view.pedestrians.served)
+
+    def futures(self, view: RobotView, rows: np.ndarray) -> Futures:
+        p = view.pedestrians
+        return self.model.sample(
+            p.position[rows], p.velocity[rows], p.time_in_map[rows], p.belief[rows], self.k
+        )
+
+
+class V0Agent(_ValueAgent):
+    """pi-V0: guide the candidate with the largest expected saving now, if it beats the robot's
+    cost (kappa times the 40 s of robot time a service takes)."""
+
+    name = "v0"
+
+    def act(self, view: RobotView) -> Action:
+        rows = self.candidates(view)
+        if rows.size == 0:
+            return Action.keep()
+        f = self.futures(view, rows)
+        gain = estimate(f.unguided - f.guided[:, :, 0], self.estimator)
+        best = int(np.argmax(gain))
+        if gain[best] > self.config.kappa * self.service_cost and gain[best] > 0:
+            return Action.initiate(int(view.pedestrians.ids[rows[best]]))
+        return Action.keep()
+
+
+class VtAgent(_ValueAgent):
+    """pi-Vt: the value of deciding at each deferral d with what will be known then,
+    ``V(d) = mean_k max(0, D(d | o^k))``, planned over two services; initiates only when
+    deciding now is best. Receding horizon: the plan is remade at every decision."""
+
+    name = "vt"
+    #: [s] the deferral grid (every decision up to 20 s), then when a second service would start:
+    #: the first decision after the 40 s of the first one
+    deferrals_s = (*np.arange(0.0, 20.0, 1.5).tolist(), 40.5)
+
+    def values(self, f: Futures) -> tuple[np.ndarray, np.ndarray]:
+        """``V[c, d]`` for the deferral grid, and each candidate's value as a second service."""
+        gain = f.unguided[:, :, None] - f.guided  # (C, K, D) saving of sample i at deferral d
+        c_n, _, d_n = gain.shape
+        v = np.zeros((c_n, d_n - 1))
+        for c in range(c_n):
+            h = f.hypothesis[c]
+            # Importance weights of the samples under each sample's updated belief.
+            w = f.posterior[c][:, :, h] / np.maximum(f.prior[c, h], 1e-300)  # (K, D, K)
+            w /= np.maximum(w.sum(axis=-1, keepdims=True), 1e-300)
+            decided = np.einsum("kdi,id->kd", w, gain[c])  # (K, D): D(d | o^k)
+            decided[f.gone[c]] = 0.0  # that future left before the decision: nothing to do
+            v[c] = estimate(np.maximum(0.0, decided[:, :-1]), self.estimator, axis=0)
+        v[:, 0] = np.maximum(0.0, estimate(gain[:, :, 0], self.estimator))
+        second = np.maximum(0.0, estimate(gain[:, :, -1], self.estimator))
+        return v, second
+
+    def act(self, view: RobotView) -> Action:
+        rows = self.candidates(view)
+        if rows.size == 0:
+            return Action.keep()
+        v, second = self.values(self.futures(view, rows))
+        # A plan: first candidate c at deferral d, then the best other one 40 s later.
+        others = np.array([np.max(np.delete(second, c), initial=0.0) for c in range(len(rows))])
+        plan = v + others[:, None]
+        c, d = np.unravel_index(int(np.argmax(plan)), plan.shape)
+        if d == 0 and v[c, 0] > self.config.kappa * self.service_cost and v[c, 0] > 0:
+            return Action.initiate(int(view.pedestrians.ids[rows[c]]))
+        return Action.keep()
+
+
+register("v0", V0Agent)
+register("vt", VtAgent)

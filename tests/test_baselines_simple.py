@@ -1,0 +1,352 @@
+"""The agent interface, the heuristic baselines, the registry and the runner."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from scenarios import CROSSING, TWO_ROOMS
+
+import baselines
+from baselines import registry
+from baselines.agent import Agent
+from baselines.runner import run_episode, slot_action
+from baselines.simple import KeepAgent, NowAgent, UncertaintyAgent
+from guide_env.crowd.kernels import EXPLORE, ROUTE
+from guide_env.env import build_world
+from guide_env.parallel import GuidanceParallelEnv
+from guide_env.robot import RobotMode
+from guide_env.world import Action, GuidanceWorld, RobotView
+
+SHORT = {"duration": 300.0, "inflow": 0.1}  # [s], [1/s]: busy, short episodes
+
+
+@pytest.fixture(scope="module")
+def map_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    """The shared small scenarios as map files (``build_world`` takes an id or a path)."""
+    root = tmp_path_factory.mktemp("maps")
+    paths = {}
+    for name, data in (("two_rooms", TWO_ROOMS), ("crossing", CROSSING)):
+        path = root / f"{name}.json"
+        path.write_text(json.dumps(data))
+        paths[name] = str(path)
+    return paths
+
+
+def _episode(world: GuidanceWorld, agent: Agent, seed: int) -> list[tuple[RobotView, Action]]:
+    """Every (view, action) of one single-robot episode, asserting each action was valid."""
+    world.reset(seed)
+    agent.reset(episode=seed)
+    record = []
+    while not world.done:
+        view = world.view(0)
+        action = agent.act(view)
+        (outcome,) = world.decide([action])
+        assert not outcome.invalid, outcome.reason
+        record.append((view, action))
+    return record
+
+
+def _opportunity(view: RobotView) -> bool:
+    """The robot could initiate now: it is available and someone unserved is in the map."""
+    return view.mode == RobotMode.AVAILABLE and bool(np.any(~view.pedestrians.served))
+
+
+# --- pi-Now ---
+
+
+@pytest.mark.parametrize("scenario", ["two_rooms", "crossing"])
+def test_now__initiates_at_first_opportunity_to_longest_present(map_files, scenario):
+    world = build_world(map_files[scenario], n_robots=1, **SHORT)
+    record = _episode(world, baselines.make("now", world), seed=4)
+    first_present = next(k for k, (v, _) in enumerate(record) if len(v.pedestrians))
+    first_initiation = next(k for k, (_, a) in enumerate(record) if a.kind == "initiate")
+    assert first_initiation == first_present
+    n_initiations = 0
+    for view, action in record:
+        assert action.kind != "abort"
+        if not _opportunity(view):
+            assert action == Action.keep()
+            continue
+        assert action.kind == "initiate"  # every opportunity is taken
+        peds = view.pedestrians
+        entry = view.time - peds.time_in_map  # [s] when each one entered
+        unserved = ~peds.served
+        assert entry[peds.ids == action.target][0] == entry[unserved].min()
+        assert not peds.served[peds.ids == action.target][0]
+        n_initiations += 1
+    assert n_initiations == world.metrics()["attempted_switches"] > 2
+
+
+def test_now__previously_attempted_pedestrian_stays_eligible(map_files):
+    """Decision: an aborted target is not served, so it is still the earliest unserved one."""
+    world = build_world(map_files["two_rooms"], n_robots=1, **SHORT)
+    world.reset(4)
+    while np.count_nonzero(world.present()) < 2:
+        world.decide([Action.keep()])
+    oldest = int(world.view().pedestrians.ids[0])
+    world.decide([Action.initiate(oldest)])
+    world.decide([Action.abort()])
+    view = world.view()
+    assert view.mode == RobotMode.AVAILABLE
+    assert view.pedestrians.attempted[view.pedestrians.ids == oldest][0]
+    agent = baselines.make("now", world)
+    agent.reset(episode=4)
+    assert agent.act(view) == Action.initiate(oldest)
+
+
+def test_now__two_robots_do_not_keep_asking_for_each_others_target(map_files):
+    world = build_world(map_files["two_rooms"], n_robots=2, **SHORT)
+    agents = [baselines.make("now", world, robot=r) for r in range(2)]
+    world.reset(5)
+    for agent in agents:
+        agent.reset(episode=5)
+    refused: list[list[tuple[int, int]]] = [[], []]  # per robot: (decision, pedestrian) ignored
+    while not world.done:
+        actions = [agent.act(world.view(r)) for r, agent in enumerate(agents)]
+        for r, out in enumerate(world.decide(actions)):
+            if out.invalid:
+                assert "another robot's target" in out.reason
+                refused[r].append((world.decision, actions[r].target))
+    assert refused[0] or refused[1], "the scenario should make both robots pick one pedestrian"
+    busy = (world.config.switch_cost + world.config.guide_cost) / world.config.decision_period
+    for robot_refused in refused:
+        # Refused once, a robot turns to someone else rather than asking again.
+        for (k, pid), (k_next, pid_next) in itertools.pairwise(robot_refused):
+            assert pid_next != pid or k_next - k >= busy
+
+
+# --- pi-UncertaintyDetect ---
+
+
+@pytest.mark.parametrize("domain", ["I", "II", "III"])
+def test_uncertainty__initiates_only_above_threshold_and_always_then(domain):
+    world = build_world(domain, n_robots=1)
+    record = _episode(world, baselines.make("uncertainty", world), seed=3)
+    n_initiations = 0
+    for view, action in record:
+        assert action.kind != "abort"
+        peds = view.pedestrians
+        p = np.where(peds.served, -1.0, peds.p_uncertain)
+        if view.mode != RobotMode.AVAILABLE or not np.any(p > 0.9):
+            assert action == Action.keep()
+            continue
+        assert action.kind == "initiate"
+        target = p[peds.ids == action.target][0]
+        assert target > 0.9 and target == p.max()
+        n_initiations += 1
+    assert n_initiations == world.metrics()["attempted_switches"] > 5
+
+
+def test_uncertainty__threshold_is_a_parameter(map_files):
+    world = build_world(map_files["two_rooms"], n_robots=1, **SHORT)
+    strict = _episode(world, baselines.make("uncertainty", world, threshold=0.99), seed=4)
+    targets = [
+        v.pedestrians.p_uncertain[v.pedestrians.ids == a.target][0]
+        for v, a in strict
+        if a.kind == "initiate"
+    ]
+    assert targets and min(targets) > 0.99
+    with pytest.raises(ValueError, match="threshold"):
+        UncertaintyAgent(world, threshold=1.5)
+
+
+# --- keep and the runner ---
+
+
+def test_keep__never_initiates(map_files):
+    world = build_world(map_files["crossing"], n_robots=1, **SHORT)
+    m = run_episode(world, [baselines.make("keep", world)], seed=2)
+    assert m["attempted_switches"] == m["guided"] == m["invalid_actions"] == 0
+    assert m["saved_time"] == 0.0 and m["deployed_time"] == 0.0
+    assert m["undeployed_time"] == pytest.approx(world.n_decisions * world.config.decision_period)
+    assert m["actual_mean"] == m["unguided_mean"] and m["arrivals"] > 10
+
+
+@pytest.mark.parametrize("name", ["keep", "now", "uncertainty"])
+@pytest.mark.parametrize("scenario", ["two_rooms", "crossing"])
+def test_run_episode__metrics_are_consistent_and_reproducible(map_files, scenario, name):
+    world = build_world(map_files[scenario], n_robots=1, **SHORT)
+    agent = baselines.make(name, world, seed=1)
+    m = run_episode(world, [agent], seed=7)
+    assert m["invalid_actions"] == 0
+    assert m["attempted_switches"] >= m["guided"] >= 0
+    assert m["arrivals"] == m["arrived"] + m["censored"]
+    assert m["deployed_time"] + m["undeployed_time"] >= world.config.duration
+    if name != "keep":
+        assert m["attempted_switches"] > 0
+    assert run_episode(world, [agent], seed=7) == m
+
+
+class _AlwaysAbort(Agent):
+    name = "always-abort"
+
+    def act(self, view: RobotView) -> Action:
+        return Action.abort()
+
+
+def test_run_episode__counts_invalid_actions_and_checks_agents(map_files):
+    world = build_world(map_files["two_rooms"], n_robots=1, **SHORT)
+    m = run_episode(world, [_AlwaysAbort(world)], seed=0)
+    assert m["invalid_actions"] == world.n_decisions  # never switching: nothing to abort
+    with pytest.raises(ValueError, match="robots"):
+        run_episode(world, [KeepAgent(world), KeepAgent(world)], seed=0)
+    two = build_world(map_files["two_rooms"], n_robots=2, **SHORT)
+    with pytest.raises(ValueError, match="built for robot"):
+        run_episode(two, [KeepAgent(two, robot=1), KeepAgent(two, robot=0)], seed=0)
+
+
+# --- the registry ---
+
+
+def test_registry__names_in_registration_order():
+    assert baselines.names()[:3] == ["keep", "now", "uncertainty"]
+    assert len(set(baselines.names())) == len(baselines.names())
+
+
+def test_registry__make_from_env_wrapped_env_parallel_env_and_world(map_files):
+    env = gym.make("GuideInit-Custom-v0", domain=map_files["two_rooms"], **SHORT)
+    world = env.unwrapped.world
+    for source in (env, env.unwrapped, world):
+        agent = baselines.make("now", source, seed=3)
+        assert isinstance(agent, NowAgent) and agent.seed == 3 and agent.robot == 0
+        assert agent.spec is world.spec and agent.geometry is world.geometry
+        assert agent.config is world.config
+        assert all(value is not world for value in vars(agent).values())
+    parallel = GuidanceParallelEnv(domain=map_files["two_rooms"], n_robots=2, **SHORT)
+    agent = baselines.make("uncertainty", parallel, robot=1, threshold=0.95)
+    assert isinstance(agent, UncertaintyAgent) and agent.robot == 1 and agent.threshold == 0.95
+    assert agent.config is parallel.world.config
+    with pytest.raises(ValueError, match="robot"):
+        baselines.make("keep", world, robot=1)
+    with pytest.raises(TypeError, match="GuidanceWorld"):
+        baselines.make("keep", object())
+
+
+def test_registry__unknown_name_lists_known_ones(map_files):
+    world = build_world(map_files["two_rooms"], n_robots=1, **SHORT)
+    with pytest.raises(ValueError, match="unknown agent 'nope'") as info:
+        baselines.make("nope", world)
+    for name in baselines.names():
+        assert name in str(info.value)
+
+
+def test_registry__register_checks_names_and_classes(monkeypatch):
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    baselines.register("now", NowAgent)  # the same class again: a no-op
+    baselines.register("always-abort", _AlwaysAbort)
+    assert baselines.names()[-1] == "always-abort"
+    with pytest.raises(ValueError, match="already registered"):
+        baselines.register("now", KeepAgent)
+    with pytest.raises(TypeError, match="subclass"):
+        baselines.register("bad", dict)  # type: ignore[arg-type]
+
+
+# --- world actions through the Gymnasium env ---
+
+
+def test_slot_action__maps_kinds_and_unslotted_pedestrians(map_files):
+    env = gym.make("GuideInit-Custom-v0", domain=map_files["two_rooms"], n_slots=1, **SHORT)
+    env.reset(seed=1)
+    world = env.unwrapped.world
+    while np.count_nonzero(world.present()) < 2:
+        env.step(0)
+    ids = env.unwrapped.view().pedestrians.ids
+    slotted = int(env.unwrapped.encoder.slot_ped[0])
+    unslotted = int(next(i for i in ids if i != slotted))
+    assert slot_action(env, Action.keep()) == 0
+    assert slot_action(env, Action.abort()) == 2
+    assert slot_action(env, Action.initiate(slotted)) == 1
+    assert slot_action(env, Action.initiate(unslotted)) == 0
+    with pytest.raises(ValueError, match="kind"):
+        slot_action(env, Action("dance"))
+
+
+@pytest.mark.parametrize("name", ["now", "uncertainty"])
+def test_slot_action__gymnasium_episode_equals_world_episode(map_files, name):
+    env = gym.make("GuideInit-Custom-v0", domain=map_files["two_rooms"], **SHORT)
+    agent = baselines.make(name, env, seed=2)
+    _, info = env.reset(seed=11)
+    episode_seed = info["episode_seed"]
+    agent.reset(episode=episode_seed)
+    through_env, done = [], False
+    while not done:
+        action = agent.act(env.unwrapped.view())
+        discrete = slot_action(env, action)
+        assert env.unwrapped.encoder.decode(discrete) == action
+        *_, done, _, info = env.step(discrete)
+        assert not info["invalid_action"]
+        through_env.append(action)
+    world = build_world(map_files["two_rooms"], n_robots=1, **SHORT)
+    direct = _episode(world, baselines.make(name, world, seed=2), seed=episode_seed)
+    assert through_env == [a for _, a in direct]
+    assert any(a.kind == "initiate" for a in through_env)
+    assert info["metrics"] == world.metrics()
+
+
+# --- no hidden state ---
+
+
+def _hidden_twin(world: GuidanceWorld, agent: Agent) -> tuple[GuidanceWorld, Agent]:
+    """Copies of the world and agent (copied together, so an agent that kept the world would
+    keep the copy) whose present pedestrians have other destinations and route knowledge behind
+    identical tracks and beliefs."""
+    other, twin = copy.deepcopy((world, agent))
+    s = other.crowd.state
+    present = np.flatnonzero(other.present())
+    s.dest[present] = (np.roll(s.dest[present], 1) + 1) % other.geometry.n_destinations
+    walking = present[np.isin(s.mode[present], (EXPLORE, ROUTE))]
+    s.mode[walking] = np.where(s.mode[walking] == EXPLORE, ROUTE, EXPLORE)
+    return other, twin
+
+
+def _hidden_state_mismatches(agent: Agent, world: GuidanceWorld, n_decisions: int = 60) -> int:
+    """Decisions (with someone in the map) at which the agent, copied with the world just before
+    acting, chose differently on the copy whose hidden state was replaced."""
+    world.reset(8)
+    agent.reset(episode=8)
+    mismatches = 0
+    for _ in range(n_decisions):
+        view = world.view(0)
+        if len(view.pedestrians):
+            other, twin = _hidden_twin(world, agent)
+            twin_view = other.view(0)
+            np.testing.assert_array_equal(twin_view.pedestrians.belief, view.pedestrians.belief)
+            np.testing.assert_array_equal(twin_view.pedestrians.position, view.pedestrians.position)
+            action = agent.act(view)
+            mismatches += twin.act(twin_view) != action
+        else:
+            action = agent.act(view)
+        world.decide([action])
+    return mismatches
+
+
+class _Cheater(Agent):
+    """Reads hidden route knowledge: what the no-hidden-state check must catch."""
+
+    name = "cheater"
+
+    def __init__(self, world: GuidanceWorld, seed: int = 0, robot: int = 0) -> None:
+        super().__init__(world, seed, robot)
+        self._world = world
+
+    def act(self, view: RobotView) -> Action:
+        lost = view.pedestrians.ids[self._world.crowd.state.mode[view.pedestrians.ids] == EXPLORE]
+        if view.mode == RobotMode.AVAILABLE and lost.size:
+            return Action.initiate(int(lost[0]))
+        return Action.keep()
+
+
+@pytest.mark.parametrize("name", baselines.names())
+def test_no_hidden_state__actions_ignore_destinations_and_route_knowledge(name):
+    world = build_world("III", n_robots=1, duration=90.0, inflow=0.1)
+    assert _hidden_state_mismatches(baselines.make(name, world, seed=0), world) == 0
+
+
+def test_no_hidden_state__check_catches_an_agent_reading_the_world():
+    world = build_world("III", n_robots=1, duration=90.0, inflow=0.1)
+    assert _hidden_state_mismatches(_Cheater(world), world) > 0

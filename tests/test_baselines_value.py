@@ -1,0 +1,126 @@
+"""pi-V0 and pi-Vt on constructed scenarios, and their forward model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import baselines
+from baselines.forward import ForwardModel
+from guide_env.env import build_world
+from guide_env.perception.belief import p_uncertain
+from guide_env.robot import RobotMode
+from guide_env.world import PedestriansView, RobotView
+
+# A hall holding every destination, and a wing far beyond a long corridor holding none.
+HALL_AND_WING = {
+    "format": "guideinit-map/1",
+    "name": "hall and far wing",
+    "free_space": [
+        [[0, 0], [12, 0], [12, 12], [0, 12]],
+        [[12, 5.2], [30, 5.2], [30, 6.8], [12, 6.8]],
+        [[30, 0], [40, 0], [40, 12], [30, 12]],
+    ],
+    "entrances": [{"name": "west", "position": [0, 6], "heading_deg": 0}],
+    "destinations": [
+        {"name": "a", "position": [3, 9]},
+        {"name": "b", "position": [6, 10]},
+        {"name": "c", "position": [4.5, 3]},
+    ],
+}
+G = 3
+GOAL_DIRECTED = np.r_[np.full(G, 1 / G), np.zeros(G)]
+LOST = np.r_[np.zeros(G), np.full(G, 1 / G)]
+NEAR_GOALS = ((4.5, 6.5), (0.0, 1.2), GOAL_DIRECTED)  # a few metres from every destination
+LOST_FAR = ((36.0, 6.0), (1.2, 0.0), LOST)  # searching in the wing, far from all of them
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    path = tmp_path_factory.mktemp("maps") / "hall.json"
+    path.write_text(json.dumps(HALL_AND_WING))
+    return build_world(str(path), n_robots=1)
+
+
+def _view(peds) -> RobotView:
+    n = len(peds)
+    belief = np.array([p[2] for p in peds], dtype=float)
+    return RobotView(
+        time=100.0,
+        robot=0,
+        mode=RobotMode.AVAILABLE,
+        target=-1,
+        remaining=0.0,
+        pedestrians=PedestriansView(
+            ids=np.arange(n),
+            position=np.array([p[0] for p in peds], dtype=float),
+            velocity=np.array([p[1] for p in peds], dtype=float),
+            time_in_map=np.full(n, 30.0),
+            belief=belief,
+            p_uncertain=p_uncertain(belief),
+            served=np.zeros(n, dtype=bool),
+            attempted=np.zeros(n, dtype=bool),
+        ),
+    )
+
+
+@pytest.mark.parametrize("name", ["v0", "vt"])
+def test_declines_near_goals_and_serves_the_lost_far_away(world, name):
+    agent = baselines.make(name, world, seed=0, k=40)  # more samples: a steadier estimate
+    for _ in range(5):  # each call draws new futures
+        assert agent.act(_view([NEAR_GOALS])).kind == "keep"
+        a = agent.act(_view([LOST_FAR]))
+        assert (a.kind, a.target) == ("initiate", 0)
+        b = agent.act(_view([NEAR_GOALS, LOST_FAR]))
+        assert (b.kind, b.target) == ("initiate", 1)
+
+
+def test_vt_initiates_at_once_when_waiting_cannot_change_the_decision(world):
+    """A pedestrian certainly lost, far from every goal: later observations cannot make guiding
+    less worthwhile, and waiting only costs the saving."""
+    agent = baselines.make("vt", world, seed=3)
+    f = agent.futures(_view([LOST_FAR]), np.array([0]))
+    v, _ = agent.values(f)
+    assert np.argmax(v[0]) == 0 and v[0, 0] > 0
+    assert v[0, 0] >= v[0, -1]  # value decays with the deferral
+
+
+def test_value_agents_never_act_while_the_robot_is_busy(world):
+    import dataclasses
+
+    busy = dataclasses.replace(_view([LOST_FAR]), mode=RobotMode.SWITCHING, target=5)
+    for name in ("v0", "vt"):
+        assert baselines.make(name, world).act(busy).kind == "keep"
+
+
+def test_forward_model_futures_are_consistent(world):
+    cfg = world.config
+    fm = ForwardModel(world.geometry, cfg, np.array([0, 3, 6, 81]), seed=1)
+    v = _view([NEAR_GOALS, LOST_FAR]).pedestrians
+    f = fm.sample(v.position, v.velocity, v.time_in_map, v.belief, 20)
+    assert f.unguided.shape == (2, 20) and f.guided.shape == (2, 20, 4)
+    np.testing.assert_allclose(f.posterior.sum(axis=-1), 1.0, atol=1e-9)
+    assert np.all(f.hypothesis[1] >= G)  # the lost candidate's samples are all uncertain
+    # A guided future needs at least the switch and the explanation (40 s), unless it failed.
+    failed = f.guided == f.unguided[:, :, None]
+    assert np.all(f.guided[~failed] >= 40.0)
+    assert np.all(f.unguided >= 0)
+    # Guidance of the lost one saves time on average; the one near its goals is there before
+    # the switch is done, so guiding it saves nothing.
+    gain = (f.unguided[:, :, None] - f.guided).mean(axis=1)
+    assert gain[1, 0] > 0 and np.all(gain[0] <= 0)
+    # Draws come from the agent's stream: a new call samples new futures, a new model repeats.
+    again = ForwardModel(world.geometry, cfg, np.array([0, 3, 6, 81]), seed=1)
+    g = again.sample(v.position, v.velocity, v.time_in_map, v.belief, 20)
+    np.testing.assert_array_equal(f.unguided, g.unguided)
+    assert not np.array_equal(
+        f.unguided, fm.sample(v.position, v.velocity, v.time_in_map, v.belief, 20).unguided
+    )
+
+
+def test_estimator_choice_is_checked(world):
+    with pytest.raises(ValueError, match="estimator"):
+        baselines.make("vt", world, estimator="mode")
+    assert baselines.make("vt", world, estimator="trimmed", k=20).k == 20
