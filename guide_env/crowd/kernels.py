@@ -15,7 +15,7 @@ import numpy as np
 from guide_env.config import Config
 from guide_env.crowd.rng import uniform
 from guide_env.geometry.raycast import ray_distance
-from guide_env.geometry.tables import KernelGeometry
+from guide_env.geometry.tables import KernelGeometry, labels
 from guide_env.jit import hot
 
 # Pedestrian modes.
@@ -150,15 +150,8 @@ def choose_heading(
 
 @hot
 def sees_destination(G: KernelGeometry, P: KernelParams, row: int, k: int, g: int) -> bool:
-    """Labelling: destination g is in range and sight of the cell and within the field of view."""
-    if not G.label[g, row]:
-        return False
-    dx = G.dest_xy[g, 0] - G.centres[row, 0]
-    dy = G.dest_xy[g, 1] - G.centres[row, 1]
-    d = np.hypot(dx, dy)
-    if d < 1e-9:
-        return True
-    return dx * G.dir_cos[k] + dy * G.dir_sin[k] >= P.cos_half_fov * d
+    """Labelling from cell ``row`` with heading sector k."""
+    return labels(G, row, G.dir_cos[k], G.dir_sin[k], g, P.cos_half_fov)
 
 
 @hot

@@ -26,6 +26,7 @@ from guide_env.geometry.visgraph import (
     walkable_polygon,
     walls_of,
 )
+from guide_env.jit import hot
 from guide_env.maps.model import MapSpec, entry_point
 
 GEOMETRY_VERSION = 3  # bump when the tables' meaning changes: stale caches are then rebuilt
@@ -268,3 +269,17 @@ def kernel_geometry(g: Geometry) -> KernelGeometry:
         g.dest_xy,
         g.vert_dist,
     )
+
+
+@hot
+def labels(G: KernelGeometry, row: int, hx: float, hy: float, g: int, cos_half_fov: float) -> bool:
+    """The labelling rule (SPEC section 2, step 1): destination g is within the label radius and
+    in sight of cell ``row``, and within the field of view around the unit heading (hx, hy)."""
+    if not G.label[g, row]:
+        return False
+    dx = G.dest_xy[g, 0] - G.centres[row, 0]
+    dy = G.dest_xy[g, 1] - G.centres[row, 1]
+    d = np.hypot(dx, dy)
+    if d < 1e-9:
+        return True
+    return dx * hx + dy * hy >= cos_half_fov * d

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.special import i0e
 
 from guide_env.config import Config
-from guide_env.geometry.tables import KernelGeometry
+from guide_env.geometry.tables import KernelGeometry, labels
 from guide_env.jit import hot
 from guide_env.perception.detector import (
     STANDING,
@@ -153,14 +153,7 @@ def nearest_row(T: KernelGeometry, P: BeliefParams, x: float, y: float) -> int:
 @hot
 def sees(T: KernelGeometry, P: BeliefParams, row: int, hx: float, hy: float, g: int) -> bool:
     """Destination g would be labelled from the cell ``row`` with heading (hx, hy) (unit)."""
-    if not T.label[g, row]:
-        return False
-    dx = T.dest_xy[g, 0] - T.centres[row, 0]
-    dy = T.dest_xy[g, 1] - T.centres[row, 1]
-    d = np.hypot(dx, dy)
-    if d < 1e-9:
-        return True
-    return dx * hx + dy * hy >= P.cos_half_fov * d
+    return labels(T, row, hx, hy, g, P.cos_half_fov)
 
 
 @hot
