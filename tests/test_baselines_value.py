@@ -124,3 +124,81 @@ def test_estimator_choice_is_checked(world):
     with pytest.raises(ValueError, match="estimator"):
         baselines.make("vt", world, estimator="mode")
     assert baselines.make("vt", world, estimator="trimmed", k=20).k == 20
+
+
+# A corridor from the south meets a crossing corridor: west, one far goal at the end of a long
+# dead end; east, three goals close to the junction.
+FORK = {
+    "format": "guideinit-map/1",
+    "name": "fork",
+    "free_space": [[[44, 0], [46, 0], [46, 21], [44, 21]], [[0, 19], [60, 19], [60, 21], [0, 21]]],
+    "entrances": [{"name": "south", "position": [45, 0], "heading_deg": 90}],
+    "destinations": [
+        {"name": "far west", "position": [1.5, 20]},
+        {"name": "east 1", "position": [51, 20]},
+        {"name": "east 2", "position": [54, 20.2]},
+        {"name": "east 3", "position": [58.5, 19.8]},
+    ],
+}
+
+# A one-way corridor whose single outlet is a room holding every goal: walking it tells nothing.
+ONE_WAY = {
+    "format": "guideinit-map/1",
+    "name": "one-way corridor",
+    "free_space": [[[0, 4], [30, 4], [30, 6], [0, 6]], [[30, 0], [42, 0], [42, 10], [30, 10]]],
+    "entrances": [{"name": "west", "position": [0, 5], "heading_deg": 0}],
+    "destinations": [
+        {"name": "a", "position": [40, 8.5]},
+        {"name": "b", "position": [40.5, 1.5]},
+        {"name": "c", "position": [36, 9]},
+        {"name": "d", "position": [34, 1.2]},
+    ],
+}
+
+
+def _world(tmp_path, data, **config):
+    path = tmp_path / "map.json"
+    path.write_text(json.dumps(data))
+    return build_world(str(path), n_robots=1, **config)
+
+
+def test_vt_waits_before_a_fork_that_will_separate_the_hypotheses(tmp_path):
+    """4 m before the junction, mostly goal-directed: whichever way it turns will tell whether
+    guiding is worth it. pi-V0 decides on today's mixed value; pi-Vt waits to see the turn."""
+    world = _world(tmp_path, FORK)
+    g = 4
+    belief = np.r_[np.full(g, 0.7 / g), np.full(g, 0.3 / g)]
+    view = _view([((45.0, 15.0), (0.0, 1.2), belief)])
+    vt = baselines.make("vt", world, seed=1, k=40)
+    v0 = baselines.make("v0", world, seed=1, k=40)
+    vt_acts = [vt.act(view).kind for _ in range(8)]
+    v0_acts = [v0.act(view).kind for _ in range(8)]
+    assert vt_acts.count("initiate") <= 1
+    assert v0_acts.count("initiate") >= 2
+    later_better = 0
+    for _ in range(8):
+        v, _ = vt.values(vt.futures(view, np.array([0])))
+        later_better += int(np.argmax(v[0]) > 0)
+    assert later_better >= 6
+
+
+def test_vt_matches_v0_where_observations_tell_nothing(tmp_path):
+    """In a one-way corridor with a single outlet, pi-Vt decides as pi-V0 on 90% of decisions."""
+    world = _world(tmp_path, ONE_WAY, inflow=0.05)
+    v0 = baselines.make("v0", world, seed=0)
+    vt = baselines.make("vt", world, seed=1)
+    agree = total = 0
+    for episode in range(2):
+        world.reset(episode)
+        v0.reset(episode)
+        vt.reset(episode)
+        while not world.done:
+            view = world.view(0)
+            a = v0.act(view)
+            if view.mode == RobotMode.AVAILABLE and len(view.pedestrians):
+                b = vt.act(view)
+                total += 1
+                agree += (a.kind, a.target) == (b.kind, b.target)
+            world.decide([a])
+    assert total > 200
+    assert agree / total >= 0.9
