@@ -39,7 +39,7 @@ class Futures:
     hypothesis: np.ndarray  # (C, K) int: g for (g, certain), G + g for (g, uncertain)
     unguided: np.ndarray  # (C, K) [s] remaining travel time with no guidance
     guided: np.ndarray  # (C, K, D) [s] remaining travel time if a switch starts at deferral d
-    posterior: np.ndarray  # (C, K, D, 2G) the robot's belief at deferral d on sample k's path
+    posterior: np.ndarray  # (C, K, D', 2G) the robot's belief at the first D' deferrals
     prior: np.ndarray  # (C, 2G) the belief the samples were drawn from
     gone: np.ndarray  # (C, K, D) bool: sample k has left before deferral d
 
@@ -48,8 +48,15 @@ class ForwardModel:
     """Samples and rolls out futures; ``deferrals`` are in model steps (multiples of a decision)."""
 
     def __init__(
-        self, geometry: Geometry, config: Config, deferrals: np.ndarray, seed: int
+        self,
+        geometry: Geometry,
+        config: Config,
+        deferrals: np.ndarray,
+        seed: int,
+        observed: int | None = None,
     ) -> None:
+        """``observed``: how many of the first deferrals need the belief the robot would hold
+        then (all by default); later ones only need travel times."""
         self.geometry = geometry
         self.config = config
         self.deferrals = np.asarray(deferrals, dtype=np.int64)
@@ -58,6 +65,7 @@ class ForwardModel:
         self.switch_steps = round(config.switch_cost / config.dt)
         self.guide_steps = round(config.guide_cost / config.dt)
         self.horizon = int(self.deferrals.max()) + self.switch_steps  # steps recorded
+        self.observed = len(self.deferrals) if observed is None else int(observed)
         self.seed = np.uint64(seed % (1 << 64))
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
@@ -99,7 +107,9 @@ class ForwardModel:
         path[:, 0, 0] = state.x
         path[:, 0, 1] = state.y
         age0 = state.age.copy()
-        advance_recording(self._g, self._p, state, 0, path[:, 1:])
+        steps = np.empty((n, self.horizon, 2))  # contiguous: the kernel writes it faster
+        advance_recording(self._g, self._p, state, 0, steps)
+        path[:, 1:] = steps
         run_to_exit(self._g, self._p, state)
         unguided = (state.exit_age - age0) * cfg.dt
         gone_at = np.where(state.exit_age >= 0, state.exit_age - age0, np.iinfo(np.int64).max)
@@ -123,7 +133,7 @@ class ForwardModel:
             path,
             keys[n:],
             np.repeat(np.ascontiguousarray(belief, np.float64), k, axis=0),
-            self.deferrals,
+            self.deferrals[: self.observed],
             cfg.steps_per_decision,
             cfg.sigma_pos,
             cfg.scans_per_step,
@@ -133,7 +143,7 @@ class ForwardModel:
             hypothesis=hyp.reshape(c_n, k),
             unguided=unguided.reshape(c_n, k),
             guided=guided.reshape(c_n, k, -1),
-            posterior=posterior.reshape(c_n, k, len(self.deferrals), 2 * n_g),
+            posterior=posterior.reshape(c_n, k, self.observed, 2 * n_g),
             prior=np.asarray(belief, dtype=np.float64),
             gone=gone.reshape(c_n, k, -1),
         )

@@ -42,6 +42,7 @@ class _ValueAgent(Agent):
     """What pi-V0 and pi-Vt share: candidates, the forward model, the service cost."""
 
     deferrals_s: tuple[float, ...] = (0.0,)
+    observed_deferrals: int | None = None  # how many deferrals need the future belief
 
     def __init__(
         self,
@@ -65,7 +66,9 @@ class _ValueAgent(Agent):
         cfg = self.config
         steps = [round(d / cfg.dt) for d in self.deferrals_s]
         stream = int(derive_key(seed_to_u64(self.seed), TAG_AGENT, episode))
-        self.model = ForwardModel(self.geometry, cfg, np.array(steps), seed=stream)
+        self.model = ForwardModel(
+            self.geometry, cfg, np.array(steps), seed=stream, observed=self.observed_deferrals
+        )
 
     def candidates(self, view: RobotView) -> np.ndarray:
         """Rows of the view this robot may initiate to now (none while it is busy)."""
@@ -107,6 +110,7 @@ class VtAgent(_ValueAgent):
     #: [s] the deferral grid (every decision up to 20 s), then when a second service would start:
     #: the first decision after the 40 s of the first one
     deferrals_s = (*np.arange(0.0, 20.0, 1.5).tolist(), 40.5)
+    observed_deferrals = len(deferrals_s) - 1  # the second service is valued on today's belief
 
     def values(self, f: Futures) -> tuple[np.ndarray, np.ndarray]:
         """``V[c, d]`` for the deferral grid, and each candidate's value as a second service."""
@@ -116,11 +120,11 @@ class VtAgent(_ValueAgent):
         for c in range(c_n):
             h = f.hypothesis[c]
             # Importance weights of the samples under each sample's updated belief.
-            w = f.posterior[c][:, :, h] / np.maximum(f.prior[c, h], 1e-300)  # (K, D, K)
+            w = f.posterior[c][:, :, h] / np.maximum(f.prior[c, h], 1e-300)  # (K, D-1, K)
             w /= np.maximum(w.sum(axis=-1, keepdims=True), 1e-300)
-            decided = np.einsum("kdi,id->kd", w, gain[c])  # (K, D): D(d | o^k)
-            decided[f.gone[c]] = 0.0  # that future left before the decision: nothing to do
-            v[c] = estimate(np.maximum(0.0, decided[:, :-1]), self.estimator, axis=0)
+            decided = np.einsum("kdi,id->kd", w, gain[c, :, :-1])  # (K, D-1): D(d | o^k)
+            decided[f.gone[c, :, :-1]] = 0.0  # that future left before the decision
+            v[c] = estimate(np.maximum(0.0, decided), self.estimator, axis=0)
         v[:, 0] = np.maximum(0.0, estimate(gain[:, :, 0], self.estimator))
         second = np.maximum(0.0, estimate(gain[:, :, -1], self.estimator))
         return v, second
