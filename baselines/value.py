@@ -41,9 +41,6 @@ def estimate(x: np.ndarray, how: Estimator, axis: int = -1) -> np.ndarray:
 class _ValueAgent(Agent):
     """What pi-V0 and pi-Vt share: candidates, the forward model, the service cost."""
 
-    deferrals_s: tuple[float, ...] = (0.0,)
-    observed_deferrals: int | None = None  # how many deferrals need the future belief
-
     def __init__(
         self,
         world: GuidanceWorld,
@@ -59,15 +56,14 @@ class _ValueAgent(Agent):
         self.k = k
         self.estimator: Estimator = estimator
         self.service_cost = self.config.switch_cost + self.config.guide_cost  # [s] robot time
-        self.reset()
+        self.deferral_steps = np.zeros(1, dtype=np.int64)  # deferrals valued [model steps]
+        self.observed = 1  # how many of them need the belief the robot would hold then
 
     def reset(self, episode: int = 0) -> None:
         super().reset(episode)
-        cfg = self.config
-        steps = [round(d / cfg.dt) for d in self.deferrals_s]
         stream = int(derive_key(seed_to_u64(self.seed), TAG_AGENT, episode))
         self.model = ForwardModel(
-            self.geometry, cfg, np.array(steps), seed=stream, observed=self.observed_deferrals
+            self.geometry, self.config, self.deferral_steps, seed=stream, observed=self.observed
         )
 
     def candidates(self, view: RobotView) -> np.ndarray:
@@ -89,6 +85,17 @@ class V0Agent(_ValueAgent):
 
     name = "v0"
 
+    def __init__(
+        self,
+        world: GuidanceWorld,
+        seed: int = 0,
+        robot: int = 0,
+        k: int = 10,
+        estimator: Estimator = "mean",
+    ) -> None:
+        super().__init__(world, seed=seed, robot=robot, k=k, estimator=estimator)
+        self.reset()
+
     def act(self, view: RobotView) -> Action:
         rows = self.candidates(view)
         if rows.size == 0:
@@ -107,10 +114,35 @@ class VtAgent(_ValueAgent):
     deciding now is best. Receding horizon: the plan is remade at every decision."""
 
     name = "vt"
-    #: [s] the deferral grid (every decision up to 20 s), then when a second service would start:
-    #: the first decision after the 40 s of the first one
-    deferrals_s = (*np.arange(0.0, 20.0, 1.5).tolist(), 40.5)
-    observed_deferrals = len(deferrals_s) - 1  # the second service is valued on today's belief
+
+    def __init__(
+        self,
+        world: GuidanceWorld,
+        seed: int = 0,
+        robot: int = 0,
+        k: int = 10,
+        estimator: Estimator = "mean",
+        max_deferral: float = 20.0,
+        horizon: int = 2,
+    ) -> None:
+        """``max_deferral`` [s]: the deferral grid is every decision before it; ``horizon``:
+        services planned (1: the first only; 2: also the best second, which starts at the first
+        decision after the first service)."""
+        super().__init__(world, seed=seed, robot=robot, k=k, estimator=estimator)
+        if horizon not in (1, 2):
+            raise ValueError(f"horizon must be 1 or 2 services, got {horizon}")
+        if max_deferral <= 0:
+            raise ValueError(f"max_deferral must be > 0 s, got {max_deferral}")
+        cfg = self.config
+        period = cfg.steps_per_decision
+        grid = np.arange(0, round(max_deferral / cfg.dt), period, dtype=np.int64)
+        service = round(self.service_cost / cfg.dt)
+        second = -(-service // period) * period  # first decision after one service
+        self.horizon = horizon
+        self.max_deferral = max_deferral
+        self.deferral_steps = np.r_[grid, second]
+        self.observed = len(grid)  # a second service is valued on today's belief
+        self.reset()
 
     def values(self, f: Futures) -> tuple[np.ndarray, np.ndarray]:
         """``V[c, d]`` for the deferral grid, and each candidate's value as a second service."""
@@ -127,7 +159,7 @@ class VtAgent(_ValueAgent):
             v[c] = estimate(np.maximum(0.0, decided), self.estimator, axis=0)
         v[:, 0] = np.maximum(0.0, estimate(gain[:, :, 0], self.estimator))
         second = np.maximum(0.0, estimate(gain[:, :, -1], self.estimator))
-        return v, second
+        return v, second if self.horizon == 2 else np.zeros_like(second)
 
     def act(self, view: RobotView) -> Action:
         rows = self.candidates(view)

@@ -202,3 +202,15 @@ def test_vt_matches_v0_where_observations_tell_nothing(tmp_path):
             world.decide([a])
     assert total > 200
     assert agree / total >= 0.9
+
+
+def test_vt_parameters_are_one_argument_away(world):
+    vt = baselines.make("vt", world)
+    # every decision (1.5 s = 3 steps) below 20 s, then the first decision after a 40 s service
+    np.testing.assert_array_equal(vt.deferral_steps, [*range(0, 40, 3), 81])
+    short = baselines.make("vt", world, k=20, max_deferral=6.0, horizon=1, estimator="median")
+    np.testing.assert_array_equal(short.deferral_steps, [0, 3, 6, 9, 81])
+    v, second = short.values(short.futures(_view([LOST_FAR]), np.array([0])))
+    assert v.shape == (1, 4) and np.all(second == 0)  # one service planned: no second term
+    with pytest.raises(ValueError, match="horizon"):
+        baselines.make("vt", world, horizon=3)
