@@ -72,7 +72,7 @@ class Robot:
         """Account one model step; returns ``"guide"`` when guidance of the target must begin,
         ``"completed"`` or ``"failed"`` when a service ends, else None."""
         if self.mode == RobotMode.AVAILABLE:
-            self.undeployed_steps += 1
+            self.idle(1)
             return None
         self.deployed_steps += 1
         self.remaining -= 1
@@ -93,6 +93,10 @@ class Robot:
             self._release()
             return "completed"
         return None
+
+    def idle(self, n_steps: int) -> None:
+        """Account ``n_steps`` during which the robot stays available (its own task runs)."""
+        self.undeployed_steps += n_steps
 
     def _release(self) -> None:
         self.mode = RobotMode.AVAILABLE

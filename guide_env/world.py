@@ -213,7 +213,7 @@ class GuidanceWorld:
         s = crowd.state
         for robot, out in zip(self.robots, outcomes, strict=True):
             if robot.mode == RobotMode.AVAILABLE:  # stays so: only a decision changes that
-                robot.undeployed_steps += n_steps
+                robot.idle(n_steps)
                 continue
             for k in range(t0, t0 + n_steps):
                 target = robot.target
