@@ -214,3 +214,34 @@ def test_vt_parameters_are_one_argument_away(world):
     assert v.shape == (1, 4) and np.all(second == 0)  # one service planned: no second term
     with pytest.raises(ValueError, match="horizon"):
         baselines.make("vt", world, horizon=3)
+
+
+def test_vt_serves_first_the_candidate_whose_value_decays_faster(world):
+    """Given futures where A's saving is larger now but lasts, and B's is smaller but gone in
+    40 s, pi-Vt serves B first (then A, 40 s later, still worth it); greedy pi-V0 takes A."""
+    from baselines.forward import Futures
+
+    vt = baselines.make("vt", world, seed=0)
+    v0 = baselines.make("v0", world, seed=0)
+    t = vt.deferral_steps * world.config.dt  # [s] deferrals, the last one a second service
+    k = 10
+    saving = {0: 60.0 - 0.25 * t, 1: 50.0 - 1.25 * t}  # A decays slowly, B fast
+    unguided = np.full((2, k), 100.0)
+    guided = np.stack([np.tile(100.0 - saving[c], (k, 1)) for c in (0, 1)])
+    prior = np.tile(LOST, (2, 1))
+    futures = Futures(
+        hypothesis=np.full((2, k), G),
+        unguided=unguided,
+        guided=guided,
+        posterior=np.broadcast_to(prior[:, None, None, :], (2, k, vt.observed, 2 * G)).copy(),
+        prior=prior,
+        gone=np.zeros((2, k, len(t)), dtype=bool),
+    )
+    view = _view([LOST_FAR, LOST_FAR])
+    vt.futures = lambda view, rows: futures
+    v0.futures = lambda view, rows: Futures(
+        futures.hypothesis, unguided, guided[:, :, :1], futures.posterior[:, :, :1], prior,
+        futures.gone[:, :, :1],
+    )  # fmt: skip
+    assert vt.act(view).target == 1
+    assert v0.act(view).target == 0
