@@ -135,7 +135,6 @@ class GuidanceWorld:
             tuple(self._g), tuple(self._p), tuple(self.crowd.state), tracker, tuple(params),
         )  # fmt: skip
         self.decision = 0
-        self._drained = False
 
     @property
     def time(self) -> float:
@@ -252,7 +251,6 @@ class GuidanceWorld:
             self._advance(1, outcomes, update=False)
             for r, b in zip(self.robots, before, strict=True):
                 r.undeployed_steps = b  # the robot's own time after the episode is not counted
-        self._drained = True
 
     # --- what agents and reports see ---
     def view_sources(self) -> tuple[np.ndarray, ...]:
