@@ -1,0 +1,97 @@
+"""Evaluate scripted guidance-initiation policies: ``python evaluate.py --policy now vt``.
+
+Runs every (policy, domain, inflow, seed) episode into ``--out`` (``config.json``, one JSON line
+per episode in ``episodes.jsonl``; an interrupted run resumes from the same ``--out``), then
+writes Table I / II shaped summaries with 95% bootstrap confidence intervals and paired
+differences (``summary.md``, ``summary.csv``, ``summary.json``) and prints the tables.
+Bad arguments exit with code 2 before any episode runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The command line; argparse itself exits with code 2 on malformed arguments."""
+    from guide_env.evaluation.sweep import DEFAULT_INFLOWS, DEFAULT_POLICIES
+
+    parser = argparse.ArgumentParser(prog="python evaluate.py", description=__doc__)
+    parser.add_argument(
+        "--policy", nargs="+", default=list(DEFAULT_POLICIES), help="registered agent names"
+    )
+    parser.add_argument("--domain", nargs="+", default=["all"], help="I, II, III, a map file, all")
+    parser.add_argument(
+        "--inflow", nargs="+", type=float, default=list(DEFAULT_INFLOWS), help="[1/s]"
+    )
+    parser.add_argument("--seeds", type=int, default=10, help="episodes per cell: seeds 0..N-1")
+    parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
+    parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
+    parser.add_argument("--out", type=Path, default=None, help="default: out/eval-<timestamp>")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Validate, run (or resume) the sweep, write and print the summary; return the exit code."""
+    args = parse_args(argv)
+    from guide_env.evaluation import report, stats, sweep
+
+    def fail(message: str) -> int:
+        print(f"evaluate.py: error: {message}", file=sys.stderr)
+        return 2
+
+    if args.workers < 1:
+        return fail(f"--workers must be >= 1, got {args.workers}")
+    out = args.out or Path("out") / time.strftime("eval-%Y%m%d-%H%M%S")
+    try:
+        config = sweep.SweepConfig(
+            policies=tuple(dict.fromkeys(args.policy)),
+            domains=sweep.canonical_domains(args.domain),
+            inflows=tuple(dict.fromkeys(args.inflow)),
+            seeds=args.seeds,
+            duration=args.duration,
+            kappa=args.kappa,
+        )
+        sweep.validate(config)
+        config.to_dict()  # reads map files for their hashes
+    except (sweep.SweepError, ValueError, OSError) as exc:
+        return fail(str(exc))
+
+    bar: list = []
+
+    def start(done: int, total: int) -> None:
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            return
+        bar.append(tqdm(total=total, initial=done, unit="episode", file=sys.stderr))
+
+    def advance(_record: dict) -> None:
+        if bar:
+            bar[0].update(1)
+
+    started = time.perf_counter()
+    try:
+        records = sweep.run_sweep(config, out, args.workers, advance, start)
+    except sweep.SweepError as exc:
+        return fail(str(exc))
+    finally:
+        if bar:
+            bar[0].close()
+    summary = stats.summarise(records, config.policies, config.domains)
+    paths = report.write_summary(summary, out)
+    report.print_tables(summary)
+    print(
+        f"{len(records)} episodes in {out} ({time.perf_counter() - started:.1f} s wall); "
+        f"summary: {paths['md']}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

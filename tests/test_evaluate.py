@@ -1,0 +1,222 @@
+"""evaluate.py and guide_env.evaluation: the CLI's files and tables, resuming without loss or
+duplicates, worker-count invariance, argument errors (exit code 2) and the statistics."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pytest
+
+from guide_env.evaluation import bootstrap_ci, load_records, paired_differences, summarise
+from guide_env.evaluation.sweep import record_key, strip_wall
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "evaluate.py"
+BASE_ARGS = ["--policy", "now", "vt", "--domain", "II", "--inflow", "0.05", "--seeds", "3"]
+BASE_ARGS += ["--duration", "100", "--workers", "1"]
+
+
+def run_cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    """``python evaluate.py ARGS`` from the project root."""
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def comparable(out: Path) -> list[dict[str, Any]]:
+    """A run's records sorted by key, without wall time: what must not depend on how it ran."""
+    return [strip_wall(r) for r in sorted(load_records(out / "episodes.jsonl"), key=record_key)]
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("eval") / "full"
+    proc = run_cli(*BASE_ARGS, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    return out, proc.stdout
+
+
+def test_cli_writes_files_and_prints_table_one(full_run: tuple[Path, str]) -> None:
+    out, stdout = full_run
+    assert "saved time [guided]" in stdout
+    assert "undeployed time [attempted switches]" in stdout
+    for name in ("config.json", "episodes.jsonl", "summary.json", "summary.md", "summary.csv"):
+        assert (out / name).is_file(), name
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 6
+    records = [json.loads(line) for line in lines]
+    assert {(r["policy"], r["seed"]) for r in records} == {
+        (p, s) for p in ("now", "vt") for s in range(3)
+    }
+    for r in records:
+        assert r["domain"] == "II" and r["inflow"] == 0.05
+        assert {"saved_time", "guided", "attempted_switches", "undeployed_time"} <= set(r)
+        assert r["wall_time"] > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [row["domain"] for row in summary["table_1"]["rows"]] == ["II"]
+    assert set(summary["table_1"]["rows"][0]["policies"]) == {"now", "vt"}
+    config = json.loads((out / "config.json").read_text())
+    assert config["policies"] == ["now", "vt"] and config["seeds"] == 3
+    assert config["world_config"]["duration"] == 100.0
+    assert "Table I" in (out / "summary.md").read_text()
+    assert (out / "summary.csv").read_text().startswith("section,domain,inflow,metric")
+
+
+def test_resume_after_interruption_loses_and_repeats_nothing(
+    full_run: tuple[Path, str], tmp_path: Path
+) -> None:
+    full, _ = full_run
+    out = tmp_path / "resumed"
+    out.mkdir()
+    shutil.copy(full / "config.json", out / "config.json")
+    lines = (full / "episodes.jsonl").read_text().splitlines(keepends=True)
+    # two finished episodes, then a write cut short by the interruption
+    (out / "episodes.jsonl").write_text("".join(lines[:2]) + lines[2][:40])
+    proc = run_cli(*BASE_ARGS, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    resumed = (out / "episodes.jsonl").read_text().splitlines(keepends=True)
+    assert resumed[:2] == lines[:2]  # finished episodes kept as they were, not rerun
+    assert len(resumed) == 6
+    assert comparable(out) == comparable(full)
+    assert (out / "summary.json").read_text() == (full / "summary.json").read_text()
+
+
+def test_resume_refuses_a_different_configuration(
+    full_run: tuple[Path, str], tmp_path: Path
+) -> None:
+    full, _ = full_run
+    out = tmp_path / "other"
+    shutil.copytree(full, out)
+    args = [*BASE_ARGS]
+    args[args.index("--seeds") + 1] = "4"
+    proc = run_cli(*args, "--out", out)
+    assert proc.returncode == 2
+    assert "refusing to resume" in proc.stderr and "seeds" in proc.stderr
+    assert (out / "episodes.jsonl").read_text() == (full / "episodes.jsonl").read_text()
+
+
+def test_workers_do_not_change_results(tmp_path: Path) -> None:
+    args = ["--policy", "now", "uncertainty", "--domain", "II", "--inflow", "0.05", "0.1"]
+    args += ["--seeds", "2", "--duration", "60"]
+    one, two = tmp_path / "w1", tmp_path / "w2"
+    for out, workers in ((one, "1"), (two, "2")):
+        proc = run_cli(*args, "--workers", workers, "--out", out)
+        assert proc.returncode == 0, proc.stderr
+    assert len(comparable(one)) == 8
+    assert comparable(one) == comparable(two)
+    assert (one / "summary.json").read_text() == (two / "summary.json").read_text()
+
+
+def _evaluate_module() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("evaluate_cli", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(
+    ("args", "named"),
+    [
+        (["--policy", "nosuch"], "nosuch"),
+        (["--domain", "IV"], "IV"),
+        (["--inflow", "-0.05"], "inflow"),
+        (["--seeds", "0"], "seeds"),
+        (["--domain", "MAPFILE"], "broken.json"),
+        (["--domain", "missing.json"], "missing.json"),
+    ],
+)
+def test_bad_arguments_exit_2_before_running(
+    args: list[str], named: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "broken.json"
+    broken.write_text("{not a map")
+    args = [str(broken) if a == "MAPFILE" else a for a in args]
+    out = tmp_path / "out"
+    code = _evaluate_module().main([*args, "--duration", "60", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "error" in err and named in err
+    assert not (out / "episodes.jsonl").exists()
+
+
+def test_bad_argument_exit_code_from_the_command_line(tmp_path: Path) -> None:
+    proc = run_cli("--policy", "nosuch", "--out", tmp_path / "x")
+    assert proc.returncode == 2
+    assert "unknown policy 'nosuch'" in proc.stderr
+
+
+def test_bootstrap_ci_contains_the_mean_and_is_deterministic() -> None:
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 10, 40):
+        x = rng.exponential(100.0, n)
+        lo, hi = bootstrap_ci(x)
+        assert lo <= x.mean() <= hi
+        assert lo < hi
+        assert bootstrap_ci(x) == (lo, hi)
+        assert bootstrap_ci(list(x)) == (lo, hi)
+    assert bootstrap_ci([5.0]) == (5.0, 5.0)
+    assert bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
+    with pytest.raises(ValueError):
+        bootstrap_ci([])
+
+
+def test_paired_differences_are_the_mean_of_per_seed_differences() -> None:
+    rng = np.random.default_rng(7)
+    records = []
+    for policy in ("a", "b"):
+        for seed in range(5):
+            records.append(
+                {
+                    "policy": policy,
+                    "domain": "II",
+                    "inflow": 0.05,
+                    "seed": seed,
+                    "saved_time": float(rng.normal(100, 30)),
+                    "guided": int(rng.integers(0, 9)),
+                    "undeployed_time": float(rng.uniform(0, 900)),
+                    "attempted_switches": int(rng.integers(0, 20)),
+                    "net_value": float(rng.normal(0, 10)),
+                    "wall_time": float(rng.uniform()),
+                }
+            )
+    summary = summarise(list(reversed(records)), policies=["a", "b"])
+    assert summary == summarise(records, policies=["a", "b"])  # order of records is irrelevant
+    by = {(r["policy"], r["seed"]): r for r in records}
+    for entry in summary["paired"]:
+        diffs = [by[("a", s)][entry["metric"]] - by[("b", s)][entry["metric"]] for s in range(5)]
+        assert entry["policy_a"] == "a" and entry["policy_b"] == "b" and entry["n"] == 5
+        assert entry["mean"] == float(np.mean(diffs))
+        assert entry["ci_low"] <= entry["mean"] <= entry["ci_high"]
+    assert {e["metric"] for e in summary["paired"]} >= {"saved_time", "undeployed_time"}
+    assert "wall_time" not in summary["cells"][0]["metrics"]
+    # seeds only one policy ran are left out of the pairing
+    assert paired_differences({0: 1.0, 1: 5.0}, {1: 2.0, 2: 9.0}) == {
+        "mean": 3.0,
+        "ci_low": 3.0,
+        "ci_high": 3.0,
+        "n": 1,
+    }
+
+
+def test_load_records_cuts_a_truncated_last_line(tmp_path: Path) -> None:
+    path = tmp_path / "episodes.jsonl"
+    good = {"policy": "now", "domain": "II", "inflow": 0.05, "seed": 0, "saved_time": 1.0}
+    path.write_text(json.dumps(good) + "\n" + json.dumps({**good, "seed": 1})[:-3])
+    assert load_records(path) == [good]
+    assert path.read_text() == json.dumps(good) + "\n"
+    path.write_text("garbage\n" + json.dumps(good) + "\n")
+    with pytest.raises(ValueError, match="line 1"):
+        load_records(path)
