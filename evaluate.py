@@ -14,6 +14,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -33,6 +34,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     parser.add_argument("--out", type=Path, default=None, help="default: out/eval-<timestamp>")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    parser.add_argument(
+        "--backend", choices=["local", "ray"], default="local",
+        help="local process pool (default) or Ray tasks (pip install 'ray[default]')",
+    )  # fmt: skip
+    parser.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
     return parser.parse_args(argv)
 
 
@@ -47,6 +54,11 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.workers < 1:
         return fail(f"--workers must be >= 1, got {args.workers}")
+    if args.backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            return fail("the ray backend needs Ray: pip install 'ray[default]'")
     out = args.out or Path("out") / time.strftime("eval-%Y%m%d-%H%M%S")
     try:
         config = sweep.SweepConfig(
@@ -77,7 +89,9 @@ def main(argv: list[str] | None = None) -> int:
 
     started = time.perf_counter()
     try:
-        records = sweep.run_sweep(config, out, args.workers, advance, start)
+        records = sweep.run_sweep(
+            config, out, args.workers, advance, start, backend=args.backend, address=args.address
+        )
     except sweep.SweepError as exc:
         return fail(str(exc))
     finally:
@@ -90,7 +104,30 @@ def main(argv: list[str] | None = None) -> int:
         f"{len(records)} episodes in {out} ({time.perf_counter() - started:.1f} s wall); "
         f"summary: {paths['md']}"
     )
+    if not args.no_plots:
+        write_figures(config, summary, records, out)
     return 0
+
+
+def write_figures(config: Any, summary: dict, records: list[dict], out: Path) -> None:
+    """The plots (saved time and guided per cell, the trade-off) and one episode's trajectories
+    with the robot's services marked; skipped with a note when matplotlib is missing."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("plots skipped: pip install 'guideinit[plots]' for them", file=sys.stderr)
+        return
+    import baselines
+    from guide_env.evaluation import plots
+    from guide_env.evaluation.sweep import world_for
+
+    written = plots.write_plots(summary, records, out)
+    policy, domain, inflow = config.policies[-1], config.domains[0], config.inflows[0]
+    world = world_for(config, domain, inflow)
+    agent = baselines.make(policy, world, seed=config.agent_seed)
+    name = f"episode_{policy}_{plots.safe_name(domain)}_{inflow}_seed0.png"
+    written.append(plots.plot_episode(world, agent, 0, out / name))
+    print("plots: " + ", ".join(p.name for p in written))
 
 
 if __name__ == "__main__":

@@ -151,7 +151,7 @@ def validate(config: SweepConfig) -> None:
 _WORLDS: dict[tuple[str, float, str], GuidanceWorld] = {}
 
 
-def _world(config: SweepConfig, domain: str, inflow: float) -> GuidanceWorld:
+def world_for(config: SweepConfig, domain: str, inflow: float) -> GuidanceWorld:
     """This process's world for a domain and inflow, built once: ``world.reset(seed)`` makes
     an episode independent of what ran before in the same world."""
     overrides = config.world_overrides(inflow)
@@ -166,7 +166,7 @@ def run_episode_key(key: EpisodeKey, config: SweepConfig) -> dict[str, Any]:
     """Run one episode and return its record: the key's fields, every metric of
     ``baselines.run_episode`` and ``wall_time`` (seconds, the only non-deterministic field)."""
     start = time.perf_counter()
-    world = _world(config, key.domain, key.inflow)
+    world = world_for(config, key.domain, key.inflow)
     agent = baselines.make(key.policy, world, seed=config.agent_seed)
     metrics = baselines.run_episode(world, [agent], seed=key.seed)
     record: dict[str, Any] = dict(key._asdict())
@@ -266,39 +266,48 @@ def run_sweep(
     workers: int = 1,
     on_record: Callable[[dict[str, Any]], None] | None = None,
     pending_hook: Callable[[int, int], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run the episodes of ``config`` not yet in ``out/episodes.jsonl``, appending each record
     as it finishes, and return all the sweep's records sorted by key.
 
-    ``workers > 1`` runs episodes in a ``ProcessPoolExecutor`` with the spawn start method;
-    ``pending_hook(done, total)`` is called once before running, ``on_record`` after each.
+    The ``local`` backend runs ``workers > 1`` episodes at once in a ``ProcessPoolExecutor``
+    (spawn start method); ``ray`` runs them as Ray tasks (on the cluster at ``address``, or a
+    local instance). ``pending_hook(done, total)`` is called once before running, ``on_record``
+    after each episode.
     """
     if workers < 1:
         raise SweepError(f"--workers must be >= 1, got {workers}")
+    if backend not in ("local", "ray"):
+        raise SweepError(f"--backend must be 'local' or 'ray', got {backend!r}")
     records = prepare_out(config, out)
     done = {record_key(r) for r in records}
     todo = [k for k in config.keys() if k not in done]
     if pending_hook is not None:
         pending_hook(len(done), len(done) + len(todo))
     with (out / EPISODES_FILE).open("a", encoding="utf-8") as fh:
-        if workers == 1 or len(todo) <= 1:
+
+        def deliver(record: dict[str, Any]) -> None:
+            _append(fh, record)
+            records.append(record)
+            if on_record is not None:
+                on_record(record)
+
+        if backend == "ray":
+            from guide_env.evaluation.ray_backend import run_with_ray
+
+            run_with_ray(todo, config, deliver, address)
+        elif workers == 1 or len(todo) <= 1:
             for key in todo:
-                record = run_episode_key(key, config)
-                _append(fh, record)
-                records.append(record)
-                if on_record is not None:
-                    on_record(record)
+                deliver(run_episode_key(key, config))
         else:
             ctx = multiprocessing.get_context("spawn")
             with cf.ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
                 futures = [pool.submit(run_episode_key, key, config) for key in todo]
                 try:
                     for future in cf.as_completed(futures):
-                        record = future.result()
-                        _append(fh, record)
-                        records.append(record)
-                        if on_record is not None:
-                            on_record(record)
+                        deliver(future.result())
                 except BaseException:
                     for future in futures:
                         future.cancel()

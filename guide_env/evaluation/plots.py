@@ -1,0 +1,364 @@
+"""Figures of a sweep and of single episodes, written as PNGs on the Agg canvas (no pyplot: no
+global state, and the caller's matplotlib backend is untouched).
+
+- :func:`write_plots`: per domain, saved time and guided count per policy and inflow with their
+  95% confidence intervals (``saved_<domain>.png``), and the trade-off of undeployed time against
+  saved time, one point per policy per (domain, inflow) cell (``tradeoff.png``);
+- :func:`plot_episode`: one episode's true pedestrian trajectories on the map, with the guided
+  pedestrians' positions when guidance began marked by stars.
+
+Needs matplotlib (``pip install guideinit[plots]``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from guide_env.maps.builtin import builtin_domain_id
+
+DPI = 100
+_SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+def _require_matplotlib() -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(
+            "plotting needs matplotlib: install it with `pip install guideinit[plots]`"
+        ) from exc
+
+
+def safe_name(domain: str) -> str:
+    """A filesystem-safe name for ``domain``: the canonical id of a built-in domain, else the
+    map file's stem with every run of characters other than letters, digits, ``_``, ``.`` and
+    ``-`` replaced by ``_``."""
+    ident = builtin_domain_id(domain)
+    if ident is not None:
+        return ident
+    stem = Path(domain).stem or str(domain)
+    return _SAFE.sub("_", stem).strip("._") or "domain"
+
+
+def _new_figure(width_in: float, height_in: float) -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Any, path: Path) -> Path:
+    """Write ``fig`` as a PNG to ``path`` atomically (temporary file + ``os.replace``)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fig.savefig(tmp, dpi=DPI, format="png")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _yerr(stat: dict[str, float]) -> tuple[float, float]:
+    """Lower and upper error-bar lengths of a ``describe`` entry (never negative)."""
+    m = stat["mean"]
+    return max(0.0, m - stat["ci_low"]), max(0.0, stat["ci_high"] - m)
+
+
+def _colours(policies: Sequence[str]) -> dict[str, Any]:
+    import matplotlib as mpl
+
+    palette = mpl.colormaps["tab10"]
+    return {p: palette(i % 10) for i, p in enumerate(policies)}
+
+
+def _cells(summary: dict[str, Any]) -> dict[tuple[str, float, str], dict[str, Any]]:
+    return {(c["domain"], float(c["inflow"]), c["policy"]): c for c in summary["cells"]}
+
+
+def _plot_saved(summary: dict[str, Any], domain: str, path: Path) -> Path | None:
+    """Saved time (top row) and guided count (bottom row) per policy, one column per inflow."""
+    cells = _cells(summary)
+    policies = list(summary["policies"])
+    inflows = [
+        f for f in summary["inflows"] if any((domain, float(f), p) in cells for p in policies)
+    ]
+    if not inflows:
+        return None
+    colours = _colours(policies)
+    fig = _new_figure(max(4.5, 3.2 * len(inflows)), 6.5)
+    rows = (("saved_time", "saved time [s]"), ("guided", "guided [pedestrians]"))
+    axes = fig.subplots(2, len(inflows), squeeze=False, sharex=True)
+    x = np.arange(len(policies))
+    for j, f in enumerate(inflows):
+        for i, (metric, label) in enumerate(rows):
+            ax = axes[i][j]
+            for k, p in enumerate(policies):
+                c = cells.get((domain, float(f), p))
+                if c is None or metric not in c["metrics"]:
+                    continue
+                s = c["metrics"][metric]
+                lo, hi = _yerr(s)
+                ax.bar(x[k], s["mean"], width=0.7, color=colours[p], alpha=0.85)
+                ax.errorbar(
+                    x[k], s["mean"], yerr=[[lo], [hi]], fmt="none", ecolor="black", capsize=4
+                )
+            ax.axhline(0.0, color="#777777", linewidth=0.8)
+            ax.grid(axis="y", alpha=0.3)
+            if i == 0:
+                ax.set_title(f"inflow {float(f):g} ped/s", fontsize=10)
+            if j == 0:
+                ax.set_ylabel(label)
+            ax.set_xticks(x)
+            ax.set_xticklabels(policies, rotation=30, ha="right", fontsize=8)
+    level = summary.get("bootstrap", {}).get("level", 0.95)
+    fig.suptitle(f"Domain {domain}: mean over seeds, {level:.0%} bootstrap CI", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _plot_tradeoff(summary: dict[str, Any], records: Sequence[dict[str, Any]], path: Path) -> Path:
+    """Undeployed time (x) against saved time (y): one point per policy per (domain, inflow)
+    cell with both intervals as error bars; each seed's record a faint dot behind."""
+    policies = list(summary["policies"])
+    colours = _colours(policies)
+    markers = "osD^vP*Xh<>"
+    domains = list(summary["domains"])
+    fig = _new_figure(8.0, 6.0)
+    ax = fig.add_subplot(1, 1, 1)
+    for r in records:
+        if r.get("policy") in colours and "undeployed_time" in r and "saved_time" in r:
+            ax.plot(
+                r["undeployed_time"],
+                r["saved_time"],
+                ".",
+                color=colours[r["policy"]],
+                alpha=0.25,
+                markersize=4,
+                zorder=1,
+            )
+    labelled: set[tuple[str, float]] = set()
+    for c in summary["cells"]:
+        m = c["metrics"]
+        if "undeployed_time" not in m or "saved_time" not in m:
+            continue
+        u, s = m["undeployed_time"], m["saved_time"]
+        xlo, xhi = _yerr(u)
+        ylo, yhi = _yerr(s)
+        d = domains.index(c["domain"]) if c["domain"] in domains else 0
+        ax.errorbar(
+            u["mean"],
+            s["mean"],
+            xerr=[[xlo], [xhi]],
+            yerr=[[ylo], [yhi]],
+            fmt=markers[d % len(markers)],
+            color=colours.get(c["policy"], "black"),
+            markeredgecolor="black",
+            markeredgewidth=0.5,
+            capsize=3,
+            zorder=3,
+        )
+        key = (c["domain"], float(c["inflow"]))
+        if key in labelled:
+            continue
+        labelled.add(key)  # one label per cell, beside its first policy's point
+        ax.annotate(
+            f"{c['domain']} @{float(c['inflow']):g}",
+            (u["mean"], s["mean"]),
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=7,
+            color="#444444",
+            zorder=4,
+        )
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], marker="o", linestyle="none", color=colours[p], label=p) for p in policies
+    ]
+    handles += [
+        Line2D([], [], marker=markers[i % len(markers)], linestyle="none", color="grey", label=d)
+        for i, d in enumerate(domains)
+    ]
+    ax.legend(handles=handles, fontsize=8, loc="best", title="policy / domain")
+    ax.axhline(0.0, color="#777777", linewidth=0.8)
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("undeployed time [s] (background task lost)")
+    ax.set_ylabel("saved time [s] (pedestrians' gain)")
+    level = summary.get("bootstrap", {}).get("level", 0.95)
+    ax.set_title(f"Trade-off per policy and cell (mean, {level:.0%} bootstrap CI)", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def write_plots(
+    summary: dict[str, Any], records: list[dict[str, Any]], out_dir: Path
+) -> list[Path]:
+    """Write the sweep's figures into ``out_dir`` and return their paths: ``saved_<domain>.png``
+    per domain (saved time and guided count per policy, a column per inflow, 95% CI error bars;
+    a map-file domain is named by :func:`safe_name`) and ``tradeoff.png`` (undeployed against
+    saved time per policy and cell). ``summary`` is :func:`~guide_env.evaluation.stats.summarise`
+    's output (as in ``summary.json``), ``records`` the per-episode records behind it (drawn as
+    faint per-seed dots; may be empty)."""
+    _require_matplotlib()
+    out_dir = Path(out_dir)
+    written: list[Path] = []
+    used: set[str] = set()
+    for domain in summary["domains"]:
+        name = safe_name(domain)
+        base, k = name, 2
+        while name in used:  # two map files with the same stem
+            name, k = f"{base}_{k}", k + 1
+        used.add(name)
+        p = _plot_saved(summary, domain, out_dir / f"saved_{name}.png")
+        if p is not None:
+            written.append(p)
+    written.append(_plot_tradeoff(summary, records, out_dir / "tradeoff.png"))
+    return written
+
+
+def record_episode(world: Any, agent: Any, seed: int) -> dict[str, Any]:
+    """Run one episode of ``agent`` (driving robot 0) on ``world`` and record, after every
+    decision, each present pedestrian's true position: ``tracks`` ``(n, D, 2)`` with NaN where
+    absent, ``steps`` ``(D,)`` the model step of each record, and ``services``, robot 0's
+    attempted switches as dicts (target, start_step, guide_step, outcome)."""
+    world.reset(seed)
+    agent.reset(episode=seed)
+    frames: list[np.ndarray] = []
+    steps: list[int] = []
+    while not world.done:
+        world.decide([agent.act(world.view(0))])
+        s = world.crowd.state
+        present = np.asarray(world.present(), dtype=bool)
+        xy = np.full((present.size, 2), np.nan)
+        xy[present, 0] = np.asarray(s.x)[present]
+        xy[present, 1] = np.asarray(s.y)[present]
+        frames.append(xy)
+        steps.append(int(world.crowd.step_index))
+    n = len(world.served)
+    tracks = np.stack(frames, axis=1) if frames else np.full((n, 0, 2), np.nan)
+    services = [
+        {
+            "target": int(sv.target),
+            "start_step": int(sv.start_step),
+            "guide_step": int(sv.guide_step),
+            "outcome": str(sv.outcome),
+        }
+        for sv in world.robots[0].services
+    ]
+    return {"tracks": tracks, "steps": np.asarray(steps, dtype=np.int64), "services": services}
+
+
+def _position_at(tracks: np.ndarray, steps: np.ndarray, ped: int, step: int) -> np.ndarray | None:
+    """``ped``'s recorded position at the first record at or after model ``step`` (the guided
+    stand still while guided, so that is where guidance began), else its last recorded one."""
+    track = tracks[ped]
+    valid = np.all(np.isfinite(track), axis=1)
+    after = np.flatnonzero(valid & (steps >= step))
+    if after.size:
+        return track[after[0]]
+    before = np.flatnonzero(valid)
+    return track[before[-1]] if before.size else None
+
+
+def plot_episode(world: Any, agent: Any, seed: int, path: str | os.PathLike[str]) -> Path:
+    """Run one episode (see :func:`record_episode`) and draw it to the PNG ``path``: the map,
+    every pedestrian's true trajectory (sampled once per decision), and a star where each guided
+    pedestrian stood when guidance began (a cross where a switch failed or was aborted, at its
+    start). Returns the path."""
+    _require_matplotlib()
+    from guide_env.maps import draw as mdraw
+
+    rec = record_episode(world, agent, seed)
+    tracks, steps, services = rec["tracks"], rec["steps"], rec["services"]
+    out = Path(path)
+    n_guided = sum(sv["outcome"] == "completed" for sv in services)
+    title = (
+        f"{world.spec.name}: seed {seed}, {tracks.shape[0]} pedestrians, "
+        f"{len(services)} switches, {n_guided} guided"
+    )
+    width, height = mdraw.image_size(world.spec)
+    fig = _new_figure(width / DPI, height / DPI)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0 - mdraw._TITLE_PX / height))
+    _draw_base_map(ax, world.spec, world.geometry)
+    mdraw._draw_trajectories(ax, tracks if tracks.shape[1] >= 2 else None)
+    mdraw._draw_places(ax, world.spec)
+    for sv in services:
+        if sv["guide_step"] >= 0:
+            pos = _position_at(tracks, steps, sv["target"], sv["guide_step"])
+            style = {"marker": "*", "markersize": 16, "color": "#ffd700"}
+        else:
+            pos = _position_at(tracks, steps, sv["target"], sv["start_step"])
+            style = {"marker": "X", "markersize": 10, "color": "#762a83"}
+        if pos is None:
+            continue
+        ax.plot(
+            pos[0], pos[1], linestyle="none", markeredgecolor="black", markeredgewidth=0.8,
+            zorder=7, **style,
+        )  # fmt: skip
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], marker="*", linestyle="none", color="#ffd700", markeredgecolor="black",
+               markersize=12, label="guidance began"),
+        Line2D([], [], marker="X", linestyle="none", color="#762a83", markeredgecolor="black",
+               markersize=8, label="switch failed / aborted"),
+    ]  # fmt: skip
+    ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.85)
+    fig.suptitle(title, fontsize=12, y=0.995, va="top")
+    return _save(fig, out)
+
+
+def _draw_base_map(ax: Any, spec: Any, geometry: Any) -> None:
+    """Free space, walls, obstacles and the walkable boundary, as :func:`draw_map` draws them."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import PathPatch
+    from shapely.geometry import Polygon
+
+    from guide_env.maps import draw as mdraw
+
+    pad = mdraw._PAD
+    x0, y0, x1, y1 = spec.bounds
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_axis_off()
+    outside = spec.free_space.envelope.buffer(pad, join_style="mitre")
+    ax.add_patch(
+        PathPatch(mdraw._polygon_path(outside), facecolor=mdraw._OUTSIDE, edgecolor="none")
+    )
+    ax.add_patch(
+        PathPatch(
+            mdraw._polygon_path(spec.free_space),
+            facecolor=mdraw._FREE,
+            edgecolor=mdraw._WALL,
+            linewidth=2.2,
+            zorder=1,
+        )
+    )
+    for ring in spec.free_space.interiors:
+        ax.add_patch(
+            PathPatch(
+                mdraw._polygon_path(Polygon(ring)),
+                facecolor=mdraw._OBSTACLE,
+                edgecolor=mdraw._WALL,
+                linewidth=1.5,
+                zorder=1.2,
+            )
+        )
+    if geometry is not None and geometry.walkable_walls.size:
+        segs = geometry.walkable_walls.reshape(-1, 2, 2)
+        ax.add_collection(
+            LineCollection(
+                segs, colors="#b8ab85", linewidths=0.8, linestyles=(0, (3, 3)), zorder=1.5
+            )
+        )

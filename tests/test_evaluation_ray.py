@@ -1,0 +1,53 @@
+"""The Ray sweep backend: same records as the local runner; a clear error without Ray."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from guide_env.evaluation.ray_backend import run_with_ray
+from guide_env.evaluation.sweep import (
+    SweepConfig,
+    SweepError,
+    record_key,
+    run_sweep,
+    strip_wall,
+)
+
+TINY = SweepConfig(policies=("now", "keep"), domains=("II",), inflows=(0.05,), seeds=2, duration=60)
+
+
+def test_missing_ray_is_a_clear_sweep_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # makes ``import ray`` raise ImportError
+    with pytest.raises(SweepError, match=r"ray backend needs Ray: pip install 'ray\[default\]'"):
+        run_with_ray(TINY.keys(), TINY, lambda record: None)
+
+
+@pytest.fixture(scope="module")
+def local_ray() -> Any:
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_backend_matches_local_runner(local_ray: Any, tmp_path: Path) -> None:
+    local = run_sweep(TINY, tmp_path / "local", workers=1)
+
+    records: list[dict[str, Any]] = []
+    run_with_ray(TINY.keys(), TINY, records.append)
+
+    assert len(records) == len(TINY.keys())
+    assert all(r["wall_time"] >= 0 for r in records)
+    got = sorted((strip_wall(r) for r in records), key=record_key)
+    assert got == [strip_wall(r) for r in local]
+    assert local_ray.is_initialized()  # a Ray instance it did not start is left running
+
+
+def test_ray_backend_without_keys_does_nothing(local_ray: Any) -> None:
+    records: list[dict[str, Any]] = []
+    run_with_ray([], TINY, records.append)
+    assert records == []
