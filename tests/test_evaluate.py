@@ -72,6 +72,8 @@ def test_cli_writes_files_and_prints_table_one(full_run: tuple[Path, str]) -> No
     assert config["world_config"]["duration"] == 100.0
     assert "Table I" in (out / "summary.md").read_text()
     assert (out / "summary.csv").read_text().startswith("section,domain,inflow,metric")
+    for png in ("saved_II.png", "tradeoff.png", "episode_vt_II_0.05_seed0.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
 
 
 def test_resume_after_interruption_loses_and_repeats_nothing(
