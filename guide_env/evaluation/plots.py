@@ -289,7 +289,7 @@ def plot_episode(world: Any, agent: Any, seed: int, path: str | os.PathLike[str]
     width, height = mdraw.image_size(world.spec)
     fig = _new_figure(width / DPI, height / DPI)
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0 - mdraw._TITLE_PX / height))
-    _draw_base_map(ax, world.spec, world.geometry)
+    mdraw.draw_floor(ax, world.spec, world.geometry)
     mdraw._draw_trajectories(ax, tracks if tracks.shape[1] >= 2 else None)
     mdraw._draw_places(ax, world.spec)
     for sv in services:
@@ -316,49 +316,3 @@ def plot_episode(world: Any, agent: Any, seed: int, path: str | os.PathLike[str]
     ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.85)
     fig.suptitle(title, fontsize=12, y=0.995, va="top")
     return _save(fig, out)
-
-
-def _draw_base_map(ax: Any, spec: Any, geometry: Any) -> None:
-    """Free space, walls, obstacles and the walkable boundary, as :func:`draw_map` draws them."""
-    from matplotlib.collections import LineCollection
-    from matplotlib.patches import PathPatch
-    from shapely.geometry import Polygon
-
-    from guide_env.maps import draw as mdraw
-
-    pad = mdraw._PAD
-    x0, y0, x1, y1 = spec.bounds
-    ax.set_xlim(x0 - pad, x1 + pad)
-    ax.set_ylim(y0 - pad, y1 + pad)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_axis_off()
-    outside = spec.free_space.envelope.buffer(pad, join_style="mitre")
-    ax.add_patch(
-        PathPatch(mdraw._polygon_path(outside), facecolor=mdraw._OUTSIDE, edgecolor="none")
-    )
-    ax.add_patch(
-        PathPatch(
-            mdraw._polygon_path(spec.free_space),
-            facecolor=mdraw._FREE,
-            edgecolor=mdraw._WALL,
-            linewidth=2.2,
-            zorder=1,
-        )
-    )
-    for ring in spec.free_space.interiors:
-        ax.add_patch(
-            PathPatch(
-                mdraw._polygon_path(Polygon(ring)),
-                facecolor=mdraw._OBSTACLE,
-                edgecolor=mdraw._WALL,
-                linewidth=1.5,
-                zorder=1.2,
-            )
-        )
-    if geometry is not None and geometry.walkable_walls.size:
-        segs = geometry.walkable_walls.reshape(-1, 2, 2)
-        ax.add_collection(
-            LineCollection(
-                segs, colors="#b8ab85", linewidths=0.8, linestyles=(0, (3, 3)), zorder=1.5
-            )
-        )

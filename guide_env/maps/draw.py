@@ -99,14 +99,28 @@ def draw_map(
     _require_matplotlib()
     # The Agg canvas directly, not pyplot: no global state, and the caller's backend is untouched.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
-    from matplotlib.patches import PathPatch
 
     width, height = image_size(spec, width_px)
     fig = Figure(figsize=(width / DPI, height / DPI), dpi=DPI)
     FigureCanvasAgg(fig)
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0 - _TITLE_PX / height))
+    draw_floor(ax, spec, geometry)
+    _draw_trajectories(ax, trajectories)
+    _draw_places(ax, spec)
+    fig.suptitle(title if title is not None else spec.name, fontsize=14, y=0.995, va="top")
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI, format="png")
+    return out
+
+
+def draw_floor(ax: Any, spec: MapSpec, geometry: Geometry | None = None) -> None:
+    """Free space, walls, obstacles and (with ``geometry``) the walkable boundary on ``ax``:
+    the base every map figure is drawn on."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import PathPatch
+
     x0, y0, x1, y1 = spec.bounds
     ax.set_xlim(x0 - _PAD, x1 + _PAD)
     ax.set_ylim(y0 - _PAD, y1 + _PAD)
@@ -146,13 +160,6 @@ def draw_map(
                 segs, colors="#b8ab85", linewidths=0.8, linestyles=(0, (3, 3)), zorder=1.5
             )
         )
-    _draw_trajectories(ax, trajectories)
-    _draw_places(ax, spec)
-    fig.suptitle(title if title is not None else spec.name, fontsize=14, y=0.995, va="top")
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI, format="png")
-    return out
 
 
 def _draw_trajectories(ax: Any, trajectories: np.ndarray | None) -> None:
