@@ -48,7 +48,11 @@ class _ValueAgent(Agent):
         robot: int = 0,
         k: int = 10,
         estimator: Estimator = "mean",
+        deferral_steps: np.ndarray | None = None,
+        observed: int = 1,
     ) -> None:
+        """``deferral_steps``: the deferrals valued [model steps] (default: now only);
+        ``observed``: how many of them need the belief the robot would hold then."""
         super().__init__(world, seed=seed, robot=robot)
         if k < 1:
             raise ValueError(f"k (samples per candidate) must be at least 1, got {k}")
@@ -56,8 +60,11 @@ class _ValueAgent(Agent):
         self.k = k
         self.estimator: Estimator = estimator
         self.service_cost = self.config.switch_cost + self.config.guide_cost  # [s] robot time
-        self.deferral_steps = np.zeros(1, dtype=np.int64)  # deferrals valued [model steps]
-        self.observed = 1  # how many of them need the belief the robot would hold then
+        self.deferral_steps = (
+            np.zeros(1, dtype=np.int64) if deferral_steps is None else deferral_steps
+        )
+        self.observed = observed
+        self.reset()
 
     def reset(self, episode: int = 0) -> None:
         super().reset(episode)
@@ -84,17 +91,6 @@ class V0Agent(_ValueAgent):
     cost (kappa times the 40 s of robot time a service takes)."""
 
     name = "v0"
-
-    def __init__(
-        self,
-        world: GuidanceWorld,
-        seed: int = 0,
-        robot: int = 0,
-        k: int = 10,
-        estimator: Estimator = "mean",
-    ) -> None:
-        super().__init__(world, seed=seed, robot=robot, k=k, estimator=estimator)
-        self.reset()
 
     def act(self, view: RobotView) -> Action:
         rows = self.candidates(view)
@@ -128,21 +124,22 @@ class VtAgent(_ValueAgent):
         """``max_deferral`` [s]: the deferral grid is every decision before it; ``horizon``:
         services planned (1: the first only; 2: also the best second, which starts at the first
         decision after the first service)."""
-        super().__init__(world, seed=seed, robot=robot, k=k, estimator=estimator)
         if horizon not in (1, 2):
             raise ValueError(f"horizon must be 1 or 2 services, got {horizon}")
         if max_deferral <= 0:
             raise ValueError(f"max_deferral must be > 0 s, got {max_deferral}")
-        cfg = self.config
+        cfg = world.config
         period = cfg.steps_per_decision
         grid = np.arange(0, round(max_deferral / cfg.dt), period, dtype=np.int64)
-        service = round(self.service_cost / cfg.dt)
+        service = round((cfg.switch_cost + cfg.guide_cost) / cfg.dt)
         second = -(-service // period) * period  # first decision after one service
         self.horizon = horizon
         self.max_deferral = max_deferral
-        self.deferral_steps = np.r_[grid, second]
-        self.observed = len(grid)  # a second service is valued on today's belief
-        self.reset()
+        # A second service is valued on today's belief: only the grid needs future beliefs.
+        super().__init__(
+            world, seed=seed, robot=robot, k=k, estimator=estimator,
+            deferral_steps=np.r_[grid, second], observed=len(grid),
+        )  # fmt: skip
 
     def values(self, f: Futures) -> tuple[np.ndarray, np.ndarray]:
         """``V[c, d]`` for the deferral grid, and each candidate's value as a second service."""
