@@ -2,13 +2,14 @@
 
 Registered here: ``keep`` (never guides), ``now`` (pi-Now), ``uncertainty``
 (pi-UncertaintyDetect); ``baselines.value`` registers the value-based planners ``v0`` (pi-V0)
-and ``vt`` (pi-Vt).
+and ``vt`` (pi-Vt). ``ppo`` is a policy trained with ``train.py`` (``agents.learned``), named
+with its model: ``ppo:PATH.zip``, or ``ppo:II`` for a shipped one.
 """
 
 from __future__ import annotations
 
 from baselines.agent import Agent
-from baselines.registry import make, names, register, world_of
+from baselines.registry import agent_class, make, names, register, world_of
 from baselines.runner import run_episode, slot_action
 from baselines.simple import KeepAgent, NowAgent, UncertaintyAgent
 
@@ -17,6 +18,7 @@ __all__ = [
     "KeepAgent",
     "NowAgent",
     "UncertaintyAgent",
+    "agent_class",
     "make",
     "names",
     "register",
@@ -30,3 +32,5 @@ register("now", NowAgent)
 register("uncertainty", UncertaintyAgent)
 
 import baselines.value  # noqa: E402, F401 - registers v0 and vt (it imports this package)
+
+register("ppo", "agents.learned:LearnedAgent")  # needs torch: imported on first use

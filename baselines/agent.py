@@ -9,6 +9,7 @@ knowledge or random stream (SPEC section 4).
 from __future__ import annotations
 
 import abc
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
@@ -30,6 +31,8 @@ class Agent(abc.ABC):
     """
 
     name: ClassVar[str] = ""  # the registry name (``baselines.names()``)
+    # The constructor keyword that ``"name:value"`` sets (``baselines.make``), if any.
+    argument: ClassVar[str | None] = None
 
     def __init__(self, world: GuidanceWorld, seed: int = 0, robot: int = 0) -> None:
         if not 0 <= robot < world.n_robots:
@@ -42,6 +45,12 @@ class Agent(abc.ABC):
         self.seed = int(seed)
         self.episode = 0
         self.rng = self._stream(0)
+
+    @classmethod
+    def argument_files(cls, value: str) -> list[Path]:
+        """The files an ``argument`` value names (a trained model), so a sweep can record what
+        exactly it ran."""
+        return []
 
     def reset(self, episode: int = 0) -> None:
         """Start an episode: the agent's own random stream restarts from (seed, robot, episode),

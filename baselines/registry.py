@@ -1,28 +1,43 @@
 """Agents by name: ``make("now", env)`` builds any registered agent for an environment or world.
 
 Modules that define agents register them at import (``register("v0", ValueAgent)``); the names
-keep registration order, so tables and benchmarks list agents in a stable order.
+keep registration order, so tables and benchmarks list agents in a stable order. An agent whose
+module is heavy to import (a learned policy needs torch) is registered by a ``"module:Class"``
+path and imported on first use. An agent class with an ``argument`` (a constructor keyword) is
+named with its value after a colon: ``make("ppo:runs/x/best_model.zip", env)``.
 """
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
 from baselines.agent import Agent
 from guide_env.world import GuidanceWorld
 
-_REGISTRY: dict[str, type[Agent]] = {}
+_REGISTRY: dict[str, type[Agent] | str] = {}  # a class, or "module:Class" to import on use
 
 
-def register(name: str, cls: type[Agent]) -> None:
-    """Register ``cls`` under ``name``. Registering the same class again (or its re-import after
-    a module reload) is a no-op; giving a taken name to another class is an error."""
-    if not (isinstance(cls, type) and issubclass(cls, Agent)):
+def _qualified(cls: type[Agent] | str) -> str:
+    return cls if isinstance(cls, str) else f"{cls.__module__}:{cls.__qualname__}"
+
+
+def register(name: str, cls: type[Agent] | str) -> None:
+    """Register ``cls`` (or its ``"module:Class"`` path) under ``name``. Registering the same
+    class again (or its re-import after a module reload) is a no-op; giving a taken name to
+    another class is an error."""
+    if isinstance(cls, str):
+        if cls.count(":") != 1:
+            raise ValueError(f"a lazy agent must be given as 'module:Class', got {cls!r}")
+    elif not (isinstance(cls, type) and issubclass(cls, Agent)):
         raise TypeError(f"an agent class must subclass baselines.Agent, got {cls!r}")
+    if ":" in name:
+        raise ValueError(f"agent names cannot contain ':', got {name!r}")
     old = _REGISTRY.get(name)
-    if old is not None and (old.__module__, old.__qualname__) != (cls.__module__, cls.__qualname__):
-        raise ValueError(f"agent name {name!r} is already registered to {old.__qualname__}")
-    _REGISTRY[name] = cls
+    if old is not None and _qualified(old) != _qualified(cls):
+        raise ValueError(f"agent name {name!r} is already registered to {_qualified(old)}")
+    if not (isinstance(cls, str) and old is not None):  # a lazy path never displaces a class
+        _REGISTRY[name] = cls
 
 
 def names() -> list[str]:
@@ -44,10 +59,34 @@ def world_of(env_or_world: Any) -> GuidanceWorld:
     return world
 
 
-def make(name: str, env_or_world: Any, seed: int = 0, **params: Any) -> Agent:
-    """Build the agent registered as ``name`` for this environment's world; ``params`` go to its
-    constructor (e.g. ``robot=1``, ``threshold=0.95``)."""
-    cls = _REGISTRY.get(name)
+def agent_class(name: str) -> type[Agent]:
+    """The class registered as ``name`` (the part before any ``:``), imported if lazy."""
+    base = name.partition(":")[0]
+    cls = _REGISTRY.get(base)
     if cls is None:
         raise ValueError(f"unknown agent {name!r}; registered agents: {', '.join(names())}")
+    if isinstance(cls, str):
+        module, _, qualname = cls.partition(":")
+        try:
+            loaded = getattr(importlib.import_module(module), qualname)
+        except ImportError as exc:
+            raise ValueError(
+                f"agent {base!r} needs {exc.name or module}, which is not installed: "
+                'pip install -e ".[rl]"'
+            ) from exc
+        register(base, loaded)
+        cls = loaded
+    return cls
+
+
+def make(name: str, env_or_world: Any, seed: int = 0, **params: Any) -> Agent:
+    """Build the agent registered as ``name`` for this environment's world; ``params`` go to its
+    constructor (e.g. ``robot=1``, ``threshold=0.95``). ``"name:value"`` passes ``value`` as the
+    class's ``argument`` (e.g. ``"ppo:II"``: the model)."""
+    cls = agent_class(name)
+    base, colon, value = name.partition(":")
+    if colon:
+        if cls.argument is None:
+            raise ValueError(f"agent {base!r} takes no ':' argument, got {name!r}")
+        params = {cls.argument: value, **params}
     return cls(world_of(env_or_world), seed=seed, **params)

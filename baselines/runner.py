@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from baselines.agent import Agent
 from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
@@ -38,6 +36,5 @@ def slot_action(env: Any, action: Action) -> int:
     if action.kind == ABORT:
         return encoder.n_slots + 1
     if action.kind == INITIATE:
-        slots = np.flatnonzero(encoder.slot_ped == action.target)
-        return int(slots[0]) + 1 if slots.size else 0
+        return encoder.slot_of(action.target) + 1  # -1 + 1: keep
     raise ValueError(f"unknown action kind {action.kind!r}")

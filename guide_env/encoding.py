@@ -12,8 +12,10 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from guide_env.config import Config
+from guide_env.geometry import Geometry
 from guide_env.robot import RobotMode
-from guide_env.world import Action, GuidanceWorld
+from guide_env.world import Action, GuidanceWorld, RobotView
 
 ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
 SLOT_FEATURES = (
@@ -22,26 +24,37 @@ SLOT_FEATURES = (
 MAX_SPEED = 3.0  # [m/s] velocity features are clipped at this
 
 
-class SlotEncoder:
-    """Maps a world's robot views to observations and slot actions to world actions."""
+class SlotCoder:
+    """Slots, features and actions from the public model (geometry and config) alone.
 
-    def __init__(self, world: GuidanceWorld, n_slots: int) -> None:
+    The environment's :class:`SlotEncoder` feeds it the world's live arrays; a learned agent
+    feeds it a :class:`~guide_env.world.RobotView` (:meth:`encode_view`). Both go through the
+    same compiled kernel, so they give bit-identical observations.
+    """
+
+    def __init__(self, geometry: Geometry, config: Config, n_slots: int) -> None:
         if n_slots < 1:
             raise ValueError(f"n_slots must be at least 1, got {n_slots}")
-        self.world = world
         self.n_slots = n_slots
-        self.n_beliefs = 2 * world.geometry.n_destinations
+        self.n_beliefs = 2 * geometry.n_destinations
         self.slot_size = len(SLOT_FEATURES) + self.n_beliefs
         self.size = len(ROBOT_FEATURES) + n_slots * self.slot_size
-        g, cfg = world.geometry, world.config
-        extent = np.array([g.nx, g.ny]) * g.cell_size
-        self._origin = np.asarray(g.origin, dtype=float)
-        self._extent = extent
+        self.dt = config.dt
+        self.decision_period = config.decision_period
+        self.n_decisions = int(np.ceil(config.duration / config.decision_period - 1e-9))
+        self.busy_steps = {
+            RobotMode.SWITCHING: round(config.switch_cost / config.dt),
+            RobotMode.GUIDING: round(config.guide_cost / config.dt),
+        }
+        extent = np.array([geometry.nx, geometry.ny]) * geometry.cell_size
+        self.origin = np.asarray(geometry.origin, dtype=float)  # [m] map box, scaled to [0, 1]
+        self.extent = extent
         # origin x, y; 1 / extent x, y; 1 / age limit in steps; 1 / speed limit
         self._scales = np.array([
-            g.origin[0], g.origin[1], 1 / extent[0], 1 / extent[1],
-            cfg.dt / cfg.max_travel_time, 1.0 / MAX_SPEED,
+            geometry.origin[0], geometry.origin[1], 1 / extent[0], 1 / extent[1],
+            config.dt / config.max_travel_time, 1.0 / MAX_SPEED,
         ])  # fmt: skip
+        SlotCoder.reset(self)
 
     @property
     def observation_space(self) -> spaces.Box:
@@ -53,28 +66,66 @@ class SlotEncoder:
         return spaces.Discrete(self.n_slots + 2)
 
     def reset(self) -> None:
-        """Forget the slots; call after the world's reset (it binds this episode's arrays)."""
+        """Forget the slots: at the start of every episode."""
         self.slot_ped = np.full(self.n_slots, -1, dtype=np.int64)  # pedestrian id per slot
         self.overflow = 0
-        # One plain tuple: numba types it faster than seven separate array arguments.
-        self._sources = self.world.view_sources()
 
-    def encode(self, robot: int = 0, assign: bool = False) -> np.ndarray:
-        """The observation of ``robot``: the fields of its view (``world.view``), slot by slot;
-        with ``assign`` (once per decision), the slots of leavers are first freed and entrants
-        given free slots, in the same compiled call."""
-        world = self.world
-        r = world.robots[robot]
+    def encode_sources(
+        self,
+        sources: tuple[np.ndarray, ...],
+        mode: RobotMode,
+        remaining_steps: int,
+        decision: int,
+        target: int,
+        assign: bool,
+    ) -> np.ndarray:
+        """The observation from per-pedestrian arrays (``GuidanceWorld.view_sources`` layout)
+        and the robot's state; with ``assign`` (once per decision), the slots of leavers are
+        first freed and entrants given free slots, in the same compiled call."""
         obs = np.zeros(self.size, dtype=np.float32)
-        obs[int(r.mode)] = 1.0
-        if r.mode != RobotMode.AVAILABLE:
-            busy = r.switch_steps if r.mode == RobotMode.SWITCHING else r.guide_steps
-            obs[3] = min(1.0, r.remaining / busy)
-        obs[4] = min(1.0, world.decision / world.n_decisions)
+        obs[int(mode)] = 1.0
+        if mode != RobotMode.AVAILABLE:
+            obs[3] = min(1.0, remaining_steps / self.busy_steps[mode])
+        obs[4] = min(1.0, decision / self.n_decisions)
         slots = obs[len(ROBOT_FEATURES) :].reshape(self.n_slots, self.slot_size)
-        if _encode_slots(assign, self._sources, self.slot_ped, r.target, self._scales, slots):
+        if _encode_slots(assign, sources, self.slot_ped, target, self._scales, slots):
             self.overflow += 1
         return obs
+
+    def encode_view(self, view: RobotView) -> np.ndarray:
+        """The observation of a robot's view, assigning slots: call once per decision, every
+        decision of the episode, as the environment does."""
+        peds = view.pedestrians
+        n = int(max(peds.ids.max(initial=-1), self.slot_ped.max(initial=-1))) + 1
+        ids = peds.ids
+        present = np.zeros(n, dtype=np.bool_)
+        present[ids] = True
+        window = np.zeros((n, 1, 2))
+        window[ids, 0] = peds.position
+        velocity = np.zeros((n, 2))
+        velocity[ids] = peds.velocity
+        belief = np.zeros((n, self.n_beliefs))
+        belief[ids] = peds.belief
+        age = np.zeros(n, dtype=np.int64)
+        age[ids] = np.rint(peds.time_in_map / self.dt).astype(np.int64)
+        served = np.zeros(n, dtype=np.bool_)
+        served[ids] = peds.served
+        attempted = np.zeros(n, dtype=np.bool_)
+        attempted[ids] = peds.attempted
+        sources = (present, window, velocity, belief, age, served, attempted)
+        return self.encode_sources(
+            sources,
+            view.mode,
+            round(view.remaining / self.dt),
+            round(view.time / self.decision_period),
+            view.target,
+            assign=True,
+        )
+
+    def slot_of(self, pedestrian: int) -> int:
+        """The slot holding ``pedestrian``, or -1."""
+        slots = np.flatnonzero(self.slot_ped == pedestrian)
+        return int(slots[0]) if slots.size else -1
 
     def decode(self, action: int) -> Action:
         a = int(action)
@@ -86,6 +137,28 @@ class SlotEncoder:
             pid = self.slot_ped[a - 1]
             return Action.initiate(pid) if pid >= 0 else Action("initiate", -1)
         raise ValueError(f"action {action!r} is outside Discrete({self.n_slots + 2})")
+
+
+class SlotEncoder(SlotCoder):
+    """The environment's coder: observations and masks from a world's live state."""
+
+    def __init__(self, world: GuidanceWorld, n_slots: int) -> None:
+        self.world = world
+        super().__init__(world.geometry, world.config, n_slots)
+
+    def reset(self) -> None:
+        """Forget the slots; call after the world's reset (it binds this episode's arrays)."""
+        super().reset()
+        # One plain tuple: numba types it faster than seven separate array arguments.
+        self._sources = self.world.view_sources()
+
+    def encode(self, robot: int = 0, assign: bool = False) -> np.ndarray:
+        """The observation of ``robot``: the fields of its view (``world.view``), slot by
+        slot (see :meth:`SlotCoder.encode_sources`)."""
+        r = self.world.robots[robot]
+        return self.encode_sources(
+            self._sources, r.mode, r.remaining, self.world.decision, r.target, assign
+        )
 
     def mask(self, robot: int) -> np.ndarray:
         """Which actions are valid for ``robot`` now (for MaskablePPO)."""

@@ -67,7 +67,10 @@ class GuidanceInitiationEnv(gym.Env):
 
     No pedestrian in the map; visitors arrive by a Poisson process (`inflow` per second) at
     uniformly chosen entrances, each with a destination drawn by the map's weights. Every visitor
-    and its walk are fixed by the seed alone, so all policies meet the same visitors.
+    and its walk are fixed by the seed alone, so all policies meet the same visitors. Each reset
+    draws an episode seed from the env's generator (`info["episode_seed"]`);
+    `reset(options={"episode_seed": s})` runs episode `s` itself, the episode that
+    `evaluate.py` runs as seed `s`.
 
     ## Episode End
 
@@ -122,6 +125,13 @@ class GuidanceInitiationEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         episode_seed = int(self.np_random.integers(0, 2**63 - 1))
+        if options and "episode_seed" in options:  # replay a given episode (evaluate.py's seed)
+            episode_seed = options["episode_seed"]
+            if not isinstance(episode_seed, int | np.integer) or not 0 <= episode_seed < 2**63:
+                raise ValueError(
+                    f"options['episode_seed'] must be an int in [0, 2**63), got {episode_seed!r}"
+                )
+            episode_seed = int(episode_seed)
         self.world.reset(episode_seed)
         self.encoder.reset()
         self._started = True

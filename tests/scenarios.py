@@ -37,3 +37,20 @@ CROSSING = {
         {"name": "near west", "position": [6.3, 9.7]},
     ],
 }
+
+# A lobby with a desk most visitors find at once, and an annex 50 m away behind a door in the
+# far corner: a visitor for the annex searches the lobby for long, so guiding them pays.
+LOBBY = {
+    "format": "guideinit-map/1",
+    "name": "lobby and annex",
+    "free_space": [
+        [[0, 0], [12, 0], [12, 12], [0, 12]],
+        [[10.8, -30], [12, -30], [12, 0], [10.8, 0]],
+        [[12, -30], [30, -30], [30, -28.8], [12, -28.8]],
+    ],
+    "entrances": [{"name": "west", "position": [0, 6], "heading_deg": 0}],
+    "destinations": [
+        {"name": "desk", "position": [7, 6], "weight": 3.0},
+        {"name": "annex", "position": [28.5, -29.4]},
+    ],
+}

@@ -16,6 +16,7 @@ import guide_env
 from guide_env.config import ConfigError
 from guide_env.crowd.kernels import ARRIVED, EXPLORE, ROUTE, STAND
 from guide_env.crowd.population import unguided_travel_times
+from guide_env.encoding import SlotCoder
 
 BUILTIN_IDS = [i for i, d in guide_env.ENV_IDS.items() if d is not None]
 SHORT = {"duration": 90.0, "inflow": 0.1}  # short episodes keep the suite fast
@@ -277,7 +278,7 @@ def test_observation_encodes_the_robot_view():
         env.step(_eager(env))
     obs, view, enc = env.encoder.encode(0), env.view(), env.encoder
     slots = obs[5:].reshape(enc.n_slots, enc.slot_size)
-    origin, extent = enc._origin, enc._extent
+    origin, extent = enc.origin, enc.extent
     for row, pid in enumerate(view.pedestrians.ids):
         slot = int(np.flatnonzero(enc.slot_ped == pid)[0])
         f = slots[slot]
@@ -288,3 +289,22 @@ def test_observation_encodes_the_robot_view():
         assert (f[6], f[7], f[8]) == (p.served[row], p.attempted[row], pid == view.target)
         np.testing.assert_allclose(f[9:], p.belief[row], rtol=1e-6, atol=1e-7)
     assert np.count_nonzero(slots[:, 0]) == len(view.pedestrians)
+
+
+def test_views_encode_to_the_environment_observations():
+    """A SlotCoder built from the public model and fed only views (as a learned agent is)
+    reproduces every observation of an episode bit for bit, slot assignment included."""
+    env = gym.make("GuideInit-DomainII-v0", duration=200.0, inflow=0.2, n_slots=6).unwrapped
+    obs, _ = env.reset(seed=8)
+    coder = SlotCoder(env.world.geometry, env.config, n_slots=6)
+    rng = np.random.default_rng(0)
+    steps = 0
+    while True:
+        np.testing.assert_array_equal(coder.encode_view(env.view()), obs)
+        valid = np.flatnonzero(env.action_masks())
+        obs, _, done, _, _ = env.step(int(rng.choice(valid)))
+        steps += 1
+        if done:
+            break
+    assert env.encoder.overflow > 0 and coder.overflow == env.encoder.overflow  # slots overflowed
+    assert steps == env.world.n_decisions

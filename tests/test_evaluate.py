@@ -157,7 +157,7 @@ def test_bad_arguments_exit_2_before_running(
 def test_bad_argument_exit_code_from_the_command_line(tmp_path: Path) -> None:
     proc = run_cli("--policy", "nosuch", "--out", tmp_path / "x")
     assert proc.returncode == 2
-    assert "unknown policy 'nosuch'" in proc.stderr
+    assert "unknown agent 'nosuch'" in proc.stderr
 
 
 def test_bootstrap_ci_contains_the_mean_and_is_deterministic() -> None:

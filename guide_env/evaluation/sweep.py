@@ -99,12 +99,21 @@ class SweepConfig:
         base["map_files"] = {
             d: _sha256(Path(d)) for d in self.domains if builtin_domain_id(d) is None
         }
+        base["policy_files"] = {
+            str(f): _sha256(f) for p in self.policies for f in _argument_files(p)
+        }
         # JSON round trip: tuples become lists, so a saved config compares equal to a new one
         return json.loads(json.dumps(base, sort_keys=True))
 
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _argument_files(policy: str) -> list[Path]:
+    """Files a policy name's ``:`` argument names (a trained model), for the saved config."""
+    base, colon, value = policy.partition(":")
+    return baselines.agent_class(base).argument_files(value) if colon else []
 
 
 def canonical_domains(domains: Iterable[str]) -> tuple[str, ...]:
@@ -121,12 +130,13 @@ def validate(config: SweepConfig) -> None:
     """Check every argument before any episode runs, so a bad sweep fails at once and names
     the problem. Builds each domain's world once (which also fills the geometry cache before
     workers start). Raises :class:`SweepError`."""
-    known = baselines.names()
     if not config.policies:
         raise SweepError("no policy given")
     for p in config.policies:
-        if p not in known:
-            raise SweepError(f"unknown policy {p!r}; known policies: {', '.join(known)}")
+        try:
+            baselines.agent_class(p)
+        except ValueError as exc:
+            raise SweepError(f"policy {p!r}: {exc}") from exc
     if config.seeds < 1:
         raise SweepError(f"--seeds must be >= 1, got {config.seeds}")
     if not config.inflows:
@@ -143,9 +153,14 @@ def validate(config: SweepConfig) -> None:
                 f"({', '.join(BUILTIN_DOMAINS)}, all) nor a readable map file"
             )
         try:
-            build_world(d, 1, **config.world_overrides(config.inflows[0]))
+            world = build_world(d, 1, **config.world_overrides(config.inflows[0]))
         except (ValueError, OSError) as exc:  # MapError and ConfigError are ValueErrors
             raise SweepError(f"domain {d!r} cannot be used: {exc}") from exc
+        for p in config.policies:  # e.g. a missing model, or one trained for another map
+            try:
+                baselines.make(p, world, seed=config.agent_seed)
+            except (ValueError, OSError) as exc:
+                raise SweepError(f"policy {p!r} cannot run on domain {d!r}: {exc}") from exc
 
 
 _WORLDS: dict[tuple[str, float, str], GuidanceWorld] = {}

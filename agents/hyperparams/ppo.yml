@@ -1,0 +1,39 @@
+# PPO hyperparameters per environment id, in the RL Zoo's layout. Keys other than
+# the environment ones below go to stable_baselines3.PPO (see agents/training.py).
+#   reward_scale       rewards (pedestrian seconds) are multiplied by this for learning
+#   eval_freq          timesteps between evaluations on the held-out validation episodes
+#   n_eval_episodes    validation episodes per evaluation (the same ones every time)
+#   checkpoint_freq    timesteps between checkpoints (what an interrupted run resumes from)
+# A timestep is one decision where the robot has a choice (agents/wrappers.py: ChoicesOnly).
+default: &default
+  n_envs: 4
+  vec_env: subproc
+  n_timesteps: 250000
+  policy: SlotPolicy
+  policy_kwargs: {hidden: 64}
+  learning_rate: 1.0e-4
+  n_steps: 2048
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  reward_scale: 0.01
+  eval_freq: 20000
+  n_eval_episodes: 20
+  checkpoint_freq: 10000
+
+GuideInit-DomainI-v0:
+  <<: *default
+
+GuideInit-DomainII-v0:
+  <<: *default
+
+GuideInit-DomainIII-v0:
+  <<: *default
+
+GuideInit-Custom-v0:
+  <<: *default

@@ -1,0 +1,147 @@
+"""A trained policy as an agent: ``baselines.make("ppo:PATH.zip", env)`` or ``"ppo:II"``.
+
+The agent sees what every agent sees, the robot's view: it encodes the view into the
+environment's observation (same slots, bit for bit: :class:`guide_env.encoding.SlotCoder`) and
+asks the policy. Like training (:class:`agents.wrappers.ChoicesOnly`), it keeps course without
+asking while no pedestrian can be offered guidance, and it never aborts. Decisions are the
+policy's most likely action, so episodes are deterministic.
+
+``ppo:I``, ``ppo:II`` and ``ppo:III`` name the models shipped in ``agents/pretrained/``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import torch as th
+from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.save_util import load_from_zip_file
+
+from baselines.agent import Agent
+from guide_env.encoding import ROBOT_FEATURES, SlotCoder
+from guide_env.maps.builtin import builtin_domain_id
+from guide_env.robot import RobotMode
+from guide_env.world import Action, GuidanceWorld, RobotView
+
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+
+_POLICIES: dict[tuple[str, int, int], ActorCriticPolicy] = {}  # per process, by file version
+
+
+def model_path(model: str) -> Path:
+    """The file a model argument names: a built-in domain id means its shipped model."""
+    ident = builtin_domain_id(model)
+    if ident is not None and not Path(model).exists():
+        return PRETRAINED_DIR / f"domain_{ident}.zip"
+    return Path(model)
+
+
+def run_config(path: Path) -> dict:
+    """The training run's saved configuration for a model file: ``<model>.json`` beside it
+    (shipped models), else the run folder's ``run_config.json`` (a checkpoint's run folder is
+    one level up); empty if none exists."""
+    folders = (path.parent, path.parent.parent)
+    for candidate in (path.with_suffix(".json"), *(f / "run_config.json" for f in folders)):
+        if candidate.is_file():
+            return json.loads(candidate.read_text())
+    return {}
+
+
+def load_policy(path: Path) -> ActorCriticPolicy:
+    """The policy of an SB3 ``.zip`` (PPO or MaskablePPO), on the CPU, cached per process."""
+    if not path.is_file():
+        raise ValueError(f"no trained model at {path}")
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    policy = _POLICIES.get(key)
+    if policy is None:
+        try:
+            data, params, _ = load_from_zip_file(path, device="cpu")
+            cls = data["policy_class"]
+            policy = cls(
+                data["observation_space"],
+                data["action_space"],
+                lambda _: 0.0,  # learning rate: unused, no optimiser steps here
+                **data.get("policy_kwargs", {}),
+            )
+            policy.load_state_dict(params["policy"])
+        except Exception as exc:  # a zip that is not an SB3 actor-critic model
+            raise ValueError(f"{path} is not a loadable PPO / MaskablePPO model: {exc}") from exc
+        policy.set_training_mode(False)
+        _POLICIES[key] = policy
+    return policy
+
+
+class LearnedAgent(Agent):
+    """A PPO or MaskablePPO policy trained with ``train.py`` (``model``: its ``.zip`` file, or
+    ``I`` / ``II`` / ``III`` for the shipped ones)."""
+
+    name = "ppo"
+    argument: ClassVar[str | None] = "model"
+
+    def __init__(
+        self, world: GuidanceWorld, seed: int = 0, robot: int = 0, model: str = ""
+    ) -> None:
+        super().__init__(world, seed=seed, robot=robot)
+        if not model:
+            raise ValueError(
+                "the ppo agent needs a model: ppo:PATH.zip, or ppo:I / ppo:II / ppo:III for "
+                "the shipped ones"
+            )
+        th.set_num_threads(1)  # one decision at a time: threads only add overhead
+        self.path = model_path(model)
+        self.policy = load_policy(self.path)
+        self.masked = isinstance(self.policy, MaskableActorCriticPolicy)
+        size = int(self.policy.observation_space.shape[0])
+        slot_size = SlotCoder(world.geometry, world.config, 1).slot_size
+        n_slots, extra = divmod(size - len(ROBOT_FEATURES), slot_size)
+        if extra or n_slots < 1:
+            raise ValueError(
+                f"{self.path} takes observations of size {size}, which do not fit this map "
+                f"({world.geometry.n_destinations} destinations: {slot_size} features per slot)"
+            )
+        self.coder = SlotCoder(world.geometry, world.config, n_slots)
+        trained_on = run_config(self.path).get("map_hash")
+        if trained_on is not None and trained_on != world.spec.content_hash():
+            raise ValueError(
+                f"{self.path} was trained on another map than {world.spec.name!r} (map hash "
+                f"{trained_on}, this one {world.spec.content_hash()})"
+            )
+
+    @classmethod
+    def argument_files(cls, value: str) -> list[Path]:
+        return [model_path(value)]
+
+    def reset(self, episode: int = 0) -> None:
+        super().reset(episode)
+        self.coder.reset()
+
+    def act(self, view: RobotView) -> Action:
+        obs = self.coder.encode_view(view)  # every decision: slots follow the environment's
+        if view.mode != RobotMode.AVAILABLE:
+            return Action.keep()
+        mask = self._mask(view)
+        if not mask[1:-1].any():
+            return Action.keep()
+        with th.no_grad():
+            if self.masked:
+                action, _ = self.policy.predict(obs, deterministic=True, action_masks=mask)
+            else:
+                action, _ = self.policy.predict(obs, deterministic=True)
+        return self.coder.decode(int(action))
+
+    def _mask(self, view: RobotView) -> np.ndarray:
+        """The environment's action mask, from the view; abort is never chosen."""
+        peds = view.pedestrians
+        unserved = set(peds.ids[~peds.served].tolist())
+        mask = np.zeros(self.coder.n_slots + 2, dtype=bool)
+        mask[0] = True
+        mask[1:-1] = [int(pid) in unserved for pid in self.coder.slot_ped]
+        return mask
+
+    def __repr__(self) -> str:
+        return f"LearnedAgent(model={str(self.path)!r})"

@@ -1,0 +1,350 @@
+"""Training learned initiators with Stable-Baselines3: what ``train.py`` runs.
+
+A run lives in one folder::
+
+    run_config.json        the exact settings, hyperparameters and versions of the run
+    checkpoints/           model_<timesteps>_steps.zip, every ``checkpoint_freq`` timesteps
+    best_model.zip         the best model on the validation episodes so far
+    final_model.zip        the model when training ended
+    evaluations.npz        every periodic evaluation (SB3's EvalCallback format)
+    references.json        scripted policies on the same validation episodes
+    learning_curve.png     validation return against timesteps, with the references
+    tb/                    TensorBoard logs
+
+Starting a run in a folder that holds checkpoints resumes from the latest one, provided the
+settings match (the total ``timesteps`` may grow, to train longer). See :mod:`agents.seeds`
+for which episodes are trained on, validated on and kept for benchmarking.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import json
+import platform
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numba
+import numpy as np
+import torch as th
+import yaml
+from sb3_contrib import MaskablePPO
+from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
+from stable_baselines3 import PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+import baselines
+from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
+from agents.seeds import training_seeds, validation_seeds
+from agents.wrappers import ChoicesOnly, EpisodeSeeds
+from guide_env.env import build_world
+from guide_env.maps.builtin import builtin_domain_id
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+ALGOS: dict[str, tuple[type[BaseAlgorithm], type, type[EvalCallback]]] = {
+    "ppo": (PPO, SlotActorCriticPolicy, EvalCallback),
+    "maskable_ppo": (MaskablePPO, MaskableSlotActorCriticPolicy, MaskableEvalCallback),
+}
+ENV_KEYS = {"n_envs": 2, "vec_env": "subproc", "n_timesteps": 100_000, "reward_scale": 1.0,
+            "eval_freq": 10_000, "n_eval_episodes": 10, "checkpoint_freq": 10_000}  # fmt: skip
+REFERENCE_POLICIES = ("keep", "now", "uncertainty")
+RUN_CONFIG = "run_config.json"
+CHECKPOINT = re.compile(r"^model_(\d+)_steps\.zip$")
+
+
+class TrainError(ValueError):
+    """A run cannot start: a bad setting, hyperparameter file or a conflicting run folder."""
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """What a training run depends on. ``timesteps`` and ``n_envs`` override the
+    hyperparameter file's ``n_timesteps`` and ``n_envs``; ``config`` holds further world
+    ``Config`` fields (e.g. a shorter ``duration``)."""
+
+    domain: str = "II"
+    inflow: float = 0.05
+    algo: str = "maskable_ppo"
+    timesteps: int | None = None
+    n_envs: int | None = None
+    vec_env: str | None = None  # subproc | dummy (the file's ``vec_env``; default subproc)
+    seed: int = 0
+    kappa: float = 0.0
+    hyperparams: str | None = None  # a YAML file; default: agents/hyperparams/<algo>.yml
+    config: dict[str, Any] = field(default_factory=dict)
+
+    def env_id(self) -> str:
+        ident = builtin_domain_id(self.domain)
+        return f"GuideInit-Domain{ident}-v0" if ident else "GuideInit-Custom-v0"
+
+    def world_overrides(self) -> dict[str, Any]:
+        return {**self.config, "inflow": float(self.inflow), "kappa": float(self.kappa)}
+
+
+def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
+    """The run's hyperparameters: the file's entry for the environment id (or ``default``),
+    every key checked against the algorithm, then ``timesteps``/``n_envs`` applied."""
+    if settings.algo not in ALGOS:
+        raise TrainError(f"--algo must be one of {', '.join(ALGOS)}, got {settings.algo!r}")
+    path = Path(settings.hyperparams or HYPERPARAMS_DIR / f"{settings.algo}.yml")
+    try:
+        table = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise TrainError(f"cannot read hyperparameters {path}: {exc}") from exc
+    if not isinstance(table, dict):
+        raise TrainError(f"{path}: expected a mapping of environment ids to hyperparameters")
+    key = settings.env_id() if settings.env_id() in table else "default"
+    if not isinstance(table.get(key), dict):
+        raise TrainError(f"{path}: no entry for {settings.env_id()!r} and no 'default' entry")
+    params = {**ENV_KEYS, **table[key]}
+    algo_cls = ALGOS[settings.algo][0]
+    accepted = set(inspect.signature(algo_cls.__init__).parameters) - {"self", "env"}
+    for name in params:
+        if name not in ENV_KEYS and name not in accepted:
+            raise TrainError(
+                f"{path}: entry {key!r} has unknown hyperparameter {name!r} "
+                f"({settings.algo} takes: {', '.join(sorted(accepted))})"
+            )
+    policy = params.get("policy", "SlotPolicy")
+    if policy not in ("SlotPolicy", "MlpPolicy"):
+        raise TrainError(f"{path}: policy must be SlotPolicy or MlpPolicy, not {policy!r}")
+    for name, value in (("n_timesteps", settings.timesteps), ("n_envs", settings.n_envs)):
+        if value is not None:
+            params[name] = int(value)
+    if settings.vec_env is not None:
+        params["vec_env"] = settings.vec_env
+    if params["vec_env"] not in ("subproc", "dummy"):
+        raise TrainError(f"vec_env must be 'subproc' or 'dummy', got {params['vec_env']!r}")
+    for name in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "checkpoint_freq"):
+        if not isinstance(params[name], int) or params[name] < 1:
+            raise TrainError(f"{name} must be an integer >= 1, got {params[name]!r}")
+    return params
+
+
+@dataclass(frozen=True)
+class EnvFactory:
+    """Builds one training or validation environment (picklable, for SubprocVecEnv)."""
+
+    settings: TrainSettings
+    reward_scale: float
+    rank: int = 0
+    start_step: int = 0
+    validation: int = 0  # > 0: cycle through this many validation episodes
+
+    def seeds(self) -> Any:
+        if self.validation:
+            return _cycle(validation_seeds(self.validation))
+        return training_seeds(self.settings.seed, self.rank, self.start_step)
+
+    def __call__(self) -> gym.Env:
+        # A training crowd is a few dozen pedestrians: numba's parallel loops only spin there.
+        numba.set_num_threads(1)
+        kwargs = self.settings.world_overrides()
+        if self.settings.env_id() == "GuideInit-Custom-v0":
+            kwargs["domain"] = self.settings.domain
+        env = gym.make(self.settings.env_id(), **kwargs)
+        env = EpisodeSeeds(env, self.seeds())
+        return Monitor(ChoicesOnly(env, reward_scale=self.reward_scale))
+
+
+def _cycle(seeds: list[int]) -> Any:
+    while True:
+        yield from seeds
+
+
+def latest_checkpoint(out: Path) -> tuple[Path, int] | None:
+    """The checkpoint with the most timesteps in ``out/checkpoints``, if any."""
+    found = [
+        (int(m.group(1)), p)
+        for p in (out / "checkpoints").glob("model_*_steps.zip")
+        if (m := CHECKPOINT.match(p.name))
+    ]
+    if not found:
+        return None
+    steps, path = max(found)
+    return path, steps
+
+
+def _run_config(settings: TrainSettings, params: dict[str, Any]) -> dict[str, Any]:
+    import gymnasium
+    import sb3_contrib
+    import stable_baselines3
+
+    world = build_world(settings.domain, 1, **settings.world_overrides())
+    saved = dataclasses.asdict(settings)
+    saved.pop("timesteps")  # a resumed run may train for longer
+    return json.loads(json.dumps({
+        "settings": saved,
+        "env_id": settings.env_id(),
+        "map_hash": world.spec.content_hash(),  # checked when the model is used on a map
+        "hyperparameters": {k: v for k, v in params.items() if k != "n_timesteps"},
+        "world_config": world.config.to_dict(),
+        "validation_seeds": validation_seeds(params["n_eval_episodes"]),
+        "versions": {
+            "python": platform.python_version(), "torch": th.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "sb3_contrib": sb3_contrib.__version__, "gymnasium": gymnasium.__version__,
+        },
+    }, sort_keys=True))  # fmt: skip
+
+
+def _prepare(out: Path, run_config: dict[str, Any]) -> None:
+    path = out / RUN_CONFIG
+    if path.exists():
+        saved = json.loads(path.read_text())
+        drop = {"versions"}
+        diff = sorted(
+            k for k in (set(saved) | set(run_config)) - drop if saved.get(k) != run_config.get(k)
+        )
+        if diff:
+            raise TrainError(
+                f"refusing to resume in {out}: its {RUN_CONFIG} differs from these settings "
+                f"({', '.join(diff)}); use another --out or the same settings"
+            )
+    elif latest_checkpoint(out) is not None:
+        raise TrainError(f"refusing to resume in {out}: checkpoints but no {RUN_CONFIG}")
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(run_config, indent=2, sort_keys=True) + "\n")
+
+
+def reference_returns(settings: TrainSettings, n_episodes: int) -> dict[str, float]:
+    """Mean return (net value, s) of the scripted reference policies on the validation
+    episodes: the lines a learning curve should rise above."""
+    world = build_world(settings.domain, 1, **settings.world_overrides())
+    out = {}
+    for name in REFERENCE_POLICIES:
+        agent = baselines.make(name, world)
+        runs = [baselines.run_episode(world, [agent], s) for s in validation_seeds(n_episodes)]
+        out[name] = float(np.mean([r["net_value"] for r in runs]))
+    return out
+
+
+def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path:
+    """Train (or resume) a run in ``out``; returns the best model's path."""
+    params = load_hyperparams(settings)
+    th.set_num_threads(1)  # small networks: more threads cost more than they give
+    try:
+        run_config = _run_config(settings, params)
+    except (ValueError, OSError) as exc:
+        raise TrainError(f"domain {settings.domain!r} cannot be used: {exc}") from exc
+    _prepare(out, run_config)
+    algo_cls, slot_policy, eval_cls = ALGOS[settings.algo]
+    hp = {k: v for k, v in params.items() if k not in ENV_KEYS}
+    policy = slot_policy if hp.pop("policy", "SlotPolicy") == "SlotPolicy" else "MlpPolicy"
+    n_envs, total = params["n_envs"], params["n_timesteps"]
+
+    refs_path = out / "references.json"
+    if not refs_path.exists():
+        refs = reference_returns(settings, params["n_eval_episodes"])
+        refs_path.write_text(json.dumps(refs, indent=2) + "\n")
+
+    checkpoint = latest_checkpoint(out)
+    start = checkpoint[1] if checkpoint else 0
+    factories = [
+        EnvFactory(settings, params["reward_scale"], rank=i, start_step=start)
+        for i in range(n_envs)
+    ]
+    # SubprocVecEnv steps environments in parallel processes; on few cores, stepping several
+    # in one process (DummyVecEnv) and running independent runs side by side is faster.
+    if params["vec_env"] == "subproc" and n_envs > 1:
+        venv: VecEnv = SubprocVecEnv(factories, start_method="spawn")
+    else:
+        venv = DummyVecEnv(factories)
+    eval_env = DummyVecEnv(
+        [EnvFactory(settings, params["reward_scale"], validation=params["n_eval_episodes"])]
+    )
+    try:
+        if checkpoint:
+            model = algo_cls.load(checkpoint[0], env=venv, device="cpu",
+                                  tensorboard_log=str(out / "tb"))  # fmt: skip
+        else:
+            kwargs = dict(hp)
+            if policy is slot_policy:
+                n_slots = factories[0]().unwrapped.encoder.n_slots
+                kwargs["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "n_slots": n_slots}
+            model = algo_cls(policy, venv, seed=settings.seed, device="cpu",
+                             tensorboard_log=str(out / "tb"), **kwargs)  # fmt: skip
+        every = max(params["checkpoint_freq"] // n_envs, 1)
+        checkpoints = CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model")
+        warnings.filterwarnings("ignore", "Training and eval env are not of the same type")
+        evaluation = eval_cls(
+            eval_env,
+            n_eval_episodes=params["n_eval_episodes"],
+            eval_freq=max(params["eval_freq"] // n_envs, 1),
+            log_path=str(out),
+            best_model_save_path=str(out),
+            deterministic=True,
+            verbose=0,
+        )
+        _restore_evaluations(evaluation, out, start)
+        if total > model.num_timesteps:
+            model.learn(
+                total - model.num_timesteps,
+                callback=[checkpoints, evaluation],
+                progress_bar=progress_bar,
+                reset_num_timesteps=checkpoint is None,
+                tb_log_name="run",
+            )
+        model.save(out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip")
+        model.save(out / "final_model.zip")
+        if not (out / "best_model.zip").exists():  # no evaluation ran: the final one is best
+            model.save(out / "best_model.zip")
+    finally:
+        venv.close()
+        eval_env.close()
+    _plot_curve(out, params["reward_scale"])
+    return out / "best_model.zip"
+
+
+def _restore_evaluations(callback: EvalCallback, out: Path, upto: int) -> None:
+    """A resumed run keeps its earlier evaluations (and the best score to beat)."""
+    path = out / "evaluations.npz"
+    if upto == 0 or not path.exists():
+        return
+    with np.load(path) as data:
+        keep = data["timesteps"] <= upto
+        callback.evaluations_timesteps = data["timesteps"][keep].tolist()
+        callback.evaluations_results = data["results"][keep].tolist()
+        callback.evaluations_length = data["ep_lengths"][keep].tolist()
+    if callback.evaluations_results:
+        callback.best_mean_reward = float(np.max(np.mean(callback.evaluations_results, axis=1)))
+
+
+def learning_curve(out: Path, reward_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Timesteps and mean validation return [s] of every evaluation of a run."""
+    with np.load(out / "evaluations.npz") as data:
+        return data["timesteps"], data["results"].mean(axis=1) / reward_scale
+
+
+def _plot_curve(out: Path, reward_scale: float) -> None:
+    if not (out / "evaluations.npz").exists():
+        return
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:  # plots are an optional extra
+        return
+    steps, returns = learning_curve(out, reward_scale)
+    refs = json.loads((out / "references.json").read_text())
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
+    ax.plot(steps, returns, marker=".", label="learned (validation)")
+    for i, (name, value) in enumerate(refs.items()):
+        ax.axhline(value, ls="--", lw=1, color=f"C{i + 1}", label=name)
+    ax.set_xlabel("timesteps (decisions with a choice)")
+    ax.set_ylabel("mean return per episode (s)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "learning_curve.png")
+    plt.close(fig)

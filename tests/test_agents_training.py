@@ -1,0 +1,238 @@
+"""train.py and learned agents: training runs, resuming, seeds, hyperparameters, the agent."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("sb3_contrib")  # the rl extra
+
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from sb3_contrib import MaskablePPO
+from scenarios import CROSSING, TWO_ROOMS
+
+import baselines
+import evaluate
+from agents.seeds import (
+    BENCHMARK_END,
+    TRAINING_END,
+    TRAINING_START,
+    validation_seeds,
+)
+from agents.training import (
+    EnvFactory,
+    TrainError,
+    TrainSettings,
+    latest_checkpoint,
+    load_hyperparams,
+    train,
+)
+from agents.wrappers import ChoicesOnly
+from guide_env.env import build_world
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = """\
+default:
+  n_envs: 2
+  policy: SlotPolicy
+  policy_kwargs: {hidden: 16}
+  n_steps: 32
+  batch_size: 32
+  n_epochs: 2
+  reward_scale: 0.01
+  eval_freq: 64
+  n_eval_episodes: 2
+  checkpoint_freq: 64
+"""
+WORLD = {"duration": 120.0}
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
+    root = tmp_path_factory.mktemp("train")
+    (root / "crossing.json").write_text(json.dumps(CROSSING))
+    (root / "tiny.yml").write_text(TINY)
+    return {"map": str(root / "crossing.json"), "hp": str(root / "tiny.yml")}
+
+
+def _settings(files: dict[str, str], **kw: object) -> TrainSettings:
+    base = {"domain": files["map"], "inflow": 0.1, "hyperparams": files["hp"], "config": WORLD}
+    return TrainSettings(**{**base, **kw})  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def trained(files: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 128-step run with two SubprocVecEnv workers."""
+    out = tmp_path_factory.mktemp("run")
+    train(_settings(files, timesteps=128, vec_env="subproc"), out, progress_bar=False)
+    return out
+
+
+def test_a_run_writes_models_logs_and_its_configuration(trained: Path, files) -> None:
+    for name in ("run_config.json", "best_model.zip", "final_model.zip", "evaluations.npz",
+                 "references.json", "learning_curve.png"):  # fmt: skip
+        assert (trained / name).is_file(), name
+    assert any((trained / "tb").rglob("events.out.tfevents*"))
+    assert latest_checkpoint(trained) == (trained / "checkpoints" / "model_128_steps.zip", 128)
+    saved = json.loads((trained / "run_config.json").read_text())
+    assert saved["settings"]["domain"] == files["map"]
+    assert saved["hyperparameters"]["n_steps"] == 32
+    assert saved["world_config"]["duration"] == 120.0 and saved["world_config"]["inflow"] == 0.1
+    with np.load(trained / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [64, 128]
+    assert MaskablePPO.load(trained / "final_model.zip", device="cpu").num_timesteps == 128
+
+
+def test_the_loaded_agent_acts_exactly_as_the_model_on_the_environment(trained, files) -> None:
+    """The agent sees only views; the model sees the env's observations and masks. Same
+    episode, same decisions: the same metrics."""
+    model = MaskablePPO.load(trained / "final_model.zip", device="cpu")
+    env = ChoicesOnly(gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1, **WORLD))
+    obs, _ = env.reset(options={"episode_seed": 5})
+    done = False
+    while not done:
+        action, _ = model.predict(obs, action_masks=env.action_masks(), deterministic=True)
+        obs, _, done, _, info = env.step(action)
+    world = build_world(files["map"], 1, inflow=0.1, **WORLD)
+    agent = baselines.make(f"ppo:{trained / 'final_model.zip'}", world)
+    metrics = baselines.run_episode(world, [agent], seed=5)
+    assert metrics["attempted_switches"] > 0
+    for name in ("saved_time", "guided", "attempted_switches", "undeployed_time"):
+        assert metrics[name] == info["metrics"][name], name
+    assert metrics["invalid_actions"] == 0
+
+
+def test_resume_continues_the_step_count(files, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    train(_settings(files, timesteps=64, vec_env="dummy"), out, progress_bar=False)
+    train(_settings(files, timesteps=128, vec_env="dummy"), out, progress_bar=False)
+    assert MaskablePPO.load(out / "final_model.zip", device="cpu").num_timesteps == 128
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
+        "model_128_steps.zip", "model_64_steps.zip"]  # fmt: skip
+    with np.load(out / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [64, 128]  # the first leg's evaluation kept
+    # a finished run started again trains no further
+    train(_settings(files, timesteps=128, vec_env="dummy"), out, progress_bar=False)
+    assert latest_checkpoint(out)[1] == 128
+
+
+def test_resume_refuses_other_settings(trained: Path, files) -> None:
+    with pytest.raises(TrainError, match="refusing to resume"):
+        train(_settings(files, timesteps=256, inflow=0.2), trained, progress_bar=False)
+
+
+def test_training_validation_and_benchmark_seeds_are_disjoint(files) -> None:
+    settings = _settings(files)
+
+    def episode_seeds(factory: EnvFactory, n: int) -> list[int]:
+        env = factory()
+        return [env.reset()[1]["episode_seed"] for _ in range(n)]
+
+    train_seeds = [s for rank in (0, 1) for s in episode_seeds(EnvFactory(settings, 1.0, rank), 6)]
+    resumed = episode_seeds(EnvFactory(settings, 1.0, rank=0, start_step=64), 6)
+    held_out = episode_seeds(EnvFactory(settings, 1.0, validation=3), 7)
+    assert all(TRAINING_START <= s < TRAINING_END for s in train_seeds + resumed)
+    assert len(set(train_seeds + resumed)) == 18  # ranks and resumed legs draw fresh episodes
+    assert held_out == [*validation_seeds(3), *validation_seeds(3), validation_seeds(3)[0]]
+    assert not set(held_out) & set(train_seeds + resumed)
+    assert min(held_out) >= BENCHMARK_END  # evaluate.py's seeds 0..N-1 are never seen
+
+
+def test_the_choices_only_env_passes_the_gymnasium_checker(files) -> None:
+    # (EpisodeSeeds deliberately ignores reset(seed=): it runs its own episode stream)
+    env = gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1, **WORLD)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", ".*is different from the unwrapped")
+        gym_check_env(ChoicesOnly(env, reward_scale=0.01), skip_render_check=True)
+
+
+def test_choices_only_sums_the_rewards_of_the_forced_decisions(files) -> None:
+    """Skipping forced decisions changes nothing but who presses 'keep': the same actions at
+    the choices give the same total reward and the same episode on the bare env."""
+    make = lambda: gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1, **WORLD)  # noqa: E731
+    wrapped, bare = ChoicesOnly(make()), make()
+    rng = np.random.default_rng(1)
+    wrapped.reset(options={"episode_seed": 2})
+    bare.reset(options={"episode_seed": 2})
+    choices, total, done = [], 0.0, False
+    while not done:
+        mask = wrapped.action_masks()
+        assert mask[1:-1].any() or wrapped.unwrapped.world.decision == 0 or not mask[-1]
+        action = int(rng.choice(np.flatnonzero(mask)))
+        choices.append((wrapped.unwrapped.world.decision, action))
+        _, reward, done, _, info = wrapped.step(action)
+        total += reward
+    plan = dict(choices)
+    bare_total, bare_done = 0.0, False
+    while not bare_done:
+        action = plan.get(bare.unwrapped.world.decision, 0)
+        _, reward, bare_done, _, bare_info = bare.step(action)
+        bare_total += reward
+    assert len(choices) < bare.unwrapped.world.n_decisions / 2
+    assert total == pytest.approx(bare_total, abs=1e-9)
+    assert info["metrics"] == bare_info["metrics"]
+
+
+def test_hyperparameter_files_are_checked(files, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yml"
+    bad.write_text(TINY + "  n_stepz: 3\n")
+    with pytest.raises(TrainError, match=r"bad\.yml.*unknown hyperparameter 'n_stepz'"):
+        load_hyperparams(_settings(files, hyperparams=str(bad)))
+    with pytest.raises(TrainError, match="cannot read hyperparameters"):
+        load_hyperparams(_settings(files, hyperparams=str(tmp_path / "missing.yml")))
+    with pytest.raises(TrainError, match="--algo"):
+        load_hyperparams(_settings(files, algo="dqn"))
+    with pytest.raises(TrainError, match="vec_env"):
+        load_hyperparams(_settings(files, vec_env="threads"))
+    with pytest.raises(TrainError, match="n_envs must be an integer >= 1"):
+        load_hyperparams(_settings(files, n_envs=0))
+    # the shipped files are valid for every built-in domain and both algorithms
+    for algo in ("ppo", "maskable_ppo"):
+        for domain in ("I", "II", "III"):
+            assert load_hyperparams(TrainSettings(domain=domain, algo=algo))["n_envs"] >= 1
+
+
+def test_train_cli_reports_bad_settings_with_exit_2(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), "--domain", "x.json", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert "domain 'x.json' cannot be used" in proc.stderr
+
+
+def test_evaluate_runs_a_trained_model_beside_scripted_agents(trained, files, tmp_path) -> None:
+    model = trained / "best_model.zip"
+    argv = ["--policy", "now", f"ppo:{model}", "--domain", files["map"], "--inflow", "0.1",
+            "--seeds", "2", "--duration", "120", "--out", str(tmp_path / "ev")]  # fmt: skip
+    argv.append("--no-plots")
+    assert evaluate.main(argv) == 0
+    records = [json.loads(x) for x in (tmp_path / "ev" / "episodes.jsonl").read_text().splitlines()]
+    assert sorted({r["policy"] for r in records}) == ["now", f"ppo:{model}"]
+    config = json.loads((tmp_path / "ev" / "config.json").read_text())
+    assert list(config["policy_files"]) == [str(model)]
+    missing = ["--policy", f"ppo:{tmp_path / 'none.zip'}", "--domain", files["map"],
+               "--out", str(tmp_path / "ev2")]  # fmt: skip
+    assert evaluate.main(missing) == 2
+
+
+def test_a_model_refuses_a_map_it_was_not_trained_on(trained: Path, tmp_path: Path) -> None:
+    model = f"ppo:{trained / 'best_model.zip'}"
+    (tmp_path / "two_rooms.json").write_text(json.dumps(TWO_ROOMS))  # 3 destinations too
+    with pytest.raises(ValueError, match="trained on another map"):
+        baselines.make(model, build_world(str(tmp_path / "two_rooms.json"), 1))
+    world = build_world("II", 1, duration=30.0)  # 6 destinations: other observations
+    with pytest.raises(ValueError, match="do not fit this map"):
+        baselines.make(model, world)
+    with pytest.raises(ValueError, match="needs a model"):
+        baselines.make("ppo", world)

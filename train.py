@@ -1,0 +1,69 @@
+"""Train a learned guidance initiator: ``python train.py --domain II --inflow 0.05 --out runs/ii``.
+
+Trains MaskablePPO (or PPO) with the slot-scoring policy of ``agents/policy.py`` on training
+episodes, evaluates it periodically on held-out validation episodes, and keeps checkpoints, the
+best model, TensorBoard logs (``tensorboard --logdir OUT/tb``) and a learning curve in ``--out``
+(see ``agents/training.py`` for the folder's layout). Run the same command again to resume an
+interrupted run from its last checkpoint. Evaluate the result beside the scripted agents with
+``python evaluate.py --policy now vt ppo:OUT/best_model.zip --domain II``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from agents.training import ALGOS, TrainError, TrainSettings, train
+from guide_env.config import ConfigError
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--domain", default="II", help="I, II, III or a map file (default: II)")
+    parser.add_argument("--inflow", type=float, default=0.05, help="arrivals per second")
+    parser.add_argument("--algo", choices=list(ALGOS), default="maskable_ppo")
+    parser.add_argument(
+        "--timesteps", type=int, help="decisions with a choice to train on (default: the file's)"
+    )
+    parser.add_argument("--n-envs", type=int, help="parallel environments (SubprocVecEnv)")
+    parser.add_argument(
+        "--vec-env",
+        choices=["subproc", "dummy"],
+        help="subproc: one process per environment (default); dummy: all in this process",
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--kappa", type=float, default=0.0, help="cost of robot deployed time")
+    parser.add_argument("--hyperparams", help="YAML file (default: agents/hyperparams/<algo>.yml)")
+    parser.add_argument("--duration", type=float, help="episode length [s] (default: 1000)")
+    parser.add_argument("--out", required=True, type=Path, help="run folder (resumed if it exists)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    settings = TrainSettings(
+        domain=args.domain,
+        inflow=args.inflow,
+        algo=args.algo,
+        timesteps=args.timesteps,
+        n_envs=args.n_envs,
+        vec_env=args.vec_env,
+        seed=args.seed,
+        kappa=args.kappa,
+        hyperparams=args.hyperparams,
+        config={} if args.duration is None else {"duration": args.duration},
+    )
+    try:
+        best = train(settings, args.out, progress_bar=not args.no_progress)
+    except (TrainError, ConfigError) as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"best model: {best}")
+    print(f"evaluate it: python evaluate.py --policy now ppo:{best} --domain {args.domain}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
