@@ -6,7 +6,8 @@ asks the policy. Like training (:class:`agents.wrappers.ChoicesOnly`), it keeps 
 asking while no pedestrian can be offered guidance, and it never aborts. Decisions are the
 policy's most likely action, so episodes are deterministic.
 
-``ppo:I``, ``ppo:II`` and ``ppo:III`` name the models shipped in ``agents/pretrained/``.
+``ppo:I``, ``ppo:II`` and ``ppo:III`` name the models shipped in ``agents/pretrained/``; plain
+``ppo`` picks the shipped model trained on the world's map, if there is one.
 """
 
 from __future__ import annotations
@@ -51,6 +52,16 @@ def run_config(path: Path) -> dict:
     return {}
 
 
+def shipped_model(map_hash: str) -> Path:
+    """The shipped model trained on the map with this content hash."""
+    for sidecar in sorted(PRETRAINED_DIR.glob("*.json")):
+        if json.loads(sidecar.read_text()).get("map_hash") == map_hash:
+            return sidecar.with_suffix(".zip")
+    raise ValueError(
+        "no shipped model was trained on this map: name one, ppo:PATH.zip (see train.py)"
+    )
+
+
 def load_policy(path: Path) -> ActorCriticPolicy:
     """The policy of an SB3 ``.zip`` (PPO or MaskablePPO), on the CPU, cached per process."""
     if not path.is_file():
@@ -87,13 +98,8 @@ class LearnedAgent(Agent):
         self, world: GuidanceWorld, seed: int = 0, robot: int = 0, model: str = ""
     ) -> None:
         super().__init__(world, seed=seed, robot=robot)
-        if not model:
-            raise ValueError(
-                "the ppo agent needs a model: ppo:PATH.zip, or ppo:I / ppo:II / ppo:III for "
-                "the shipped ones"
-            )
         th.set_num_threads(1)  # one decision at a time: threads only add overhead
-        self.path = model_path(model)
+        self.path = model_path(model) if model else shipped_model(world.spec.content_hash())
         self.policy = load_policy(self.path)
         self.masked = isinstance(self.policy, MaskableActorCriticPolicy)
         size = int(self.policy.observation_space.shape[0])
@@ -114,7 +120,8 @@ class LearnedAgent(Agent):
 
     @classmethod
     def argument_files(cls, value: str) -> list[Path]:
-        return [model_path(value)]
+        # plain ``ppo`` picks among the shipped models by map: any of them may run
+        return [model_path(value)] if value else sorted(PRETRAINED_DIR.glob("*.zip"))
 
     def reset(self, episode: int = 0) -> None:
         super().reset(episode)

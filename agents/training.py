@@ -42,6 +42,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import baselines
+from agents.curves import save_curves
 from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
 from agents.seeds import training_seeds, validation_seeds
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
@@ -285,7 +286,10 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
             deterministic=True,
             verbose=0,
         )
-        _restore_evaluations(evaluation, out, start)
+        if checkpoint is None:
+            _evaluate_untrained(model, eval_env, evaluation)
+        else:
+            _restore_evaluations(evaluation, out, start)
         if total > model.num_timesteps:
             model.learn(
                 total - model.num_timesteps,
@@ -301,8 +305,23 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
     finally:
         venv.close()
         eval_env.close()
-    _plot_curve(out, params["reward_scale"])
+    save_curves([out], out / "learning_curve.png")
     return out / "best_model.zip"
+
+
+def _evaluate_untrained(model: BaseAlgorithm, eval_env: VecEnv, callback: EvalCallback) -> None:
+    """The curve's first point: the policy before any update, at timestep 0."""
+    if isinstance(model, MaskablePPO):
+        from sb3_contrib.common.maskable.evaluation import evaluate_policy
+    else:
+        from stable_baselines3.common.evaluation import evaluate_policy
+    rewards, lengths = evaluate_policy(
+        model, eval_env, n_eval_episodes=callback.n_eval_episodes, deterministic=True,
+        return_episode_rewards=True,
+    )  # fmt: skip
+    callback.evaluations_timesteps = [0]
+    callback.evaluations_results = [list(rewards)]
+    callback.evaluations_length = [list(lengths)]
 
 
 def _restore_evaluations(callback: EvalCallback, out: Path, upto: int) -> None:
@@ -317,34 +336,3 @@ def _restore_evaluations(callback: EvalCallback, out: Path, upto: int) -> None:
         callback.evaluations_length = data["ep_lengths"][keep].tolist()
     if callback.evaluations_results:
         callback.best_mean_reward = float(np.max(np.mean(callback.evaluations_results, axis=1)))
-
-
-def learning_curve(out: Path, reward_scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """Timesteps and mean validation return [s] of every evaluation of a run."""
-    with np.load(out / "evaluations.npz") as data:
-        return data["timesteps"], data["results"].mean(axis=1) / reward_scale
-
-
-def _plot_curve(out: Path, reward_scale: float) -> None:
-    if not (out / "evaluations.npz").exists():
-        return
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:  # plots are an optional extra
-        return
-    steps, returns = learning_curve(out, reward_scale)
-    refs = json.loads((out / "references.json").read_text())
-    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
-    ax.plot(steps, returns, marker=".", label="learned (validation)")
-    for i, (name, value) in enumerate(refs.items()):
-        ax.axhline(value, ls="--", lw=1, color=f"C{i + 1}", label=name)
-    ax.set_xlabel("timesteps (decisions with a choice)")
-    ax.set_ylabel("mean return per episode (s)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "learning_curve.png")
-    plt.close(fig)

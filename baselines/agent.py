@@ -48,8 +48,8 @@ class Agent(abc.ABC):
 
     @classmethod
     def argument_files(cls, value: str) -> list[Path]:
-        """The files an ``argument`` value names (a trained model), so a sweep can record what
-        exactly it ran."""
+        """The files the agent runs from given an ``argument`` value ("" when none is given),
+        e.g. a trained model, so a sweep can record exactly what it ran."""
         return []
 
     def reset(self, episode: int = 0) -> None:

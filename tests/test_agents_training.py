@@ -86,7 +86,7 @@ def test_a_run_writes_models_logs_and_its_configuration(trained: Path, files) ->
     assert saved["hyperparameters"]["n_steps"] == 32
     assert saved["world_config"]["duration"] == 120.0 and saved["world_config"]["inflow"] == 0.1
     with np.load(trained / "evaluations.npz") as data:
-        assert data["timesteps"].tolist() == [64, 128]
+        assert data["timesteps"].tolist() == [0, 64, 128]  # 0: the untrained policy
     assert MaskablePPO.load(trained / "final_model.zip", device="cpu").num_timesteps == 128
 
 
@@ -117,7 +117,7 @@ def test_resume_continues_the_step_count(files, tmp_path: Path) -> None:
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
         "model_128_steps.zip", "model_64_steps.zip"]  # fmt: skip
     with np.load(out / "evaluations.npz") as data:
-        assert data["timesteps"].tolist() == [64, 128]  # the first leg's evaluation kept
+        assert data["timesteps"].tolist() == [0, 64, 128]  # the first leg's evaluations kept
     # a finished run started again trains no further
     train(_settings(files, timesteps=128, vec_env="dummy"), out, progress_bar=False)
     assert latest_checkpoint(out)[1] == 128
@@ -234,5 +234,5 @@ def test_a_model_refuses_a_map_it_was_not_trained_on(trained: Path, tmp_path: Pa
     world = build_world("II", 1, duration=30.0)  # 6 destinations: other observations
     with pytest.raises(ValueError, match="do not fit this map"):
         baselines.make(model, world)
-    with pytest.raises(ValueError, match="needs a model"):
-        baselines.make("ppo", world)
+    with pytest.raises(ValueError, match="no shipped model was trained on this map"):
+        baselines.make("ppo", build_world(str(tmp_path / "two_rooms.json"), 1))

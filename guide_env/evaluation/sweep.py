@@ -111,9 +111,9 @@ def _sha256(path: Path) -> str:
 
 
 def _argument_files(policy: str) -> list[Path]:
-    """Files a policy name's ``:`` argument names (a trained model), for the saved config."""
-    base, colon, value = policy.partition(":")
-    return baselines.agent_class(base).argument_files(value) if colon else []
+    """Files a policy runs from (a trained model), for the saved config."""
+    base, _, value = policy.partition(":")
+    return baselines.agent_class(base).argument_files(value)
 
 
 def canonical_domains(domains: Iterable[str]) -> tuple[str, ...]:
