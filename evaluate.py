@@ -1,4 +1,9 @@
-"""Evaluate scripted guidance-initiation policies: ``python evaluate.py --policy now vt``.
+"""Evaluate guidance-initiation policies: ``python evaluate.py --policy now vt ppo:II``.
+
+Policies are registered agent names: the scripted ``keep``, ``now``, ``uncertainty``, ``v0``,
+``vt``, and trained models as ``ppo:PATH.zip`` (from ``train.py``), ``ppo:I``/``ppo:II``/``ppo:III``
+(the shipped ones) or ``ppo`` (the shipped one for each domain); trained models need the ``rl``
+extra.
 
 Runs every (policy, domain, inflow, seed) episode into ``--out`` (``config.json``, one JSON line
 per episode in ``episodes.jsonl``; an interrupted run resumes from the same ``--out``), then
@@ -23,7 +28,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
     parser = argparse.ArgumentParser(prog="python evaluate.py", description=__doc__)
     parser.add_argument(
-        "--policy", nargs="+", default=list(DEFAULT_POLICIES), help="registered agent names"
+        "--policy",
+        nargs="+",
+        default=list(DEFAULT_POLICIES),
+        help="agent names: keep now uncertainty v0 vt, ppo:MODEL.zip, ppo:II, ppo",
     )
     parser.add_argument("--domain", nargs="+", default=["all"], help="I, II, III, a map file, all")
     parser.add_argument(

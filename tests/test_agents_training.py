@@ -20,6 +20,7 @@ from scenarios import CROSSING, TWO_ROOMS
 
 import baselines
 import evaluate
+from agents.learned import PRETRAINED_DIR
 from agents.seeds import (
     BENCHMARK_END,
     TRAINING_END,
@@ -236,3 +237,15 @@ def test_a_model_refuses_a_map_it_was_not_trained_on(trained: Path, tmp_path: Pa
         baselines.make(model, world)
     with pytest.raises(ValueError, match="no shipped model was trained on this map"):
         baselines.make("ppo", build_world(str(tmp_path / "two_rooms.json"), 1))
+
+
+@pytest.mark.parametrize("domain", ["I", "II", "III"])
+def test_the_shipped_models_load_by_domain_and_run(domain: str) -> None:
+    path = PRETRAINED_DIR / f"domain_{domain}.zip"
+    assert path.stat().st_size < 5_000_000
+    world = build_world(domain, 1, duration=60.0, inflow=0.1)
+    for name in (f"ppo:{domain}", "ppo"):  # plain ppo: the shipped model for this map
+        agent = baselines.make(name, world)
+        assert agent.path == path
+    metrics = baselines.run_episode(world, [agent], seed=0)
+    assert metrics["attempted_switches"] > 0 and metrics["invalid_actions"] == 0
