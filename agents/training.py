@@ -286,8 +286,8 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
             deterministic=True,
             verbose=0,
         )
-        if checkpoint is None:
-            _evaluate_untrained(model, eval_env, evaluation)
+        if checkpoint is None:  # the curve's first point: the policy before any update
+            _record(evaluation, 0, *_evaluate(model, eval_env, evaluation.n_eval_episodes))
         else:
             _restore_evaluations(evaluation, out, start)
         if total > model.num_timesteps:
@@ -300,8 +300,18 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
             )
         model.save(out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip")
         model.save(out / "final_model.zip")
-        if not (out / "best_model.zip").exists():  # no evaluation ran: the final one is best
-            model.save(out / "best_model.zip")
+        if evaluation.evaluations_timesteps[-1:] != [model.num_timesteps]:  # the last point
+            rewards, lengths = _evaluate(model, eval_env, evaluation.n_eval_episodes)
+            _record(evaluation, model.num_timesteps, rewards, lengths)
+            if np.mean(rewards) > evaluation.best_mean_reward:
+                evaluation.best_mean_reward = float(np.mean(rewards))
+                model.save(out / "best_model.zip")
+            np.savez(
+                out / "evaluations.npz",
+                timesteps=evaluation.evaluations_timesteps,
+                results=evaluation.evaluations_results,
+                ep_lengths=evaluation.evaluations_length,
+            )
     finally:
         venv.close()
         eval_env.close()
@@ -309,19 +319,22 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
     return out / "best_model.zip"
 
 
-def _evaluate_untrained(model: BaseAlgorithm, eval_env: VecEnv, callback: EvalCallback) -> None:
-    """The curve's first point: the policy before any update, at timestep 0."""
+def _evaluate(model: BaseAlgorithm, eval_env: VecEnv, n: int) -> tuple[list, list]:
+    """Returns and lengths of ``n`` validation episodes, as the evaluation callback runs them."""
     if isinstance(model, MaskablePPO):
         from sb3_contrib.common.maskable.evaluation import evaluate_policy
     else:
         from stable_baselines3.common.evaluation import evaluate_policy
     rewards, lengths = evaluate_policy(
-        model, eval_env, n_eval_episodes=callback.n_eval_episodes, deterministic=True,
-        return_episode_rewards=True,
-    )  # fmt: skip
-    callback.evaluations_timesteps = [0]
-    callback.evaluations_results = [list(rewards)]
-    callback.evaluations_length = [list(lengths)]
+        model, eval_env, n_eval_episodes=n, deterministic=True, return_episode_rewards=True
+    )
+    return list(rewards), list(lengths)
+
+
+def _record(callback: EvalCallback, steps: int, rewards: list, lengths: list) -> None:
+    callback.evaluations_timesteps.append(steps)
+    callback.evaluations_results.append(rewards)
+    callback.evaluations_length.append(lengths)
 
 
 def _restore_evaluations(callback: EvalCallback, out: Path, upto: int) -> None:

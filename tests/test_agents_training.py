@@ -249,3 +249,13 @@ def test_the_shipped_models_load_by_domain_and_run(domain: str) -> None:
         assert agent.path == path
     metrics = baselines.run_episode(world, [agent], seed=0)
     assert metrics["attempted_switches"] > 0 and metrics["invalid_actions"] == 0
+
+
+def test_a_run_shorter_than_the_evaluation_period_is_still_evaluated(files, tmp_path) -> None:
+    hp = tmp_path / "rare.yml"
+    hp.write_text(TINY.replace("eval_freq: 64", "eval_freq: 100000"))
+    out = tmp_path / "run"
+    best = train(_settings(files, timesteps=64, hyperparams=str(hp)), out, progress_bar=False)
+    with np.load(out / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [0, 64]  # untrained, then at the end
+    assert best.is_file() and (out / "learning_curve.png").is_file()
