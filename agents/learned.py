@@ -88,8 +88,11 @@ def load_policy(path: Path) -> ActorCriticPolicy:
 
 
 class LearnedAgent(Agent):
-    """A PPO or MaskablePPO policy trained with ``train.py`` (``model``: its ``.zip`` file, or
-    ``I`` / ``II`` / ``III`` for the shipped ones)."""
+    """A PPO or MaskablePPO policy trained with ``train.py`` (``model``: its ``.zip`` file,
+    ``I`` / ``II`` / ``III`` for the shipped ones, or "" for the shipped one of this map).
+
+    Trained for one robot: with several, a pedestrian another robot is switching to looks like
+    any unserved one, and asking for it is refused by the world (a no-op)."""
 
     name = "ppo"
     argument: ClassVar[str | None] = "model"
@@ -98,7 +101,6 @@ class LearnedAgent(Agent):
         self, world: GuidanceWorld, seed: int = 0, robot: int = 0, model: str = ""
     ) -> None:
         super().__init__(world, seed=seed, robot=robot)
-        th.set_num_threads(1)  # one decision at a time: threads only add overhead
         self.path = model_path(model) if model else shipped_model(world.spec.content_hash())
         self.policy = load_policy(self.path)
         self.masked = isinstance(self.policy, MaskableActorCriticPolicy)

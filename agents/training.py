@@ -46,6 +46,7 @@ from agents.curves import save_curves
 from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
 from agents.seeds import training_seeds, validation_seeds
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
+from guide_env.config import ConfigError
 from guide_env.env import build_world
 from guide_env.maps.builtin import builtin_domain_id
 
@@ -235,7 +236,9 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
     th.set_num_threads(1)  # small networks: more threads cost more than they give
     try:
         run_config = _run_config(settings, params)
-    except (ValueError, OSError) as exc:
+    except ConfigError as exc:
+        raise TrainError(str(exc)) from exc
+    except (ValueError, OSError) as exc:  # MapError is a ValueError
         raise TrainError(f"domain {settings.domain!r} cannot be used: {exc}") from exc
     _prepare(out, run_config)
     algo_cls, slot_policy, eval_cls = ALGOS[settings.algo]

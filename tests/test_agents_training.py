@@ -210,6 +210,9 @@ def test_train_cli_reports_bad_settings_with_exit_2(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2
     assert "domain 'x.json' cannot be used" in proc.stderr
+    with pytest.raises(TrainError, match="config field 'inflow'"):
+        train(TrainSettings(domain="II", inflow=-1.0), tmp_path / "y", progress_bar=False)
+    assert not (tmp_path / "y").exists()  # nothing written for a run that cannot start
 
 
 def test_evaluate_runs_a_trained_model_beside_scripted_agents(trained, files, tmp_path) -> None:
