@@ -231,7 +231,8 @@ def reference_returns(settings: TrainSettings, n_episodes: int) -> dict[str, flo
 
 
 def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path:
-    """Train (or resume) a run in ``out``; returns the best model's path."""
+    """Train (or resume) a run in ``out``; returns the best model's path. Sets torch and
+    numba (for the environments) to one thread in this process: faster for these sizes."""
     params = load_hyperparams(settings)
     th.set_num_threads(1)  # small networks: more threads cost more than they give
     try:
