@@ -3,9 +3,10 @@
 - :class:`EpisodeSeeds` runs the episodes of a given seed stream (see :mod:`agents.seeds`).
 - :class:`ChoicesOnly` hands the learner only the decisions where it has a choice: while the
   robot is busy, or no pedestrian can be offered guidance, it keeps course on the learner's
-  behalf and adds up the rewards. About three quarters of decisions are forced, so updates see
-  several times more real choices per second. Learned initiators never abort a switch, so abort
-  is masked out. :class:`agents.learned.LearnedAgent` acts exactly so in evaluation.
+  behalf and adds up the rewards. In the built-in domains at 0.05 arrivals/s about 30 of an
+  episode's 667 decisions are choices, so every sample the learner gets is one that matters.
+  Learned initiators never abort a switch, so abort is masked out.
+  :class:`agents.learned.LearnedAgent` acts exactly so in evaluation.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ class ChoicesOnly(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         total, skipped = float(reward), 0
-        base = self.env.unwrapped  # forced steps need no checking wrappers: a third faster
+        base = self.env.unwrapped  # forced keep-course steps need no checking wrappers
         while not (terminated or truncated) and not has_choice(self._mask()):
             obs, reward, terminated, truncated, info = base.step(0)
             total += float(reward)
