@@ -60,6 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     except (TrainError, ConfigError) as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: run the same command to resume from {args.out}", file=sys.stderr)
+        return 130
     print(f"best model: {best}")
     print(f"evaluate it: python evaluate.py --policy now ppo:{best} --domain {args.domain}")
     return 0

@@ -295,13 +295,17 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
         else:
             _restore_evaluations(evaluation, out, start)
         if total > model.num_timesteps:
-            model.learn(
-                total - model.num_timesteps,
-                callback=[checkpoints, evaluation],
-                progress_bar=progress_bar,
-                reset_num_timesteps=checkpoint is None,
-                tb_log_name="run",
-            )
+            try:
+                model.learn(
+                    total - model.num_timesteps,
+                    callback=[checkpoints, evaluation],
+                    progress_bar=progress_bar,
+                    reset_num_timesteps=checkpoint is None,
+                    tb_log_name="run",
+                )
+            except KeyboardInterrupt:  # keep what was learnt since the last checkpoint
+                model.save(out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip")
+                raise
         model.save(out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip")
         model.save(out / "final_model.zip")
         if evaluation.evaluations_timesteps[-1:] != [model.num_timesteps]:  # the last point

@@ -262,3 +262,33 @@ def test_a_run_shorter_than_the_evaluation_period_is_still_evaluated(files, tmp_
     with np.load(out / "evaluations.npz") as data:
         assert data["timesteps"].tolist() == [0, 64]  # untrained, then at the end
     assert best.is_file() and (out / "learning_curve.png").is_file()
+
+
+def test_plain_ppo_trains_and_runs_as_an_agent(files, tmp_path: Path) -> None:
+    """PPO without masks: invalid picks are no-ops the world reports, never errors."""
+    settings = _settings(files, algo="ppo", timesteps=64, vec_env="dummy")
+    best = train(settings, tmp_path / "run", progress_bar=False)
+    world = build_world(files["map"], 1, inflow=0.1, **WORLD)
+    agent = baselines.make(f"ppo:{best}", world)
+    assert not agent.masked
+    metrics = baselines.run_episode(world, [agent], seed=1)
+    assert metrics["attempted_switches"] > 0
+
+
+def test_an_interrupted_run_keeps_its_progress_and_resumes(files, tmp_path, monkeypatch) -> None:
+    import agents.training as training
+
+    class Interrupting(training.CheckpointCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 96:  # Ctrl-C between two checkpoints (64 and 128)
+                raise KeyboardInterrupt
+            return super()._on_step()
+
+    monkeypatch.setattr(training, "CheckpointCallback", Interrupting)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        train(_settings(files, timesteps=256, vec_env="dummy"), out, progress_bar=False)
+    assert latest_checkpoint(out) == (out / "checkpoints" / "model_96_steps.zip", 96)
+    monkeypatch.undo()
+    train(_settings(files, timesteps=256, vec_env="dummy"), out, progress_bar=False)
+    assert MaskablePPO.load(out / "final_model.zip", device="cpu").num_timesteps >= 256
