@@ -62,8 +62,8 @@ class ForwardModel:
         self.deferrals = np.asarray(deferrals, dtype=np.int64)
         if np.any(self.deferrals % config.steps_per_decision):
             raise ValueError("deferrals must be whole decision periods (in model steps)")
-        self.switch_steps = round(config.switch_cost / config.dt)
-        self.guide_steps = round(config.guide_cost / config.dt)
+        self.switch_steps = config.switch_steps
+        self.guide_steps = config.guide_steps
         self.horizon = int(self.deferrals.max()) + self.switch_steps  # steps recorded
         self.observed = len(self.deferrals) if observed is None else int(observed)
         self.seed = np.uint64(seed % (1 << 64))

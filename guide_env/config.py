@@ -142,6 +142,21 @@ class Config:
         return round(self.max_travel_time / self.dt)
 
     @property
+    def n_decisions(self) -> int:
+        """[-] robot decisions in an episode."""
+        return math.ceil(self.duration / self.decision_period - 1e-9)
+
+    @property
+    def switch_steps(self) -> int:
+        """[-] steps a task switch (preparing and approaching) takes."""
+        return round(self.switch_cost / self.dt)
+
+    @property
+    def guide_steps(self) -> int:
+        """[-] steps the grounding and route explanation take."""
+        return round(self.guide_cost / self.dt)
+
+    @property
     def half_fov_sectors(self) -> int:
         """[-] heading sectors on each side of the current heading inside the field of view."""
         return math.floor(self.fov / 2 / (2 * math.pi / self.n_directions) + 1e-9)

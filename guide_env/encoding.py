@@ -41,10 +41,10 @@ class SlotCoder:
         self.size = len(ROBOT_FEATURES) + n_slots * self.slot_size
         self.dt = config.dt
         self.decision_period = config.decision_period
-        self.n_decisions = int(np.ceil(config.duration / config.decision_period - 1e-9))
+        self.n_decisions = config.n_decisions
         self.busy_steps = {
-            RobotMode.SWITCHING: round(config.switch_cost / config.dt),
-            RobotMode.GUIDING: round(config.guide_cost / config.dt),
+            RobotMode.SWITCHING: config.switch_steps,
+            RobotMode.GUIDING: config.guide_steps,
         }
         extent = np.array([geometry.nx, geometry.ny]) * geometry.cell_size
         self.origin = np.asarray(geometry.origin, dtype=float)  # [m] map box, scaled to [0, 1]

@@ -43,8 +43,8 @@ class Robot:
     services: list[Service] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.switch_steps = round(self.config.switch_cost / self.config.dt)
-        self.guide_steps = round(self.config.guide_cost / self.config.dt)
+        self.switch_steps = self.config.switch_steps
+        self.guide_steps = self.config.guide_steps
 
     @property
     def attempted_switches(self) -> int:

@@ -107,7 +107,7 @@ class GuidanceWorld:
         self.geometry = geometry
         self.config = config
         self.n_robots = n_robots
-        self.n_decisions = int(np.ceil(config.duration / config.decision_period - 1e-9))
+        self.n_decisions = config.n_decisions
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
         self._steps_per_decision = config.steps_per_decision
