@@ -24,6 +24,7 @@ import json
 import platform
 import re
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -141,7 +142,7 @@ class EnvFactory:
     start_step: int = 0
     validation: int = 0  # > 0: cycle through this many validation episodes
 
-    def seeds(self) -> Any:
+    def seeds(self) -> Iterator[int]:
         if self.validation:
             return _cycle(validation_seeds(self.validation))
         return training_seeds(self.settings.seed, self.rank, self.start_step)
@@ -157,7 +158,7 @@ class EnvFactory:
         return Monitor(ChoicesOnly(env, reward_scale=self.reward_scale))
 
 
-def _cycle(seeds: list[int]) -> Any:
+def _cycle(seeds: list[int]) -> Iterator[int]:
     while True:
         yield from seeds
 
