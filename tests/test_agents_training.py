@@ -37,6 +37,7 @@ from agents.training import (
 )
 from agents.wrappers import ChoicesOnly
 from guide_env.env import build_world
+from guide_env.evaluation.sweep import load_records, record_key, strip_wall
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = """\
@@ -218,13 +219,18 @@ def test_train_cli_reports_bad_settings_with_exit_2(tmp_path: Path) -> None:
 def test_evaluate_runs_a_trained_model_beside_scripted_agents(trained, files, tmp_path) -> None:
     model = trained / "best_model.zip"
     argv = ["--policy", "now", f"ppo:{model}", "--domain", files["map"], "--inflow", "0.1",
-            "--seeds", "2", "--duration", "120", "--out", str(tmp_path / "ev")]  # fmt: skip
-    argv.append("--no-plots")
-    assert evaluate.main(argv) == 0
+            "--seeds", "2", "--duration", "120", "--no-plots"]  # fmt: skip
+    assert evaluate.main([*argv, "--out", str(tmp_path / "ev"), "--workers", "1"]) == 0
     records = [json.loads(x) for x in (tmp_path / "ev" / "episodes.jsonl").read_text().splitlines()]
     assert sorted({r["policy"] for r in records}) == ["now", f"ppo:{model}"]
     config = json.loads((tmp_path / "ev" / "config.json").read_text())
     assert list(config["policy_files"]) == [str(model)]
+    # two worker processes load the model each: the same records
+    assert evaluate.main([*argv, "--out", str(tmp_path / "ev2w"), "--workers", "2"]) == 0
+    again = load_records(tmp_path / "ev2w" / "episodes.jsonl")
+    assert sorted(map(strip_wall, again), key=record_key) == sorted(
+        map(strip_wall, records), key=record_key
+    )
     missing = ["--policy", f"ppo:{tmp_path / 'none.zip'}", "--domain", files["map"],
                "--out", str(tmp_path / "ev2")]  # fmt: skip
     assert evaluate.main(missing) == 2
