@@ -22,6 +22,7 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 
+from agents.wrappers import has_choice
 from baselines.agent import Agent
 from guide_env.encoding import ROBOT_FEATURES, SlotCoder
 from guide_env.maps.builtin import builtin_domain_id
@@ -134,7 +135,7 @@ class LearnedAgent(Agent):
         if view.mode != RobotMode.AVAILABLE:
             return Action.keep()
         mask = self._mask(view)
-        if not mask[1:-1].any():
+        if not has_choice(mask):
             return Action.keep()
         with th.no_grad():
             if self.masked:

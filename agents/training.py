@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import itertools
 import json
 import platform
 import re
@@ -144,7 +145,7 @@ class EnvFactory:
 
     def seeds(self) -> Iterator[int]:
         if self.validation:
-            return _cycle(validation_seeds(self.validation))
+            return itertools.cycle(validation_seeds(self.validation))
         return training_seeds(self.settings.seed, self.rank, self.start_step)
 
     def __call__(self) -> gym.Env:
@@ -156,11 +157,6 @@ class EnvFactory:
         env = gym.make(self.settings.env_id(), **kwargs)
         env = EpisodeSeeds(env, self.seeds())
         return Monitor(ChoicesOnly(env, reward_scale=self.reward_scale))
-
-
-def _cycle(seeds: list[int]) -> Iterator[int]:
-    while True:
-        yield from seeds
 
 
 def latest_checkpoint(out: Path) -> tuple[Path, int] | None:
@@ -177,7 +173,6 @@ def latest_checkpoint(out: Path) -> tuple[Path, int] | None:
 
 
 def _run_config(settings: TrainSettings, params: dict[str, Any]) -> dict[str, Any]:
-    import gymnasium
     import sb3_contrib
     import stable_baselines3
 
@@ -194,7 +189,7 @@ def _run_config(settings: TrainSettings, params: dict[str, Any]) -> dict[str, An
         "versions": {
             "python": platform.python_version(), "torch": th.__version__,
             "stable_baselines3": stable_baselines3.__version__,
-            "sb3_contrib": sb3_contrib.__version__, "gymnasium": gymnasium.__version__,
+            "sb3_contrib": sb3_contrib.__version__, "gymnasium": gym.__version__,
         },
     }, sort_keys=True))  # fmt: skip
 
