@@ -9,6 +9,7 @@ A run lives in one folder::
     evaluations.npz        every periodic evaluation (SB3's EvalCallback format)
     references.json        scripted policies on the same validation episodes
     learning_curve.png     validation return against timesteps, with the references
+    warm_start.json        the warm start's fit (when the run has one; agents/warmstart.py)
     tb/                    TensorBoard logs
 
 Starting a run in a folder that holds checkpoints resumes from the latest one, provided the
@@ -47,6 +48,7 @@ import baselines
 from agents.curves import save_curves
 from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
 from agents.seeds import training_seeds, validation_seeds
+from agents.warmstart import warm_start
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
 from guide_env.config import ConfigError
 from guide_env.env import build_world
@@ -58,7 +60,10 @@ ALGOS: dict[str, tuple[type[BaseAlgorithm], type, type[EvalCallback]]] = {
     "maskable_ppo": (MaskablePPO, MaskableSlotActorCriticPolicy, MaskableEvalCallback),
 }
 ENV_KEYS = {"n_envs": 2, "vec_env": "subproc", "n_timesteps": 100_000, "reward_scale": 1.0,
-            "eval_freq": 10_000, "n_eval_episodes": 10, "checkpoint_freq": 10_000}  # fmt: skip
+            "eval_freq": 10_000, "n_eval_episodes": 10, "checkpoint_freq": 10_000,
+            "warm_start_episodes": 0, "warm_start_epochs": 20, "warm_start_tau": 20.0,
+            "warm_start_threshold": 0.0}  # fmt: skip
+WARM_START_RANK = 2**20  # the warm start's own training-seed stream, apart from every env rank
 REFERENCE_POLICIES = ("keep", "now", "uncertainty")
 RUN_CONFIG = "run_config.json"
 CHECKPOINT = re.compile(r"^model_(\d+)_steps\.zip$")
@@ -120,6 +125,8 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
     policy = params.get("policy", "SlotPolicy")
     if policy not in ("SlotPolicy", "MlpPolicy"):
         raise TrainError(f"{path}: policy must be SlotPolicy or MlpPolicy, not {policy!r}")
+    if policy != "SlotPolicy" and params["warm_start_episodes"]:
+        raise TrainError(f"{path}: a warm start (warm_start_episodes) needs policy SlotPolicy")
     for name, value in (("n_timesteps", settings.timesteps), ("n_envs", settings.n_envs)):
         if value is not None:
             params[name] = int(value)
@@ -127,9 +134,17 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
         params["vec_env"] = settings.vec_env
     if params["vec_env"] not in ("subproc", "dummy"):
         raise TrainError(f"vec_env must be 'subproc' or 'dummy', got {params['vec_env']!r}")
-    for name in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "checkpoint_freq"):
-        if not isinstance(params[name], int) or params[name] < 1:
-            raise TrainError(f"{name} must be an integer >= 1, got {params[name]!r}")
+    for name in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "checkpoint_freq",
+                 "warm_start_epochs", "warm_start_episodes"):  # fmt: skip
+        least = 0 if name == "warm_start_episodes" else 1  # 0 episodes: no warm start
+        value = params[name]
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise TrainError(f"{name} must be an integer >= {least}, got {value!r}")
+    for name in ("warm_start_tau", "warm_start_threshold"):
+        if isinstance(params[name], bool) or not isinstance(params[name], int | float):
+            raise TrainError(f"{path}: {name} must be a number of seconds, got {params[name]!r}")
+    if not params["warm_start_tau"] > 0:
+        raise TrainError(f"{path}: warm_start_tau must be > 0 s, got {params['warm_start_tau']!r}")
     return params
 
 
@@ -274,6 +289,8 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
                 kwargs["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "n_slots": n_slots}
             model = algo_cls(policy, venv, seed=settings.seed, device="cpu",
                              tensorboard_log=str(out / "tb"), **kwargs)  # fmt: skip
+            if params["warm_start_episodes"]:
+                _warm_start(model, settings, params, out, progress_bar)
         every = max(params["checkpoint_freq"] // n_envs, 1)
         checkpoints = CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model")
         warnings.filterwarnings("ignore", "Training and eval env are not of the same type")
@@ -286,10 +303,9 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
             deterministic=True,
             verbose=0,
         )
-        if checkpoint is None:  # the curve's first point: the policy before any update
-            _record(evaluation, 0, *_evaluate(model, eval_env, evaluation.n_eval_episodes))
-        else:
-            _restore_evaluations(evaluation, out, start)
+        _restore_evaluations(evaluation, out, start)
+        if not evaluation.evaluations_timesteps:  # the curve's first point: before any update
+            _evaluate_now(model, evaluation, eval_env, out)
         if total > model.num_timesteps:
             try:
                 model.learn(
@@ -305,17 +321,7 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
         model.save(out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip")
         model.save(out / "final_model.zip")
         if evaluation.evaluations_timesteps[-1:] != [model.num_timesteps]:  # the last point
-            rewards, lengths = _evaluate(model, eval_env, evaluation.n_eval_episodes)
-            _record(evaluation, model.num_timesteps, rewards, lengths)
-            if np.mean(rewards) > evaluation.best_mean_reward:
-                evaluation.best_mean_reward = float(np.mean(rewards))
-                model.save(out / "best_model.zip")
-            np.savez(
-                out / "evaluations.npz",
-                timesteps=evaluation.evaluations_timesteps,
-                results=evaluation.evaluations_results,
-                ep_lengths=evaluation.evaluations_length,
-            )
+            _evaluate_now(model, evaluation, eval_env, out)
     finally:
         venv.close()
         eval_env.close()
@@ -335,10 +341,46 @@ def _evaluate(model: BaseAlgorithm, eval_env: VecEnv, n: int) -> tuple[list, lis
     return list(rewards), list(lengths)
 
 
-def _record(callback: EvalCallback, steps: int, rewards: list, lengths: list) -> None:
-    callback.evaluations_timesteps.append(steps)
+def _evaluate_now(
+    model: BaseAlgorithm, callback: EvalCallback, eval_env: VecEnv, out: Path
+) -> None:
+    """An evaluation outside the callback's schedule (before the first update, after the
+    last), recorded and saved as the callback does, the best model included."""
+    rewards, lengths = _evaluate(model, eval_env, callback.n_eval_episodes)
+    callback.evaluations_timesteps.append(model.num_timesteps)
     callback.evaluations_results.append(rewards)
     callback.evaluations_length.append(lengths)
+    if np.mean(rewards) > callback.best_mean_reward:
+        callback.best_mean_reward = float(np.mean(rewards))
+        model.save(out / "best_model.zip")
+    np.savez(
+        out / "evaluations.npz",
+        timesteps=callback.evaluations_timesteps,
+        results=callback.evaluations_results,
+        ep_lengths=callback.evaluations_length,
+    )
+
+
+def _warm_start(
+    model: BaseAlgorithm, settings: TrainSettings, params: dict[str, Any], out: Path,
+    progress_bar: bool,
+) -> None:  # fmt: skip
+    """Fit a fresh model's policy to hindsight labels (agents/warmstart.py) and checkpoint it
+    as timestep 0, so that a resumed run does not fit it again."""
+    losses = warm_start(
+        model.policy,
+        EnvFactory(settings, params["reward_scale"], rank=WARM_START_RANK),
+        episodes=params["warm_start_episodes"],
+        epochs=params["warm_start_epochs"],
+        tau=params["warm_start_tau"],
+        threshold=params["warm_start_threshold"],
+        gamma=float(params.get("gamma", 0.99)),
+        seed=settings.seed,
+        progress=progress_bar,
+    )
+    (out / "checkpoints").mkdir(exist_ok=True)
+    (out / "warm_start.json").write_text(json.dumps({"loss_per_epoch": losses}, indent=2) + "\n")
+    model.save(out / "checkpoints" / "model_0_steps.zip")
 
 
 def _restore_evaluations(callback: EvalCallback, out: Path, upto: int) -> None:

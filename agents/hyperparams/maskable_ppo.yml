@@ -4,6 +4,9 @@
 #   eval_freq          timesteps between evaluations on the held-out validation episodes
 #   n_eval_episodes    validation episodes per evaluation (the same ones every time)
 #   checkpoint_freq    timesteps between checkpoints (what an interrupted run resumes from)
+#   warm_start_*       before PPO, fit the policy to hindsight labels from this many pi-Now
+#                      episodes (0: none), epochs, logit unit tau [s] and keep-course
+#                      threshold [s]: see agents/warmstart.py
 # A timestep is one decision where the robot has a choice (agents/wrappers.py: ChoicesOnly).
 default: &default
   n_envs: 4
@@ -23,8 +26,12 @@ default: &default
   max_grad_norm: 0.5
   reward_scale: 0.01
   eval_freq: 20000
-  n_eval_episodes: 20
+  n_eval_episodes: 50
   checkpoint_freq: 10000
+  warm_start_episodes: 1000
+  warm_start_epochs: 20
+  warm_start_tau: 20.0
+  warm_start_threshold: 0.0
 
 GuideInit-DomainI-v0:
   <<: *default

@@ -1,0 +1,163 @@
+"""A warm start for the slot policy from hindsight: every candidate's remaining unguided search.
+
+A policy gradient learns only from the visitor the robot did guide, and what it was worth shows
+40 s later among everything else that happened. Yet in training, and only there, the simulator
+knows what each visitor's unguided walk would have taken (its *twin*, SPEC section 2), so at
+every choice every candidate's remaining unguided search is a label. Before PPO starts,
+:func:`warm_start` runs pi-Now for a number of training episodes, records each choice's
+observation with those labels and the return that followed, and fits the policy by regression:
+
+- the logit of "initiate to slot k" to the remaining unguided search of slot k's pedestrian,
+  in units of ``tau`` seconds (capped at ``CAP``); present slots that cannot be chosen to
+  ``LOW``;
+- the logit of keeping course to ``threshold / tau``;
+- the value to the discounted return that followed (pi-Now's, scaled as PPO sees it).
+
+The fitted policy guides whoever it expects to search the longest, once that exceeds
+``threshold``. The labels are hidden state, but only the fit reads them: the policy acts on the
+observation alone, in training and in evaluation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.policies import ActorCriticPolicy
+from tqdm.auto import tqdm
+
+import baselines
+from agents.policy import N_ROBOT
+from baselines.runner import slot_action
+
+CAP = 600.0  # [s] longer remaining searches are labelled as this long: a few outliers are rarer
+LOW = -5.0  # the logit labelled for a present pedestrian who cannot be offered guidance
+
+
+@dataclass(frozen=True)
+class Demonstrations:
+    """pi-Now's choices with hindsight labels, one row per choice."""
+
+    obs: np.ndarray  # (N, size) float32 observations
+    candidates: np.ndarray  # (N, S) bool: slot k can be offered guidance
+    pedestrians: np.ndarray  # (N, S) int64 id of slot k's pedestrian, -1 if empty
+    remaining: np.ndarray  # (N, S) float32 [s] slot k's remaining unguided search (0 if empty)
+    rewards: np.ndarray  # (N,) float32 the reward that followed the choice (scaled)
+    returns: np.ndarray  # (N,) float32 discounted return from this choice on
+    episode_seeds: np.ndarray  # (N,) int64 the episode of each row
+
+    def __len__(self) -> int:
+        return int(self.obs.shape[0])
+
+
+def collect(
+    make_env: Callable[[], gym.Env], n_episodes: int, gamma: float, progress: bool = True
+) -> Demonstrations:
+    """Run pi-Now on ``n_episodes`` episodes of ``make_env()`` (a :class:`ChoicesOnly` env
+    with its own training seeds) and label every choice."""
+    env = make_env()
+    base = env.unwrapped
+    world, encoder = base.world, base.encoder
+    agent = baselines.make("now", base)
+    obs_rows, cand_rows, ped_rows, rem_rows, rewards, returns, seeds = [], [], [], [], [], [], []
+    try:
+        for _ in tqdm(range(n_episodes), desc="warm start: pi-Now episodes", disable=not progress):
+            obs, info = env.reset()
+            agent.reset(episode=info["episode_seed"])
+            start, done = len(rewards), False
+            while not done:
+                view = base.view()
+                mask = env.get_wrapper_attr("action_masks")()
+                peds, filled = view.pedestrians, encoder.slot_ped >= 0
+                rows = np.searchsorted(peds.ids, encoder.slot_ped[filled])  # ids are sorted
+                remaining = np.zeros(encoder.n_slots, dtype=np.float32)
+                remaining[filled] = world.twin_time[peds.ids[rows]] - peds.time_in_map[rows]
+                obs_rows.append(obs)
+                cand_rows.append(mask[1:-1].copy())
+                ped_rows.append(encoder.slot_ped.copy())
+                rem_rows.append(remaining)
+                seeds.append(info["episode_seed"])
+                obs, reward, terminated, truncated, _ = env.step(slot_action(base, agent.act(view)))
+                rewards.append(float(reward))
+                done = terminated or truncated
+            g, discounted = 0.0, []
+            for r in reversed(rewards[start:]):
+                g = r + gamma * g
+                discounted.append(g)
+            returns.extend(reversed(discounted))
+    finally:
+        env.close()
+    return Demonstrations(
+        obs=np.asarray(obs_rows, dtype=np.float32),
+        candidates=np.asarray(cand_rows, dtype=bool),
+        pedestrians=np.asarray(ped_rows, dtype=np.int64),
+        remaining=np.asarray(rem_rows, dtype=np.float32),
+        rewards=np.asarray(rewards, dtype=np.float32),
+        returns=np.asarray(returns, dtype=np.float32),
+        episode_seeds=np.asarray(seeds, dtype=np.int64),
+    )
+
+
+def fit(
+    policy: ActorCriticPolicy,
+    demos: Demonstrations,
+    *,
+    epochs: int,
+    tau: float,
+    threshold: float,
+    learning_rate: float = 1e-3,
+    batch_size: int = 256,
+    seed: int = 0,
+    progress: bool = True,
+) -> list[float]:
+    """Fit ``policy`` (a slot policy) to the labels; returns the mean loss of every epoch."""
+    if not tau > 0:
+        raise ValueError(f"warm start tau must be > 0 s, got {tau!r}")
+    net = policy.mlp_extractor
+    obs = th.as_tensor(demos.obs)
+    present = obs[:, N_ROBOT:].reshape(len(demos), net.n_slots, net.slot_size)[:, :, 0] > 0
+    labels = np.where(demos.candidates, np.minimum(np.maximum(demos.remaining, 0), CAP) / tau, LOW)
+    labels = th.as_tensor(labels, dtype=th.float32)
+    keep_label = float(threshold) / tau
+    returns = th.as_tensor(demos.returns)
+    optimiser = th.optim.Adam(policy.parameters(), lr=learning_rate)
+    generator = th.Generator().manual_seed(seed)
+    history = []
+    policy.set_training_mode(True)
+    for _ in tqdm(range(epochs), desc="warm start: fitting", disable=not progress):
+        total, batches = 0.0, 0
+        for idx in th.randperm(len(demos), generator=generator).split(batch_size):
+            logits, latent_vf = net(obs[idx])
+            slots, p = logits[:, 1:-1], present[idx]
+            slot_loss = ((slots - labels[idx]) ** 2 * p).sum() / p.sum().clamp(min=1)
+            keep_loss = ((logits[:, 0] - keep_label) ** 2).mean()
+            value_loss = ((policy.value_net(latent_vf).squeeze(-1) - returns[idx]) ** 2).mean()
+            loss = slot_loss + keep_loss + value_loss
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total, batches = total + loss.item(), batches + 1
+        history.append(total / max(batches, 1))
+    policy.set_training_mode(False)
+    return history
+
+
+def warm_start(
+    policy: ActorCriticPolicy,
+    make_env: Callable[[], gym.Env],
+    *,
+    episodes: int,
+    epochs: int,
+    tau: float,
+    threshold: float,
+    gamma: float,
+    seed: int = 0,
+    progress: bool = True,
+) -> list[float]:
+    """:func:`collect` then :func:`fit`; returns the fit's loss per epoch."""
+    demos = collect(make_env, episodes, gamma, progress)
+    return fit(policy, demos, epochs=epochs, tau=tau, threshold=threshold, seed=seed,
+               progress=progress)  # fmt: skip
