@@ -3,7 +3,9 @@
 The shipped hyperparameters on domain II at inflow 0.05, for a few vectorisation choices
 measured in the same run: SubprocVecEnv (one process per environment) and DummyVecEnv (all in
 this process). On a machine with few cores the second is faster, which is why the shipped
-models were trained with ``--vec-env dummy``, one run per core. The last line is one JSON object.
+models were trained with ``--vec-env dummy``, one run per core. The warm start, paid once
+before the first timestep, is timed on its own (``warm_start_s``) and left out of the rest.
+The last line is one JSON object.
 
     python benchmarks/bench_train.py [--timesteps 8192]
 """
@@ -18,7 +20,13 @@ import time
 import warnings
 from pathlib import Path
 
-from agents.training import TrainSettings, train
+import yaml
+from sb3_contrib import MaskablePPO
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from agents.policy import MaskableSlotActorCriticPolicy
+from agents.training import HYPERPARAMS_DIR, EnvFactory, TrainSettings, load_hyperparams, train
+from agents.warmstart import warm_start
 
 CASES = (("subproc", 2), ("subproc", 4), ("dummy", 4))
 
@@ -34,6 +42,31 @@ def timesteps_per_second(settings: TrainSettings, timesteps: int) -> float:
         return timesteps / (time.perf_counter() - start)
 
 
+def warm_start_seconds(settings: TrainSettings) -> float:
+    """The shipped warm start (episodes, epochs) on a fresh policy."""
+    params = load_hyperparams(settings)
+    factory = EnvFactory(settings, params["reward_scale"])
+    n_slots = factory().unwrapped.encoder.n_slots
+    model = MaskablePPO(MaskableSlotActorCriticPolicy, DummyVecEnv([factory]), device="cpu",
+                        policy_kwargs={**params["policy_kwargs"], "n_slots": n_slots})  # fmt: skip
+    start = time.perf_counter()
+    warm_start(model.policy, factory, episodes=params["warm_start_episodes"],
+               epochs=params["warm_start_epochs"], tau=params["warm_start_tau"],
+               threshold=params["warm_start_threshold"], gamma=params["gamma"],
+               progress=False)  # fmt: skip
+    return time.perf_counter() - start
+
+
+def without_warm_start(folder: Path) -> str:
+    """The shipped MaskablePPO file with the warm start off: the timesteps alone are timed."""
+    table = yaml.safe_load((HYPERPARAMS_DIR / "maskable_ppo.yml").read_text())
+    for entry in table.values():
+        entry["warm_start_episodes"] = 0
+    path = folder / "no_warm_start.yml"
+    path.write_text(yaml.safe_dump(table))
+    return str(path)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", default="II")
@@ -41,11 +74,17 @@ def main() -> None:
     args = parser.parse_args()
     warnings.simplefilter("ignore", UserWarning)
     figures = {}
-    for vec_env, n_envs in CASES:
-        settings = TrainSettings(domain=args.domain, vec_env=vec_env, n_envs=n_envs)
-        rate = timesteps_per_second(settings, args.timesteps)
-        figures[f"train_steps_per_s_{vec_env}_{n_envs}"] = round(rate, 1)
-        print(f"{vec_env:8s} n_envs={n_envs}: {rate:8.1f} timesteps/s", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        hyperparams = without_warm_start(Path(tmp))
+        for vec_env, n_envs in CASES:
+            settings = TrainSettings(domain=args.domain, vec_env=vec_env, n_envs=n_envs,
+                                     hyperparams=hyperparams)  # fmt: skip
+            rate = timesteps_per_second(settings, args.timesteps)
+            figures[f"train_steps_per_s_{vec_env}_{n_envs}"] = round(rate, 1)
+            print(f"{vec_env:8s} n_envs={n_envs}: {rate:8.1f} timesteps/s", flush=True)
+    seconds = warm_start_seconds(TrainSettings(domain=args.domain))
+    figures["warm_start_s"] = round(seconds, 1)
+    print(f"warm start: {seconds:.1f} s", flush=True)
     print(json.dumps(figures))
 
 

@@ -39,6 +39,28 @@ class RemainingTimeOracle(Agent):
         return Action.initiate(int(peds.ids[np.argmax(np.where(ok, remaining, -np.inf))]))
 
 
+class NowNotingRemaining(Agent):
+    """pi-Now, noting its candidates' remaining unguided search whenever the robot is free:
+    what a good pick could gain or lose."""
+
+    def __init__(self, world: GuidanceWorld) -> None:
+        super().__init__(world)
+        self.world = world  # the hidden state: analysis only
+        self.now = baselines.make("now", world)
+        self.remaining: list[float] = []
+
+    def reset(self, episode: int = 0) -> None:
+        super().reset(episode)
+        self.now.reset(episode)
+
+    def act(self, view: RobotView) -> Action:
+        if view.mode == RobotMode.AVAILABLE:
+            peds = view.pedestrians
+            free = ~peds.served
+            self.remaining.extend(self.world.twin_time[peds.ids[free]] - peds.time_in_map[free])
+        return self.now.act(view)
+
+
 def _saved(world: GuidanceWorld, agent: Agent, seeds: int) -> np.ndarray:
     return np.array([baselines.run_episode(world, [agent], s)["saved_time"] for s in range(seeds)])
 
@@ -54,8 +76,12 @@ def main() -> None:
     print("|---|---|---|---|")
     for domain in args.domain:
         world = build_world(domain, 1, inflow=args.inflow)
-        now = _saved(world, baselines.make("now", world), args.seeds)
-        print(f"| {domain} | now | {now.mean():.0f} | |")
+        noting = NowNotingRemaining(world)
+        now = _saved(world, noting, args.seeds)
+        print(
+            f"| {domain} | now | {now.mean():.0f} | (candidates' mean remaining search "
+            f"{np.mean(noting.remaining):.0f} s) |"
+        )
         for m in args.min_remaining:
             x = _saved(world, RemainingTimeOracle(world, m), args.seeds)
             d = x - now
