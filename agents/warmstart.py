@@ -33,7 +33,7 @@ import baselines
 from agents.policy import N_ROBOT
 from baselines.runner import slot_action
 
-CAP = 600.0  # [s] longer remaining searches are labelled as this long: a few outliers are rarer
+CAP = 600.0  # [s] longer searches are labelled as this long: rare long walks must not rule
 LOW = -5.0  # the logit labelled for a present pedestrian who cannot be offered guidance
 
 
