@@ -33,7 +33,8 @@ import baselines
 from agents.policy import N_ROBOT
 from baselines.runner import slot_action
 
-CAP = 600.0  # [s] longer searches are labelled as this long: rare long walks must not rule
+# [s] longer searches are labelled as this long, so that rare long walks do not rule the fit
+CAP = 600.0
 LOW = -5.0  # the logit labelled for a present pedestrian who cannot be offered guidance
 
 
