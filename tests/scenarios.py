@@ -54,3 +54,19 @@ LOBBY = {
         {"name": "annex", "position": [28.5, -29.4]},
     ],
 }
+
+# A tiny MaskablePPO setup for training tests: a few dozen timesteps, evaluated and
+# checkpointed every 64.
+TINY_HYPERPARAMS = """\
+default:
+  n_envs: 2
+  policy: SlotPolicy
+  policy_kwargs: {hidden: 16}
+  n_steps: 32
+  batch_size: 32
+  n_epochs: 2
+  reward_scale: 0.01
+  eval_freq: 64
+  n_eval_episodes: 2
+  checkpoint_freq: 64
+"""

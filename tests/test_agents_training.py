@@ -16,7 +16,7 @@ pytest.importorskip("sb3_contrib")  # the rl extra
 
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from sb3_contrib import MaskablePPO
-from scenarios import CROSSING, TWO_ROOMS
+from scenarios import CROSSING, TINY_HYPERPARAMS, TWO_ROOMS
 
 import baselines
 import evaluate
@@ -40,19 +40,6 @@ from guide_env.env import build_world
 from guide_env.evaluation.sweep import load_records, record_key, strip_wall
 
 ROOT = Path(__file__).resolve().parent.parent
-TINY = """\
-default:
-  n_envs: 2
-  policy: SlotPolicy
-  policy_kwargs: {hidden: 16}
-  n_steps: 32
-  batch_size: 32
-  n_epochs: 2
-  reward_scale: 0.01
-  eval_freq: 64
-  n_eval_episodes: 2
-  checkpoint_freq: 64
-"""
 WORLD = {"duration": 120.0}
 
 
@@ -60,7 +47,7 @@ WORLD = {"duration": 120.0}
 def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     root = tmp_path_factory.mktemp("train")
     (root / "crossing.json").write_text(json.dumps(CROSSING))
-    (root / "tiny.yml").write_text(TINY)
+    (root / "tiny.yml").write_text(TINY_HYPERPARAMS)
     return {"map": str(root / "crossing.json"), "hp": str(root / "tiny.yml")}
 
 
@@ -184,7 +171,7 @@ def test_choices_only_sums_the_rewards_of_the_forced_decisions(files) -> None:
 
 def test_hyperparameter_files_are_checked(files, tmp_path: Path) -> None:
     bad = tmp_path / "bad.yml"
-    bad.write_text(TINY + "  n_stepz: 3\n")
+    bad.write_text(TINY_HYPERPARAMS + "  n_stepz: 3\n")
     with pytest.raises(TrainError, match=r"bad\.yml.*unknown hyperparameter 'n_stepz'"):
         load_hyperparams(_settings(files, hyperparams=str(bad)))
     with pytest.raises(TrainError, match="cannot read hyperparameters"):
@@ -262,7 +249,7 @@ def test_the_shipped_models_load_by_domain_and_run(domain: str) -> None:
 
 def test_a_run_shorter_than_the_evaluation_period_is_still_evaluated(files, tmp_path) -> None:
     hp = tmp_path / "rare.yml"
-    hp.write_text(TINY.replace("eval_freq: 64", "eval_freq: 100000"))
+    hp.write_text(TINY_HYPERPARAMS.replace("eval_freq: 64", "eval_freq: 100000"))
     out = tmp_path / "run"
     best = train(_settings(files, timesteps=64, hyperparams=str(hp)), out, progress_bar=False)
     with np.load(out / "evaluations.npz") as data:

@@ -12,7 +12,7 @@ pytest.importorskip("sb3_contrib")  # the rl extra
 
 import torch as th
 from sb3_contrib import MaskablePPO
-from scenarios import CROSSING
+from scenarios import CROSSING, TINY_HYPERPARAMS
 
 import baselines
 from agents.policy import N_ROBOT, MaskableSlotActorCriticPolicy
@@ -26,22 +26,14 @@ INFLOW = 0.1
 SCALE = 0.01
 GAMMA = 0.9
 AGE = SLOT_FEATURES.index("time_in_map")
-HYPERPARAMS = """\
-default:
-  n_envs: 2
+HYPERPARAMS = (
+    TINY_HYPERPARAMS
+    + """\
   vec_env: dummy
-  policy: SlotPolicy
-  policy_kwargs: {hidden: 16}
-  n_steps: 32
-  batch_size: 32
-  n_epochs: 2
-  reward_scale: 0.01
-  eval_freq: 64
-  n_eval_episodes: 2
-  checkpoint_freq: 64
   warm_start_episodes: 2
   warm_start_epochs: 2
 """
+)
 
 
 @pytest.fixture(scope="module")
