@@ -65,13 +65,16 @@ class AbortingNow(NowAgent):
         return super().act(view)
 
 
-def rules(world: GuidanceWorld, waits: list[float], cuts: list[float]) -> dict[str, Agent]:
+def rules(
+    world: GuidanceWorld, waits: list[float], cuts: list[float], vt_samples: list[int]
+) -> dict[str, Agent]:
     """The agents compared, by the name printed; pi-Now first."""
     out: dict[str, Agent] = {"now": NowAgent(world)}
     out.update({f"wait {a:g} s": WaitingNow(world, a) for a in waits})
     out["youngest"] = YoungestFirst(world)
     out.update({f"abort below {c:g}": AbortingNow(world, c) for c in cuts})
-    out.update({name: baselines.make(name, world) for name in ("uncertainty", "vt")})
+    out["uncertainty"] = baselines.make("uncertainty", world)
+    out.update({f"vt, K = {k}": baselines.make("vt", world, k=k) for k in vt_samples})
     return out
 
 
@@ -82,6 +85,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100, help="validation episodes")
     parser.add_argument("--wait", type=float, nargs="+", default=[5.0, 20.0], help="[s]")
     parser.add_argument("--abort", type=float, nargs="+", default=[0.02, 0.3])
+    parser.add_argument("--vt-samples", type=int, nargs="+", default=[10],
+                        help="pi-Vt's sampled futures per candidate, K")  # fmt: skip
     args = parser.parse_args()
     seeds = validation_seeds(args.episodes)
     print("| domain | rule | saved time (s) | minus pi-Now, mean (standard error) | guided |")
@@ -89,7 +94,7 @@ def main() -> None:
     for domain in args.domain:
         world = build_world(domain, 1, inflow=args.inflow)
         now = None
-        for name, agent in rules(world, args.wait, args.abort).items():
+        for name, agent in rules(world, args.wait, args.abort, args.vt_samples).items():
             runs = [baselines.run_episode(world, [agent], s) for s in seeds]
             saved = np.array([r["saved_time"] for r in runs])
             guided = np.mean([r["guided"] for r in runs])
