@@ -1,5 +1,8 @@
 """Small maps in the map format, shared by the tests."""
 
+import json
+from pathlib import Path
+
 # Two rooms joined by a 2 m door, a pillar in the west room, a south entrance in the east room:
 # doors, a pillar corner and a dead-end corner give every case of the geometry.
 TWO_ROOMS = {
@@ -70,3 +73,11 @@ default:
   n_eval_episodes: 2
   checkpoint_freq: 64
 """
+
+
+def training_files(root: Path, hyperparams: str) -> dict[str, str]:
+    """The crossing map and a hyperparameter file written into ``root``, by role, for
+    training runs: ``{"map": ..., "hp": ...}``."""
+    (root / "crossing.json").write_text(json.dumps(CROSSING))
+    (root / "hyperparams.yml").write_text(hyperparams)
+    return {"map": str(root / "crossing.json"), "hp": str(root / "hyperparams.yml")}

@@ -16,7 +16,7 @@ pytest.importorskip("sb3_contrib")  # the rl extra
 
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from sb3_contrib import MaskablePPO
-from scenarios import CROSSING, TINY_HYPERPARAMS, TWO_ROOMS
+from scenarios import TINY_HYPERPARAMS, TWO_ROOMS, training_files
 
 import baselines
 import evaluate
@@ -45,10 +45,7 @@ WORLD = {"duration": 120.0}
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
-    root = tmp_path_factory.mktemp("train")
-    (root / "crossing.json").write_text(json.dumps(CROSSING))
-    (root / "tiny.yml").write_text(TINY_HYPERPARAMS)
-    return {"map": str(root / "crossing.json"), "hp": str(root / "tiny.yml")}
+    return training_files(tmp_path_factory.mktemp("train"), TINY_HYPERPARAMS)
 
 
 def _settings(files: dict[str, str], **kw: object) -> TrainSettings:

@@ -12,7 +12,7 @@ pytest.importorskip("sb3_contrib")  # the rl extra
 
 import torch as th
 from sb3_contrib import MaskablePPO
-from scenarios import CROSSING, TINY_HYPERPARAMS
+from scenarios import TINY_HYPERPARAMS, training_files
 
 import baselines
 from agents.policy import N_ROBOT, MaskableSlotActorCriticPolicy
@@ -38,10 +38,7 @@ HYPERPARAMS = (
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
-    root = tmp_path_factory.mktemp("warm")
-    (root / "crossing.json").write_text(json.dumps(CROSSING))
-    (root / "warm.yml").write_text(HYPERPARAMS)
-    return {"map": str(root / "crossing.json"), "hp": str(root / "warm.yml")}
+    return training_files(tmp_path_factory.mktemp("warm"), HYPERPARAMS)
 
 
 def _settings(files: dict[str, str], **kw: object) -> TrainSettings:
