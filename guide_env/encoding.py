@@ -172,6 +172,11 @@ class SlotEncoder(SlotCoder):
                 m[slot + 1] = pid >= 0 and not self.world.eligible(int(pid))
         return m
 
+    def sample_mask(self, robot: int) -> np.ndarray:
+        """:meth:`mask` as ``np.int8``, the dtype Gymnasium's ``Discrete.sample(mask=...)``
+        requires (and PettingZoo's API test samples with): the ``action_mask`` of the infos."""
+        return self.mask(robot).astype(np.int8)
+
 
 @nb.njit(cache=True)
 def _assign(present: np.ndarray, slot_ped: np.ndarray) -> bool:

@@ -44,7 +44,9 @@ class GuidanceInitiationEnv(gym.Env):
     `Discrete(n_slots + 2)`: `0` keep course; `1 .. n_slots` initiate guidance to the pedestrian in
     that observation slot; `n_slots + 1` abort the switch under way. An action that is not
     possible now (robot busy, empty slot, pedestrian already served or gone, nothing to abort)
-    is ignored, reported as `info["invalid_action"]`; `action_masks()` lists the valid ones.
+    is ignored, reported as `info["invalid_action"]`; `action_masks()` lists the valid ones (bool,
+    for MaskablePPO) and `info["action_mask"]` holds the same as `np.int8`, ready for
+    `action_space.sample(mask=...)`.
 
     ## Observation Space
 
@@ -135,10 +137,15 @@ class GuidanceInitiationEnv(gym.Env):
         self.world.reset(episode_seed)
         self.encoder.reset()
         self._started = True
-        info = {"episode_seed": episode_seed, "metrics": self.world.metrics()}
+        obs = self.encoder.encode(0, assign=True)
+        info = {
+            "episode_seed": episode_seed,
+            "metrics": self.world.metrics(),
+            "action_mask": self.encoder.sample_mask(0),
+        }
         if self.render_mode == "human":
             self.render()
-        return self.encoder.encode(0, assign=True), info
+        return obs, info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:
@@ -158,6 +165,7 @@ class GuidanceInitiationEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         obs = self.encoder.encode(0, assign=True)
+        info["action_mask"] = self.encoder.sample_mask(0)  # after encode: it assigns the slots
         return obs, float(saved - cost), bool(self.world.done), False, info
 
     def action_masks(self) -> np.ndarray:

@@ -69,8 +69,12 @@ class GuidanceParallelEnv(ParallelEnv):
         self.world.reset(episode_seed)
         self.encoder.reset()
         self.agents = list(self.possible_agents)
-        infos = {a: {"episode_seed": episode_seed} for a in self.agents}
-        return self._observations(), infos
+        obs = self._observations()  # before the masks: it assigns the slots
+        infos = {
+            a: {"episode_seed": episode_seed, "action_mask": self.encoder.sample_mask(i)}
+            for i, a in enumerate(self.agents)
+        }
+        return obs, infos
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
@@ -87,7 +91,7 @@ class GuidanceParallelEnv(ParallelEnv):
                 "invalid_action": out.invalid,
                 "invalid_reason": out.reason,
                 "reward_terms": {"saved_time": out.saved, "deployment_cost": -cost},
-                "action_mask": self.encoder.mask(self.possible_agents.index(agent)),
+                "action_mask": self.encoder.sample_mask(self.possible_agents.index(agent)),
             }
             if done:
                 infos[agent]["metrics"] = self.world.metrics()

@@ -308,3 +308,15 @@ def test_views_encode_to_the_environment_observations():
             break
     assert env.encoder.overflow > 0 and coder.overflow == env.encoder.overflow  # slots overflowed
     assert steps == env.world.n_decisions
+
+
+def test_info_mask_is_int8_and_samples_only_valid_actions():
+    env = gym.make("GuideInit-DomainII-v0", duration=120.0, inflow=0.1)
+    _, info = env.reset(seed=4)
+    done = False
+    while not done:
+        mask = info["action_mask"]
+        assert mask.dtype == np.int8
+        np.testing.assert_array_equal(mask.astype(bool), env.unwrapped.action_masks())
+        _, _, done, _, info = env.step(env.action_space.sample(mask=mask))
+        assert not info["invalid_action"]

@@ -57,3 +57,20 @@ def test_two_robots_never_serve_the_same_pedestrian():
         targets = [r.target for r in env.world.robots if r.target >= 0]
         assert len(targets) == len(set(targets))
     assert conflicts > 0
+
+
+def test_infos_carry_an_int8_mask_gymnasium_can_sample_from():
+    env = guide_env.parallel_env(domain="II", n_robots=2, **SHORT)
+    _, infos = env.reset(seed=5)
+    while env.agents:
+        for agent in env.agents:
+            mask = infos[agent]["action_mask"]
+            assert mask.dtype == np.int8
+            np.testing.assert_array_equal(mask, env.action_mask(agent).astype(np.int8))
+        actions = {
+            a: env.action_space(a).sample(mask=infos[a]["action_mask"]) for a in env.agents
+        }
+        _, _, _, _, infos = env.step(actions)
+        assert not infos["robot_0"]["invalid_action"]  # robot_1 may lose a pick to robot_0
+        if infos["robot_1"]["invalid_action"]:
+            assert "another robot" in infos["robot_1"]["invalid_reason"]
