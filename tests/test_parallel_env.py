@@ -67,9 +67,7 @@ def test_infos_carry_an_int8_mask_gymnasium_can_sample_from():
             mask = infos[agent]["action_mask"]
             assert mask.dtype == np.int8
             np.testing.assert_array_equal(mask, env.action_mask(agent).astype(np.int8))
-        actions = {
-            a: env.action_space(a).sample(mask=infos[a]["action_mask"]) for a in env.agents
-        }
+        actions = {a: env.action_space(a).sample(mask=infos[a]["action_mask"]) for a in env.agents}
         _, _, _, _, infos = env.step(actions)
         assert not infos["robot_0"]["invalid_action"]  # robot_1 may lose a pick to robot_0
         if infos["robot_1"]["invalid_action"]:
