@@ -11,6 +11,9 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 
+OBSERVATION_MODELS = ("model", "paper")
+
+
 class ConfigError(ValueError):
     """A configuration field has a value the model cannot use."""
 
@@ -59,6 +62,8 @@ class Config:
     direction_concentration: float = 32.0  # [-] beta: von Mises kappa of a walker's direction
     # (calibrated, SPEC section 4: about 10 degrees of spread; tracked error is 2-5 degrees rms)
     decision_period: float = 1.5  # [s] between belief updates and robot decisions
+    observation_model: str = "model"  # how the belief scores tracks: "model" (the pedestrian
+    # model's own likelihood, per step) or "paper" (the paper's straight/turn detector windows)
     # --- robot and guidance (SPEC section 3) ---
     switch_cost: float = 20.0  # [s] C_init,P^R: preparing and approaching; the target walks on
     guide_cost: float = 20.0  # [s] C_init,J^HR: grounding and explaining; the target stands
@@ -104,6 +109,11 @@ class Config:
             raise ConfigError(
                 "config field 'turn_probability_certain' must be in (0, 1), "
                 f"got {self.turn_probability_certain!r}"
+            )
+        if self.observation_model not in OBSERVATION_MODELS:
+            raise ConfigError(
+                f"config field 'observation_model' must be one of {OBSERVATION_MODELS}, "
+                f"got {self.observation_model!r}"
             )
         if not (math.isfinite(self.kappa) and self.kappa >= 0):
             raise ConfigError(f"config field 'kappa' must be >= 0, got {self.kappa!r}")
