@@ -46,6 +46,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import baselines
 from agents.curves import save_curves
+from agents.learned import describe, write_description
 from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
 from agents.seeds import training_seeds, validation_seeds
 from agents.warmstart import warm_start
@@ -54,10 +55,41 @@ from guide_env.config import ConfigError
 from guide_env.env import build_world
 from guide_env.maps.builtin import builtin_domain_id
 
+
+class _SavesDescription:
+    """Every save (the callbacks' checkpoints and best models included) also writes the model's
+    description into the zip (:func:`agents.learned.describe`): what the agent loads it by,
+    without unpickling. ``map_hash`` is the training map's. Saves to paths only (SB3 also takes
+    file objects)."""
+
+    map_hash: str | None = None
+
+    def save(self, path: str | Path, exclude: Any = None, include: Any = None) -> None:
+        path = Path(path)
+        if not path.suffix:  # SB3 adds .zip to a bare name (EvalCallback's best_model)
+            path = path.with_name(f"{path.name}.zip")
+        super().save(path, exclude=exclude, include=include)  # type: ignore[misc]
+        algo: Any = self  # the algorithm this mixes into
+        spaces = (algo.observation_space, algo.action_space)
+        description = describe(algo.policy_class, algo.policy_kwargs, *spaces, self.map_hash)
+        write_description(path, description)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "map_hash"]  # type: ignore[misc]
+
+
+class DescribedPPO(_SavesDescription, PPO):
+    """``stable_baselines3.PPO`` whose saves carry the model's description."""
+
+
+class DescribedMaskablePPO(_SavesDescription, MaskablePPO):
+    """``sb3_contrib.MaskablePPO`` whose saves carry the model's description."""
+
+
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 ALGOS: dict[str, tuple[type[BaseAlgorithm], type, type[EvalCallback]]] = {
-    "ppo": (PPO, SlotActorCriticPolicy, EvalCallback),
-    "maskable_ppo": (MaskablePPO, MaskableSlotActorCriticPolicy, MaskableEvalCallback),
+    "ppo": (DescribedPPO, SlotActorCriticPolicy, EvalCallback),
+    "maskable_ppo": (DescribedMaskablePPO, MaskableSlotActorCriticPolicy, MaskableEvalCallback),
 }
 ENV_KEYS = {"n_envs": 2, "vec_env": "subproc", "n_timesteps": 100_000, "reward_scale": 1.0,
             "eval_freq": 10_000, "n_eval_episodes": 10, "checkpoint_freq": 10_000,
@@ -280,8 +312,10 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
     )
     try:
         if checkpoint:
+            # SB3's loader unpickles: fine for the run's own checkpoints, never for others'
             model = algo_cls.load(checkpoint[0], env=venv, device="cpu",
                                   tensorboard_log=str(out / "tb"))  # fmt: skip
+            model.map_hash = run_config["map_hash"]
         else:
             kwargs = dict(hp)
             if policy is slot_policy:
@@ -289,6 +323,7 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
                 kwargs["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "n_slots": n_slots}
             model = algo_cls(policy, venv, seed=settings.seed, device="cpu",
                              tensorboard_log=str(out / "tb"), **kwargs)  # fmt: skip
+            model.map_hash = run_config["map_hash"]
             if params["warm_start_episodes"]:
                 _warm_start(model, settings, params, out, progress_bar)
         every = max(params["checkpoint_freq"] // n_envs, 1)

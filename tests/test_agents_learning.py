@@ -12,12 +12,11 @@ import pytest
 
 pytest.importorskip("sb3_contrib")  # the rl extra
 
-from sb3_contrib import MaskablePPO
 from scenarios import LOBBY
 
 import baselines
 from agents.policy import MaskableSlotActorCriticPolicy
-from agents.training import EnvFactory, TrainSettings, train
+from agents.training import DescribedMaskablePPO, EnvFactory, TrainSettings, train
 from guide_env.env import build_world
 
 HYPERPARAMS = """\
@@ -64,7 +63,7 @@ def test_a_short_run_learns_to_guide_and_beats_keep_course(tmp_path: Path) -> No
 
     # the starting point: the same network, untrained, keeps course
     env = EnvFactory(settings, 0.01)()
-    untrained = MaskablePPO(
+    untrained = DescribedMaskablePPO(  # its saves carry what the agent loads it by
         MaskableSlotActorCriticPolicy, env, seed=0, device="cpu",
         policy_kwargs={"hidden": 32, "keep_bias": 1.0, "n_slots": 24},
     )  # fmt: skip
