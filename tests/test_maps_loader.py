@@ -502,3 +502,24 @@ def test_tiny_negative_heading_is_zero_not_two_pi() -> None:
     data = base_map()
     data["entrances"][1]["heading_deg"] = -1e-300
     assert map_from_dict(data, "mem").entrances[1].heading == 0.0
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ('{"name": "a", "name": "b"}', "name"),  # at the top level
+        ('{"entrances": [{"name": "door", "position": [0, 3], "position": [5, 6]}]}', "position"),
+    ],
+)
+def test_a_duplicated_json_key_is_refused_naming_file_and_key(
+    tmp_path: Path, text: str, key: str
+) -> None:
+    # JSON parsers keep the last value of a repeated key: a map would silently lose the first
+    data = base_map()
+    path = tmp_path / "dup.json"
+    path.write_text("{" + text[1:-1] + ", " + json.dumps(data)[1:])
+    with pytest.raises(MapError) as info:
+        load_map(path)
+    assert str(path) in str(info.value)
+    assert f"duplicate key {key!r}" in str(info.value)
+    assert "\n" not in str(info.value)

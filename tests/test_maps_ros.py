@@ -339,3 +339,33 @@ def test_free_mask_thresholds() -> None:
     assert mask.tolist() == [[False, False, False, False, True, True]]
     negated = free_mask(255 - pixels, 255, negate=True, free_thresh=0.196)
     assert negated.tolist() == mask.tolist()
+
+
+@pytest.mark.parametrize("where", ["map", "sidecar_yaml", "sidecar_json"])
+def test_a_duplicated_key_is_refused_naming_file_key_and_line(tmp_path: Path, where: str) -> None:
+    # PyYAML and json both keep the last value of a repeated key without a word
+    sidecar = "json" if where == "sidecar_json" else "yaml"
+    path = write_map(tmp_path, room_image(), sidecar=sidecar)
+    target = {"map": path, "sidecar_yaml": tmp_path / "lab.guideinit.yaml"}.get(
+        where, tmp_path / "lab.guideinit.json"
+    )
+    text = target.read_text()
+    if where == "sidecar_json":
+        target.write_text(text.replace('{"name": "lab"', '{"name": "lab", "name": "hall"', 1))
+        key, line = "name", ""
+    else:
+        key = "resolution" if where == "map" else "name"
+        line = f" at line {len(text.splitlines()) + 1}"
+        target.write_text(text + f"{key}: {'0.2' if where == 'map' else 'hall'}\n")
+    with pytest.raises(MapError) as info:
+        load_map(path)
+    message = str(info.value)
+    assert message.startswith(f"{target}: ")
+    assert f"duplicate key {key!r}{line}" in message
+
+
+def test_yaml_merge_keys_may_still_be_overridden(tmp_path: Path) -> None:
+    path = write_map(tmp_path, room_image())
+    text = path.read_text().replace("resolution: 0.1\n", "")
+    path.write_text("<<: {resolution: 0.5}\nresolution: 0.1\n" + text)  # YAML's own override
+    assert load_map(path).free_space.area == pytest.approx(591 * RES * RES)

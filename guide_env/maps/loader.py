@@ -82,11 +82,34 @@ def read_json(path: Path) -> Any:
     except (OSError, UnicodeDecodeError) as exc:
         raise MapError(str(path), "file", f"cannot read: {exc}") from exc
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise MapError(
             str(path), "file", f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
         ) from exc
+    except DuplicateKeyError as exc:
+        raise MapError(str(path), "file", str(exc)) from exc
+
+
+class DuplicateKeyError(ValueError):
+    """An object of a map file gives one key twice; a parser would keep only the last value."""
+
+    def __init__(self, key: Any, line: int | None = None) -> None:
+        where = "" if line is None else f" at line {line}"
+        super().__init__(
+            f"duplicate key {key!r}{where}: only its last value would count; give it once"
+        )
+        self.key = key
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``json``'s object hook that refuses a key given twice in one object."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise DuplicateKeyError(key)
+        out[key] = value
+    return out
 
 
 def map_from_dict(data: Any, source: str, config: Config | None = None) -> MapSpec:

@@ -21,6 +21,7 @@ from guide_env.config import Config
 from guide_env.maps.loader import (
     BOUNDARY_TOLERANCE,
     PLACE_KEYS,
+    DuplicateKeyError,
     Places,
     check_keys,
     parse_places,
@@ -110,9 +111,32 @@ def _read_yaml(path: Path, src: str) -> Any:
     except (OSError, UnicodeDecodeError) as exc:
         raise MapError(src, "file", f"cannot read: {exc}") from exc
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader: plain data only
+    except DuplicateKeyError as exc:
+        raise MapError(src, "file", str(exc)) from exc
     except yaml.YAMLError as exc:
         raise MapError(src, "file", f"invalid YAML: {exc}") from exc
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping (it would keep the last
+    value). Keys merged in with ``<<`` may still be overridden, as YAML intends."""
+
+    def construct_mapping(self, node: yaml.Node, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        if isinstance(node, yaml.MappingNode):
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                except TypeError:  # an unhashable key: the base class reports it
+                    break
+                if duplicate:
+                    raise DuplicateKeyError(key, key_node.start_mark.line + 1)
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 def _number(value: Any, src: str, element: str) -> float:
