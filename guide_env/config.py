@@ -7,20 +7,92 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, fields
-from typing import Any
-
+from typing import Any, NamedTuple
 
 OBSERVATION_MODELS = ("model", "paper")
+MAX_ARRIVALS = 100_000  # [-] expected arrivals per episode (inflow * duration): memory and time
 
 
 class ConfigError(ValueError):
-    """A configuration field has a value the model cannot use."""
+    """A configuration field has a value the model cannot use; ``fields`` names the field(s)."""
+
+    def __init__(self, message: str, *fields: str) -> None:
+        super().__init__(message)
+        self.fields = fields
 
 
-def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ConfigError(f"config field {name!r} must be a finite number > 0, got {value!r}")
+class Number(NamedTuple):
+    """The values of a numeric field: a finite number (an integer if ``integer``; never a bool)
+    in ``interval``, written like ``"(0, 86400]"``; ``pi``, ``2pi`` and ``inf`` may be bounds."""
+
+    interval: str
+    unit: str = "-"
+    integer: bool = False
+
+    def describe(self) -> str:
+        kind = "an integer" if self.integer else "a finite number"
+        unit = "" if self.unit == "-" else f" [{self.unit}]"
+        if self.interval.endswith("inf)"):  # "(0, inf)" reads better as "> 0"
+            low = self.interval[1:].split(",")[0]
+            return f"{kind} {'>=' if self.interval[0] == '[' else '>'} {low}{unit}"
+        return f"{kind} in {self.interval}{unit}"
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The interval's ends (whether each belongs to it is told by its bracket)."""
+        low, high = (_bound(b) for b in self.interval[1:-1].split(","))
+        return low, high
+
+    def check(self, name: str, value: Any) -> int | float:
+        """``value`` as stored (numpy scalars become Python numbers), or :class:`ConfigError`."""
+        kind = numbers.Integral if self.integer else numbers.Real
+        if isinstance(value, bool) or not isinstance(value, kind):
+            raise ConfigError(
+                f"config field {name!r} must be {self.describe()}, "
+                f"got {type(value).__name__} {value!r}",
+                name,
+            )
+        if self.integer:
+            number: int | float = int(value)
+        else:
+            number = value if type(value) in (int, float) else float(value)
+        try:
+            x = float(number)
+        except OverflowError:  # an int beyond float range
+            x = math.inf
+        low, high = self.bounds
+        above = x >= low if self.interval[0] == "[" else x > low
+        below = x <= high if self.interval[-1] == "]" else x < high
+        if not (math.isfinite(x) and above and below):
+            raise ConfigError(
+                f"config field {name!r} must be {self.describe()}, got {value!r}", name
+            )
+        return number
+
+
+class Choice(NamedTuple):
+    """The values of a field that names one of a few options."""
+
+    options: tuple[str, ...]
+
+    def check(self, name: str, value: Any) -> str:
+        if not isinstance(value, str) or value not in self.options:
+            raise ConfigError(
+                f"config field {name!r} must be one of {', '.join(map(repr, self.options))}, "
+                f"got {value!r}",
+                name,
+            )
+        return value
+
+
+_CONSTANTS = {"pi": math.pi, "2pi": 2 * math.pi}
+
+
+def _bound(text: str) -> float:
+    text = text.strip()
+    return _CONSTANTS[text] if text in _CONSTANTS else float(text)
 
 
 @dataclass(frozen=True)
@@ -28,7 +100,8 @@ class Config:
     """All parameters of the crowd model and its discretisation.
 
     Construct with keyword overrides, e.g. ``Config(inflow=0.1)``; unknown names and bad values
-    raise :class:`ConfigError` naming the field.
+    raise :class:`ConfigError` naming the field. :data:`RULES` holds each field's admissible
+    values.
     """
 
     # --- time ---
@@ -70,69 +143,52 @@ class Config:
     kappa: float = 0.0  # [-] weight of robot deployed seconds against saved pedestrian seconds
 
     def __post_init__(self) -> None:
-        for name in (
-            "dt",
-            "duration",
-            "max_travel_time",
-            "speed",
-            "label_radius",
-            "fov",
-            "arrival_radius",
-            "body_margin",
-            "cell_size",
-            "isovist_tolerance",
-        ):
-            _positive(name, getattr(self, name))
-        if not (
-            isinstance(self.inflow, int | float) and math.isfinite(self.inflow) and self.inflow >= 0
-        ):
-            raise ConfigError(
-                f"config field 'inflow' must be a finite number >= 0, got {self.inflow!r}"
-            )
-        if not (math.isfinite(self.look_rate) and self.look_rate >= 0):
-            raise ConfigError(f"config field 'look_rate' must be >= 0, got {self.look_rate!r}")
-        if self.fov > 2 * math.pi:
-            raise ConfigError(
-                f"config field 'fov' is in radians and at most 2*pi, got {self.fov!r}"
-            )
-        if not (isinstance(self.n_directions, int) and 8 <= self.n_directions <= 720):
-            raise ConfigError(
-                "config field 'n_directions' must be an integer in [8, 720], "
-                f"got {self.n_directions!r}"
-            )
-        if not (isinstance(self.detector_window, int) and self.detector_window >= 2):
-            raise ConfigError(
-                f"config field 'detector_window' must be an integer >= 2, "
-                f"got {self.detector_window!r}"
-            )
-        if not (0.0 < self.turn_probability_certain < 1.0):
-            raise ConfigError(
-                "config field 'turn_probability_certain' must be in (0, 1), "
-                f"got {self.turn_probability_certain!r}"
-            )
-        if self.observation_model not in OBSERVATION_MODELS:
-            raise ConfigError(
-                f"config field 'observation_model' must be one of {OBSERVATION_MODELS}, "
-                f"got {self.observation_model!r}"
-            )
-        if not (math.isfinite(self.kappa) and self.kappa >= 0):
-            raise ConfigError(f"config field 'kappa' must be >= 0, got {self.kappa!r}")
+        for f in fields(self):
+            value = RULES[f.name].check(f.name, getattr(self, f.name))
+            object.__setattr__(self, f.name, value)  # frozen: numpy scalars stored as Python's
+        self._check_relations()
+
+    def _check_relations(self) -> None:
+        """What no single field's range can say."""
         for name in ("decision_period", "switch_cost", "guide_cost"):
             ratio = getattr(self, name) / self.dt
-            if abs(ratio - round(ratio)) > 1e-9:
+            if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9:
                 raise ConfigError(
-                    f"config field {name!r} ({getattr(self, name)}) must be a whole number of "
-                    f"model steps of dt = {self.dt} s"
+                    f"config field {name!r} ({getattr(self, name)}) must be a whole number (>= 1) "
+                    f"of model steps of dt = {self.dt} s",
+                    name,
                 )
+        if self.max_steps < 1:
+            raise ConfigError(
+                f"config field 'max_travel_time' ({self.max_travel_time}) must be at least one "
+                f"model step of dt = {self.dt} s",
+                "max_travel_time",
+            )
+        if self.n_decisions < 1:
+            raise ConfigError(
+                f"config field 'duration' ({self.duration}) leaves no decision of "
+                f"decision_period = {self.decision_period} s",
+                "duration",
+            )
+        expected = self.inflow * self.duration
+        if expected > MAX_ARRIVALS:
+            raise ConfigError(
+                f"config fields 'inflow' ({self.inflow}) and 'duration' ({self.duration}) give "
+                f"{expected:.6g} expected arrivals per episode, more than {MAX_ARRIVALS:,}",
+                "inflow",
+                "duration",
+            )
         if self.cell_size > self.body_margin:
             raise ConfigError(
                 f"config field 'cell_size' ({self.cell_size}) must not exceed 'body_margin' "
-                f"({self.body_margin}): a pedestrian's cell centre must stay on its side of a wall"
+                f"({self.body_margin}): a pedestrian's cell centre must stay on its side of a wall",
+                "cell_size",
             )
         if self.arrival_radius <= self.step_length / 2:
             raise ConfigError(
                 f"config field 'arrival_radius' ({self.arrival_radius}) must exceed half a step "
-                f"({self.step_length / 2}), or walkers could step over their destination"
+                f"({self.step_length / 2}), or walkers could step over their destination",
+                "arrival_radius",
             )
 
     # --- derived quantities (never stored, so they cannot disagree) ---
@@ -196,7 +252,9 @@ class Config:
         known = {f.name for f in fields(self)}
         unknown = sorted(set(overrides) - known)
         if unknown:
-            raise ConfigError(f"unknown config field(s) {unknown}; known fields: {sorted(known)}")
+            raise ConfigError(
+                f"unknown config field(s) {unknown}; known fields: {sorted(known)}", *unknown
+            )
         return dataclasses.replace(self, **overrides)
 
     def geometry_key(self) -> dict[str, float]:
@@ -211,3 +269,34 @@ class Config:
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+RULES: dict[str, Number | Choice] = {
+    "dt": Number("[0.01, 10]", "s"),  # finer steps multiply every step count; coarser outrun rooms
+    "duration": Number("(0, 86400]", "s"),  # at most a day
+    "max_travel_time": Number("(0, 86400]", "s"),
+    "inflow": Number("[0, inf)", "1/s"),  # 0: an episode without arrivals
+    "speed": Number("(0, 10]", "m/s"),
+    "label_radius": Number("(0, inf)", "m"),
+    "fov": Number("(0, 2pi]", "rad"),
+    "look_rate": Number("[0, 10]", "1/step"),  # 10: a look in all but 5e-5 of steps; and
+    # exp(-look_rate * detector_window) must stay a normal float for the belief's logarithms
+    "arrival_radius": Number("(0, inf)", "m"),
+    "body_margin": Number("(0, inf)", "m"),
+    "cell_size": Number("(0, inf)", "m"),
+    "n_directions": Number("[8, 720]", integer=True),
+    "isovist_tolerance": Number("(0, inf)", "m"),
+    "max_cells": Number("[1, 2147483647]", integer=True),  # cells are indexed with int32
+    "sigma_pos": Number("[0, 10]", "m"),  # 0: exact tracks; metres of noise say nothing
+    "scan_rate": Number("(0, 1000]", "Hz"),
+    "detector_window": Number("[2, 60]", integer=True),
+    "straight_threshold": Number("(0, pi]", "rad"),
+    "turn_probability_certain": Number("(0, 1)"),
+    "direction_concentration": Number("[0, inf)"),  # 0: a walker's direction says nothing
+    "decision_period": Number("(0, 600]", "s"),  # the costs and the decision period size the
+    "switch_cost": Number("(0, 600]", "s"),  # forward model's recorded horizon
+    "guide_cost": Number("(0, 600]", "s"),
+    "observation_model": Choice(OBSERVATION_MODELS),
+    "kappa": Number("[0, inf)"),
+}
+"""Every field's admissible values; :meth:`Config.__post_init__` checks each against its rule."""
