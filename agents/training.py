@@ -23,8 +23,10 @@ import dataclasses
 import inspect
 import itertools
 import json
+import logging
 import platform
 import re
+import sys
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -40,9 +42,10 @@ from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
 from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from tqdm import tqdm
 
 import baselines
 from agents.curves import save_curves
@@ -98,6 +101,8 @@ ENV_KEYS = {"n_envs": 2, "vec_env": "subproc", "n_timesteps": 100_000, "reward_s
 WARM_START_RANK = 2**20  # the warm start's own training-seed stream, apart from every env rank
 REFERENCE_POLICIES = ("keep", "now", "uncertainty")
 RUN_CONFIG = "run_config.json"
+MAX_SEED = 2**32 - 1  # numpy's legacy seeding, which SB3 uses, takes no more
+LOG = logging.getLogger(__name__)
 CHECKPOINT = re.compile(r"^model_(\d+)_steps\.zip$")
 
 
@@ -276,6 +281,9 @@ def reference_returns(settings: TrainSettings, n_episodes: int) -> dict[str, flo
 def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path:
     """Train (or resume) a run in ``out``; returns the best model's path. Sets torch and
     numba (for the environments) to one thread in this process: faster for these sizes."""
+    seed = settings.seed
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise TrainError(f"argument --seed: must be an integer in [0, 2**32 - 1], got {seed!r}")
     params = load_hyperparams(settings)
     th.set_num_threads(1)  # small networks: more threads cost more than they give
     try:
@@ -342,11 +350,21 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
         if not evaluation.evaluations_timesteps:  # the curve's first point: before any update
             _evaluate_now(model, evaluation, eval_env, out)
         if total > model.num_timesteps:
+            callbacks: list[BaseCallback] = [checkpoints, evaluation]
+            planned = planned_timesteps(model, total)
+            if planned != total:
+                LOG.warning(
+                    "training runs to %s timesteps, not %s: %s learns from whole rollouts of "
+                    "n_steps %s x %s environments", f"{planned:,}", f"{total:,}",
+                    settings.algo, f"{model.n_steps:,}", model.n_envs,
+                )  # fmt: skip
+            if progress_bar:
+                callbacks.append(TimestepBar(planned - model.num_timesteps))
             try:
                 model.learn(
                     total - model.num_timesteps,
-                    callback=[checkpoints, evaluation],
-                    progress_bar=progress_bar,
+                    callback=callbacks,
+                    progress_bar=False,
                     reset_num_timesteps=checkpoint is None,
                     tb_log_name="run",
                 )
@@ -362,6 +380,35 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
         eval_env.close()
     save_curves([out], out / "learning_curve.png")
     return out / "best_model.zip"
+
+
+def planned_timesteps(model: BaseAlgorithm, total: int) -> int:
+    """The timestep count at which ``model.learn`` stops when asked to reach ``total``: PPO
+    collects whole rollouts of ``n_steps`` in each environment, so it may run past ``total``."""
+    start, rollout = model.num_timesteps, model.n_steps * model.n_envs
+    return start + -(-(total - start) // rollout) * rollout
+
+
+class TimestepBar(BaseCallback):
+    """A progress bar over the timesteps learning will really run (see
+    :func:`planned_timesteps`); SB3's own counts to the total asked for."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = total
+        self.bar: tqdm | None = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(total=self.total, unit="timestep", file=sys.stderr, dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _evaluate(model: BaseAlgorithm, eval_env: VecEnv, n: int) -> tuple[list, list]:
