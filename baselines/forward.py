@@ -28,8 +28,9 @@ from guide_env.crowd.kernels import (
 )
 from guide_env.crowd.rng import TAG_AGENT, derive_keys, uniform
 from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
-from guide_env.perception.belief import BeliefParams, belief_params, nearest_row, update_row
-from guide_env.perception.tracking import tracked_position
+from guide_env.perception.belief import BeliefParams, belief_params, nearest_row
+from guide_env.perception.model_filter import SCRATCH_ROWS
+from guide_env.perception.perception import perceive_row, update_if_due
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class ForwardModel:
         self.seed = np.uint64(seed % (1 << 64))
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
-        self._bp = belief_params(config)
+        self._bp = belief_params(config, geometry)
         self._calls = 0
 
     def sample(
@@ -78,10 +79,11 @@ class ForwardModel:
         velocity: np.ndarray,
         time_in_map: np.ndarray,
         belief: np.ndarray,
+        heading: np.ndarray,
         k: int,
     ) -> Futures:
         """Futures of C candidates: tracked ``position`` (C, 2), ``velocity`` (C, 2), time in
-        map (C,) [s] and ``belief`` (C, 2G), each with ``k`` samples."""
+        map (C,) [s], ``belief`` (C, 2G) and heading belief (C, D), each with ``k`` samples."""
         cfg = self.config
         c_n = position.shape[0]
         n_g = self.geometry.n_destinations
@@ -101,6 +103,7 @@ class ForwardModel:
             velocity,
             np.round(np.asarray(time_in_map) / cfg.dt).astype(np.int64),
             np.ascontiguousarray(belief, dtype=np.float64),
+            np.ascontiguousarray(heading, dtype=np.float64),
             k,
         )
         path = np.empty((n, self.horizon + 1, 2))
@@ -132,11 +135,15 @@ class ForwardModel:
             self._bp,
             path,
             keys[n:],
+            np.repeat(np.ascontiguousarray(position, np.float64), k, axis=0),
             np.repeat(np.ascontiguousarray(belief, np.float64), k, axis=0),
+            np.repeat(np.ascontiguousarray(heading, np.float64), k, axis=0),
             self.deferrals[: self.observed],
             cfg.steps_per_decision,
+            cfg.detector_window,
             cfg.sigma_pos,
             cfg.scans_per_step,
+            cfg.dt,
         )
         gone = gone_at[:, None] <= self.deferrals[None, :]
         return Futures(
@@ -160,9 +167,12 @@ def _init_samples(
     velocity: np.ndarray,
     age: np.ndarray,
     belief: np.ndarray,
+    heading: np.ndarray,
     k: int,
 ) -> None:
-    """Draw each sample's hypothesis from its candidate's belief and place it at the track."""
+    """Draw each sample's hypothesis from its candidate's belief and place it at the track; a
+    searcher's heading is drawn from the heading belief (``model`` observations) or read off the
+    velocity (``paper``)."""
     n_dir = G.dir_cos.shape[0]
     n_g = G.dest_xy.shape[0]
     for i in range(S.x.shape[0]):
@@ -181,7 +191,16 @@ def _init_samples(
         S.y[i] = G.centres[row, 1]
         vx = velocity[c, 0]
         vy = velocity[c, 1]
-        if vx * vx + vy * vy > 1e-4:
+        if BP.model:
+            v = uniform(keys[i], 0, 1)
+            acc = 0.0
+            S.sector[i] = n_dir - 1
+            for j in range(n_dir):
+                acc += heading[c, j]
+                if v < acc:
+                    S.sector[i] = j
+                    break
+        elif vx * vx + vy * vy > 1e-4:
             ang = np.arctan2(vy, vx) % (2.0 * np.pi)
             S.sector[i] = int(np.floor(ang / (2.0 * np.pi) * n_dir)) % n_dir
         else:
@@ -240,32 +259,45 @@ def _posteriors(
     BP: BeliefParams,
     path: np.ndarray,
     keys: np.ndarray,
+    position0: np.ndarray,
     belief0: np.ndarray,
+    heading0: np.ndarray,
     deferrals: np.ndarray,
     per_decision: int,
+    h: int,
     sigma: float,
     n_scans: int,
+    dt: float,
 ) -> np.ndarray:
-    """The robot's belief at each deferral, updated every decision on the detector windows the
-    sample's path would produce (tracked with noise from the agent's stream)."""
+    """The robot's belief at each deferral: the robot's own perception (tracker, then the
+    observation model, step by step and at decisions) run on the sample's path, with tracker
+    noise from the agent's stream, from the candidate's tracked position, belief and heading."""
     n = path.shape[0]
     n_b = belief0.shape[1]
     last = deferrals.max()
     out = np.empty((n, deferrals.shape[0], n_b))
-    window = np.empty((n, per_decision + 1, 2))
+    window = np.zeros((n, h + 1, 2))
+    window[:, h, :] = position0
+    count = np.ones(n, np.int64)
+    used = np.zeros(n, np.int64)
+    velocity = np.zeros((n, 2))
+    was_present = np.ones(n, np.bool_)
     belief = belief0.copy()
+    heading = heading0.copy()
+    prior = belief0[0].copy()  # unused: a sample's track never restarts
+    scratch = np.empty((SCRATCH_ROWS, heading0.shape[1]))
     for i in range(n):
         j = 0
-        for step in range(0, last + 1, per_decision):
-            if step > 0 and not np.isnan(path[i, step, 0]):
-                for w in range(per_decision + 1):
-                    s = step - per_decision + w
-                    tx, ty = tracked_position(
-                        keys[i], s, path[i, s, 0], path[i, s, 1], sigma, n_scans
-                    )
-                    window[i, w, 0] = tx
-                    window[i, w, 1] = ty
-                update_row(G, BP, belief, i, window)
+        for step in range(last + 1):
+            if step > 0:
+                x = path[i, step, 0]
+                y = path[i, step, 1]
+                perceive_row(
+                    G, BP, i, step, x, y, not np.isnan(x), was_present, keys, window, count,
+                    used, velocity, belief, heading, prior, scratch, sigma, n_scans, dt,
+                )  # fmt: skip
+                if step % per_decision == 0 and was_present[i]:
+                    update_if_due(G, BP, i, window, count, used, belief)
             while j < deferrals.shape[0] and deferrals[j] == step:
                 for b in range(n_b):
                     out[i, j, b] = belief[i, b]

@@ -82,7 +82,12 @@ class _ValueAgent(Agent):
     def futures(self, view: RobotView, rows: np.ndarray) -> Futures:
         p = view.pedestrians
         return self.model.sample(
-            p.position[rows], p.velocity[rows], p.time_in_map[rows], p.belief[rows], self.k
+            p.position[rows],
+            p.velocity[rows],
+            p.time_in_map[rows],
+            p.belief[rows],
+            p.heading[rows],
+            self.k,
         )
 
 

@@ -2,7 +2,9 @@
 
 ``GuidanceInitiationEnv`` on domain III at inflow 0.05 (the issue's reference case), resets
 included; also through ``gym.make`` (Gymnasium's checker and order-enforcing wrappers) for
-comparison. Compilation happens in a warm-up episode first. The last line is one JSON object.
+comparison, and with the ``paper`` observation model (the default is ``model``) to show what
+scoring every tracked step costs. Compilation happens in a warm-up episode first. The last line
+is one JSON object.
 
     python benchmarks/bench_env.py [--episodes 10]
 """
@@ -43,13 +45,18 @@ def main() -> None:
     rate = steps_per_second(raw, args.episodes, first_seed=0)
     wrapped = gym.make(f"GuideInit-Domain{args.domain}-v0", inflow=args.inflow)
     wrapped_rate = steps_per_second(wrapped, args.episodes, first_seed=0)
+    paper = GuidanceInitiationEnv(domain=args.domain, inflow=args.inflow, observation_model="paper")
+    steps_per_second(paper, 1, first_seed=10_000)
+    paper_rate = steps_per_second(paper, args.episodes, first_seed=0)
     print(f"GuidanceInitiationEnv: {rate:,.0f} decision steps/s (resets included)")
     print(f"through gym.make wrappers: {wrapped_rate:,.0f} decision steps/s")
+    print(f"with the paper's observation model: {paper_rate:,.0f} decision steps/s")
     print(json.dumps({
         "domain": args.domain,
         "inflow": args.inflow,
         "env_steps_per_s": round(rate),
         "env_steps_per_s_gym_make": round(wrapped_rate),
+        "env_steps_per_s_paper_observations": round(paper_rate),
     }))  # fmt: skip
 
 

@@ -168,8 +168,7 @@ class SlotEncoder(SlotCoder):
         if r.mode == RobotMode.SWITCHING:
             m[-1] = True
         if r.can_initiate():
-            for slot, pid in enumerate(self.slot_ped):
-                m[slot + 1] = pid >= 0 and not self.world.eligible(int(pid))
+            m[1:-1] = self.world.targetable(self.slot_ped)
         return m
 
     def sample_mask(self, robot: int) -> np.ndarray:

@@ -21,7 +21,8 @@ from guide_env.crowd.kernels import (
 )
 from guide_env.geometry.tables import KernelGeometry
 from guide_env.perception.belief import BeliefParams
-from guide_env.perception.perception import observe_row, update_if_due
+from guide_env.perception.model_filter import guided_row
+from guide_env.perception.perception import perceive_row, update_if_due
 
 
 @nb.njit(cache=True)
@@ -50,7 +51,8 @@ def advance_observed(
     P = KernelParams(*p)
     S = PedState(*s_)
     BP = BeliefParams(*bp)
-    was_present, keys, window, count, used, velocity, belief, sigma, n_scans, dt = tracker
+    (was_present, keys, window, count, used, velocity, belief, heading, prior, scratch, sigma,
+     n_scans, dt) = tracker  # fmt: skip
     no_record = np.zeros((0, 0, 2))
     for i in range(S.x.shape[0]):
         mode = S.mode[i]
@@ -64,12 +66,14 @@ def advance_observed(
             if stand_at[i] == step and (S.mode[i] == EXPLORE or S.mode[i] == ROUTE):
                 S.mode[i] = STAND
                 S.stand[i] = stand_steps
+                if BP.model:
+                    guided_row(belief, i)  # the robot knows it is explaining the route
             walk(G, P, S, i, step, 1, no_record)
             m = S.mode[i]
             here = m == EXPLORE or m == ROUTE or m == STAND
-            observe_row(
-                i, step + 1, S.x[i], S.y[i], here, was_present, keys, window, count, used,
-                velocity, belief, sigma, n_scans, dt,
+            perceive_row(
+                G, BP, i, step + 1, S.x[i], S.y[i], here, was_present, keys, window, count,
+                used, velocity, belief, heading, prior, scratch, sigma, n_scans, dt,
             )  # fmt: skip
         m = S.mode[i]
         present[i] = m == EXPLORE or m == ROUTE or m == STAND

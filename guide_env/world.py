@@ -64,6 +64,7 @@ class PedestriansView:
     time_in_map: np.ndarray  # (m,) [s]
     belief: np.ndarray  # (m, 2G) P(destination g, certain) for g < G, then P(g, uncertain)
     p_uncertain: np.ndarray  # (m,)
+    heading: np.ndarray  # (m, D) P(heading sector k) if searching ("model" observations)
     served: np.ndarray  # (m,) bool: already guided (by any robot)
     attempted: np.ndarray  # (m,) bool: some robot has switched towards them
 
@@ -160,6 +161,17 @@ class GuidanceWorld:
         if any(r.target == pedestrian for r in self.robots):
             return f"pedestrian {pedestrian} is already another robot's target"
         return ""
+
+    def targetable(self, pedestrians: np.ndarray) -> np.ndarray:
+        """Which of ``pedestrians`` (ids, -1 for none) :meth:`eligible` accepts, as bools."""
+        ids = np.asarray(pedestrians, dtype=np.int64)
+        ok = (ids >= 0) & (ids < len(self.served))
+        safe = np.where(ok, ids, 0)
+        ok &= self._present[safe] & ~self.served[safe]
+        for r in self.robots:
+            if r.target >= 0:
+                ok &= ids != r.target
+        return ok
 
     def decide(self, actions: list[Action]) -> list[Outcome]:
         """Apply one action per robot (in index order), then advance one decision period."""
@@ -272,6 +284,7 @@ class GuidanceWorld:
             time_in_map=age[ids] * self.config.dt,
             belief=beliefs,
             p_uncertain=p_uncertain(beliefs),
+            heading=self.perception.headings[ids],
             served=served[ids],
             attempted=attempted[ids],
         )

@@ -12,7 +12,7 @@ from baselines.forward import ForwardModel
 from guide_env.env import build_world
 from guide_env.perception.belief import p_uncertain
 from guide_env.robot import RobotMode
-from guide_env.world import PedestriansView, RobotView
+from guide_env.world import Action, PedestriansView, RobotView
 
 # A hall holding every destination, and a wing far beyond a long corridor holding none.
 HALL_AND_WING = {
@@ -44,9 +44,18 @@ def world(tmp_path_factory):
     return build_world(str(path), n_robots=1)
 
 
+def _heading(velocity: np.ndarray, n_dir: int = 72) -> np.ndarray:
+    """A heading belief sure of each velocity's sector."""
+    sector = np.floor(
+        np.arctan2(velocity[:, 1], velocity[:, 0]) % (2 * np.pi) / (2 * np.pi) * n_dir
+    )
+    return np.eye(n_dir)[sector.astype(int) % n_dir]
+
+
 def _view(peds) -> RobotView:
     n = len(peds)
     belief = np.array([p[2] for p in peds], dtype=float)
+    velocity = np.array([p[1] for p in peds], dtype=float)
     return RobotView(
         time=100.0,
         robot=0,
@@ -56,10 +65,11 @@ def _view(peds) -> RobotView:
         pedestrians=PedestriansView(
             ids=np.arange(n),
             position=np.array([p[0] for p in peds], dtype=float),
-            velocity=np.array([p[1] for p in peds], dtype=float),
+            velocity=velocity,
             time_in_map=np.full(n, 30.0),
             belief=belief,
             p_uncertain=p_uncertain(belief),
+            heading=_heading(velocity),
             served=np.zeros(n, dtype=bool),
             attempted=np.zeros(n, dtype=bool),
         ),
@@ -99,7 +109,7 @@ def test_forward_model_futures_are_consistent(world):
     cfg = world.config
     fm = ForwardModel(world.geometry, cfg, np.array([0, 3, 6, 81]), seed=1)
     v = _view([NEAR_GOALS, LOST_FAR]).pedestrians
-    f = fm.sample(v.position, v.velocity, v.time_in_map, v.belief, 20)
+    f = fm.sample(v.position, v.velocity, v.time_in_map, v.belief, v.heading, 20)
     assert f.unguided.shape == (2, 20) and f.guided.shape == (2, 20, 4)
     np.testing.assert_allclose(f.posterior.sum(axis=-1), 1.0, atol=1e-9)
     assert np.all(f.hypothesis[1] >= G)  # the lost candidate's samples are all uncertain
@@ -113,10 +123,11 @@ def test_forward_model_futures_are_consistent(world):
     assert gain[1, 0] > 0 and np.all(gain[0] <= 0)
     # Draws come from the agent's stream: a new call samples new futures, a new model repeats.
     again = ForwardModel(world.geometry, cfg, np.array([0, 3, 6, 81]), seed=1)
-    g = again.sample(v.position, v.velocity, v.time_in_map, v.belief, 20)
+    g = again.sample(v.position, v.velocity, v.time_in_map, v.belief, v.heading, 20)
     np.testing.assert_array_equal(f.unguided, g.unguided)
     assert not np.array_equal(
-        f.unguided, fm.sample(v.position, v.velocity, v.time_in_map, v.belief, 20).unguided
+        f.unguided,
+        fm.sample(v.position, v.velocity, v.time_in_map, v.belief, v.heading, 20).unguided,
     )
 
 
@@ -141,19 +152,23 @@ FORK = {
     ],
 }
 
-# A one-way corridor whose single outlet is a room holding every goal: walking it tells nothing.
+# A one-way corridor whose single outlet is a room holding every goal: walking it tells nothing
+# until the room is near. Within 20 s (pi-Vt's longest deferral) a walker covers 24 m, and it
+# can label a goal from 5 m: observations planned from x < 41 cannot tell the goals apart.
 ONE_WAY = {
     "format": "guideinit-map/1",
     "name": "one-way corridor",
-    "free_space": [[[0, 4], [30, 4], [30, 6], [0, 6]], [[30, 0], [42, 0], [42, 10], [30, 10]]],
+    "free_space": [[[0, 4], [70, 4], [70, 6], [0, 6]], [[70, 0], [82, 0], [82, 10], [70, 10]]],
     "entrances": [{"name": "west", "position": [0, 5], "heading_deg": 0}],
     "destinations": [
-        {"name": "a", "position": [40, 8.5]},
-        {"name": "b", "position": [40.5, 1.5]},
-        {"name": "c", "position": [36, 9]},
-        {"name": "d", "position": [34, 1.2]},
+        {"name": "a", "position": [80, 8.5]},
+        {"name": "b", "position": [80.5, 1.5]},
+        {"name": "c", "position": [76, 9]},
+        {"name": "d", "position": [74, 1.2]},
     ],
 }
+UNINFORMATIVE_X = 70.0 - 20.0 * 1.2 - 5.0  # [m] west of this, the horizon's observations tell
+# nothing about the goal
 
 
 def _world(tmp_path, data, **config):
@@ -183,25 +198,28 @@ def test_vt_waits_before_a_fork_that_will_separate_the_hypotheses(tmp_path):
 
 
 def test_vt_matches_v0_where_observations_tell_nothing(tmp_path):
-    """In a one-way corridor with a single outlet, pi-Vt decides as pi-V0 on 90% of decisions."""
+    """In a one-way corridor with a single outlet, pi-Vt planning one service decides as pi-V0
+    on 90% of the decisions where no observation within its horizon can tell the goals apart.
+    Both draw the same futures (one seed, asked at the same decisions), so what differs is only
+    the value of waiting; the keep-course episodes leave the robot free at every decision."""
     world = _world(tmp_path, ONE_WAY, inflow=0.05)
     v0 = baselines.make("v0", world, seed=0)
-    vt = baselines.make("vt", world, seed=1)
+    vt = baselines.make("vt", world, seed=0, horizon=1)
     agree = total = 0
-    for episode in range(2):
+    for episode in range(3):
         world.reset(episode)
         v0.reset(episode)
         vt.reset(episode)
         while not world.done:
             view = world.view(0)
-            a = v0.act(view)
-            if view.mode == RobotMode.AVAILABLE and len(view.pedestrians):
-                b = vt.act(view)
+            peds = view.pedestrians
+            if len(peds) and np.all(peds.position[:, 0] < UNINFORMATIVE_X):
+                a, b = v0.act(view), vt.act(view)
                 total += 1
                 agree += (a.kind, a.target) == (b.kind, b.target)
-            world.decide([a])
+            world.decide([Action.keep()])
     assert total > 200
-    assert agree / total >= 0.9
+    assert agree / total >= 0.9, (agree, total)
 
 
 def test_vt_parameters_are_one_argument_away(world):
@@ -245,3 +263,39 @@ def test_vt_serves_first_the_candidate_whose_value_decays_faster(world):
     )  # fmt: skip
     assert vt.act(view).target == 1
     assert v0.act(view).target == 0
+
+
+@pytest.mark.parametrize("observation_model", ["model", "paper"])
+def test_forward_model_observes_futures_with_the_robots_own_perception(world, observation_model):
+    """The beliefs a sampled future would lead to are those the robot's Perception computes on
+    the same tracked path, also when the detector window (2) is not a decision (3 steps)."""
+    from baselines.forward import _posteriors
+    from guide_env.geometry.tables import kernel_geometry
+    from guide_env.perception import Perception
+    from guide_env.perception.belief import belief_params
+
+    cfg = world.config.replace(detector_window=2, observation_model=observation_model)
+    geometry = world.geometry
+    n_steps = 24  # stays in the hall
+    turn = np.r_[np.zeros(8), np.full(n_steps - 7, np.pi / 2)]  # east past c, then north
+    path = np.empty((1, n_steps + 1, 2))
+    path[0, 0] = (1.5, 1.5)
+    for t in range(1, n_steps + 1):
+        path[0, t] = path[0, t - 1] + cfg.step_length * np.array([np.cos(turn[t]), np.sin(turn[t])])
+    deferrals = np.arange(0, n_steps + 1, cfg.steps_per_decision)
+    robot = Perception(geometry, cfg, seed=5, n=1)
+    present = np.ones(1, bool)
+    robot.observe(0, path[0, :1, 0], path[0, :1, 1], present)
+    start = robot.tracked_positions.copy(), robot.beliefs.copy(), robot.headings.copy()
+    expected = [robot.beliefs.copy()]
+    for t in range(1, n_steps + 1):
+        robot.observe(t, path[0, t : t + 1, 0], path[0, t : t + 1, 1], present)
+        if t % cfg.steps_per_decision == 0:
+            robot.update(present)
+            expected.append(robot.beliefs.copy())
+    out = _posteriors(
+        kernel_geometry(geometry), belief_params(cfg, geometry), path, robot._keys, *start, deferrals,
+        cfg.steps_per_decision, cfg.detector_window, cfg.sigma_pos, cfg.scans_per_step, cfg.dt,
+    )  # fmt: skip
+    np.testing.assert_array_equal(out[0], np.concatenate(expected))
+    assert not np.allclose(out[0, 0], out[0, -1])  # the path told the belief something

@@ -320,3 +320,17 @@ def test_info_mask_is_int8_and_samples_only_valid_actions():
         np.testing.assert_array_equal(mask.astype(bool), env.unwrapped.action_masks())
         _, _, done, _, info = env.step(env.action_space.sample(mask=mask))
         assert not info["invalid_action"]
+
+
+def test_world_targetable_agrees_with_eligible():
+    env = gym.make("GuideInit-DomainII-v0", duration=200.0, inflow=0.1).unwrapped
+    env.reset(seed=2)
+    world = env.world
+    rng = np.random.default_rng(0)
+    while not world.done:
+        ids = np.arange(-1, len(world.served) + 1)
+        np.testing.assert_array_equal(
+            world.targetable(ids), [not world.eligible(int(i)) for i in ids]
+        )
+        valid = np.flatnonzero(env.action_masks())
+        env.step(int(rng.choice(valid)))

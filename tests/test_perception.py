@@ -226,7 +226,7 @@ def test_transition__moves_uncertain_mass_of_labelled_destinations(
 ):
     """At the hall's middle (6.05, 4.05): east and west are 4.5 m away, north 2.95 m; the field
     of view (85 degrees either side) decides which are labelled."""
-    T, P = kernel_geometry(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config, hall_geometry)
     n_g = hall_geometry.n_destinations
     before = _random_belief(n_g, 1)
     after = before.copy()
@@ -245,7 +245,7 @@ def test_transition__moves_uncertain_mass_of_labelled_destinations(
 def test_transition__off_grid_position_uses_the_nearest_walkable_cell(
     hall_geometry: Geometry, config: Config
 ):
-    T, P = kernel_geometry(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config, hall_geometry)
     assert hall_geometry.row_at(6.05, 7.85) == -1  # inside the wall margin
     row = nearest_row(T, P, 6.05, 7.85)
     assert row >= 0
@@ -260,7 +260,7 @@ def test_transition__off_grid_position_uses_the_nearest_walkable_cell(
 def test_update__equals_transition_then_bayes_rule(hall_geometry: Geometry, config: Config):
     """A noise-free straight window walking east along y = 4.05: the update is the transition at
     its end (east is labelled) times the likelihoods of SPEC section 4, normalised."""
-    T, P = kernel_geometry(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config, hall_geometry)
     n_g = hall_geometry.n_destinations
     w = _window((4.85, 4.05), [(1.2, 0.0)] * 3, config.dt)
     belief = _random_belief(n_g, 3)
@@ -285,7 +285,7 @@ def test_update__equals_transition_then_bayes_rule(hall_geometry: Geometry, conf
 def test_update__standing_window_leaves_the_belief_unchanged(
     hall_geometry: Geometry, config: Config
 ):
-    T, P = kernel_geometry(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config, hall_geometry)
     belief = _random_belief(hall_geometry.n_destinations, 4)
     before = belief.copy()
     w = _window((6.05, 4.05), [(0.1, 0.0), (-0.1, 0.1), (0.0, -0.1)], config.dt)
@@ -297,7 +297,7 @@ def test_update__no_underflow_with_extreme_evidence(hall_geometry: Geometry):
     """A very sharp direction model and hundreds of contradicting windows: rows stay finite and
     sum to one."""
     config = Config(direction_concentration=5000.0, turn_probability_certain=1e-12)
-    T, P = kernel_geometry(hall_geometry), belief_params(config)
+    T, P = kernel_geometry(hall_geometry), belief_params(config, hall_geometry)
     belief = uniform_belief(2, hall_geometry.n_destinations)
     east = _window((4.85, 2.05), [(1.2, 0.0)] * 3, config.dt)
     west = _window((7.85, 2.05), [(-1.2, 0.0)] * 3, config.dt)
@@ -362,9 +362,10 @@ def test_beliefs__sum_to_one_in_unit_interval_for_any_track(
 # --- Perception: bookkeeping ------------------------------------------------------------------
 
 
-def test_perception__entrants_start_fresh_absent_rows_keep_their_values(
-    two_rooms_geometry: Geometry, config: Config
+def test_perception__paper_entrants_start_fresh_absent_rows_keep_their_values(
+    two_rooms_geometry: Geometry,
 ):
+    config = Config(observation_model="paper")
     n = 2
     per = Perception(two_rooms_geometry, config, 1, n)
     prior = 1.0 / (2 * two_rooms_geometry.n_destinations)
@@ -398,6 +399,50 @@ def test_perception__entrants_start_fresh_absent_rows_keep_their_values(
         per.beliefs[0, 0] = 1.0  # read-only views
     with pytest.raises(ValueError, match="increase"):
         per.observe(5, x, y, both)
+
+
+def test_perception__model_entrants_start_searching_and_every_step_updates(
+    two_rooms_geometry: Geometry, config: Config
+):
+    n_g = two_rooms_geometry.n_destinations
+    prior = np.concatenate([np.zeros(n_g), two_rooms_geometry.dest_weight])
+    n = 2
+    per = Perception(two_rooms_geometry, config, 1, n)
+    both = np.ones(n, bool)
+    x = np.array([2.0, 14.0])  # far from the entrances: the first position keeps the prior
+    y = np.array([2.0, 2.0])
+    per.observe(0, x, y, both)
+    np.testing.assert_array_equal(per.beliefs, np.tile(prior, (n, 1)))
+    np.testing.assert_allclose(per.headings, 1.0 / two_rooms_geometry.dir_cos.shape[0])
+    seen = []
+    for t in range(1, 4):
+        per.observe(t, x + 0.6 * t, y, both)
+        seen.append(per.beliefs.copy())
+        per.update(both)  # decisions add nothing: the steps were scored as they came
+        np.testing.assert_array_equal(per.beliefs, seen[-1])
+    assert not np.array_equal(seen[0], seen[1])
+    n_dir = two_rooms_geometry.dir_cos.shape[0]
+    assert set(per.headings.argmax(axis=1)) <= {0, n_dir - 1}  # the sectors either side of east
+    kept = per.beliefs[1].copy()
+    per.observe(4, x + 2.4, y, np.array([True, False]))
+    np.testing.assert_array_equal(per.beliefs[1], kept)
+    per.observe(5, x + 3.0, y, both)  # row 1 re-enters: a fresh track and the prior
+    np.testing.assert_array_equal(per.beliefs[1], prior)
+
+
+def test_perception__model_entrant_first_step_is_scored_from_its_entrance(
+    two_rooms_geometry: Geometry, config: Config
+):
+    """One step in from an entrance along its inward heading, the heading belief is that
+    sector's; the same position with no entrance near keeps any heading."""
+    g = two_rooms_geometry
+    sector = int(g.entry_sector[0])
+    x = g.entry_xy[0, 0] + config.step_length * g.dir_cos[sector]
+    y = g.entry_xy[0, 1] + config.step_length * g.dir_sin[sector]
+    per = Perception(g, config.replace(sigma_pos=0.0), 1, 1)
+    per.observe(0, np.array([x]), np.array([y]), np.ones(1, bool))
+    assert int(per.headings[0].argmax()) == sector
+    assert per.headings[0, sector] > 0.5
 
 
 def _copy_state(s: PedState) -> PedState:
@@ -508,22 +553,31 @@ def _crowd_run(
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("observation_model", ["model", "paper"])
 def test_calibration__back_and_forth_detected_within_4_5_s(
-    two_rooms_geometry: Geometry, crossing_geometry: Geometry, wide_geometry: Geometry, config
+    two_rooms_geometry: Geometry,
+    crossing_geometry: Geometry,
+    wide_geometry: Geometry,
+    observation_model: str,
 ):
-    """At least 90% of back-and-forth walkers pass 0.9 within 3 updates (measured 97-98%; the
-    rest are near a destination, whose mass the transition first moves to 'certain')."""
+    """At least 90% of back-and-forth walkers pass 0.9 within 3 updates (measured 97-98% with
+    the paper's model; the rest are near a destination, whose mass the transition first moves
+    to 'certain'; the model's prior holds searching from the start)."""
+    config = Config(observation_model=observation_model)
     for seed, geometry in enumerate((two_rooms_geometry, crossing_geometry, wide_geometry)):
         pu = _back_and_forth(geometry, config, 300, seed)
         assert np.mean(pu.max(axis=1) > THRESHOLD) >= 0.9
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("observation_model", ["model", "paper"])
 def test_calibration__wandering_in_a_wide_room_detected_within_7_5_s(
-    wide_geometry: Geometry, config: Config
+    wide_geometry: Geometry, observation_model: str
 ):
     """Median time of the first pass over 0.9, among pedestrians still searching 7.5 s after
-    entering a 20 x 20 m room (measured 6.0 s; 69% pass by 7.5 s)."""
+    entering a 20 x 20 m room (paper: measured 6.0 s, 69% pass by 7.5 s; model: from the
+    first update)."""
+    config = Config(observation_model=observation_model)
     pu, modes = _crowd_run(wide_geometry, config, 400, 60, route=False, seed=3)
     dt_update = config.decision_period
     wandering = modes[:, int(7.5 / dt_update)] == EXPLORE
@@ -534,14 +588,36 @@ def test_calibration__wandering_in_a_wide_room_detected_within_7_5_s(
 
 
 @pytest.mark.slow
-def test_calibration__few_goal_directed_walkers_ever_pass_the_threshold(
-    two_rooms_geometry: Geometry, crossing_geometry: Geometry, wide_geometry: Geometry, config
+def test_calibration__paper_few_goal_directed_walkers_ever_pass_the_threshold(
+    two_rooms_geometry: Geometry, crossing_geometry: Geometry, wide_geometry: Geometry
 ):
     """Pedestrians that know their route from the entrance: under 5% ever pass 0.9 over their
-    whole walk (measured 0 of 1,200)."""
+    whole walk (measured 0 of 1,200). The ``model`` observation model cannot be asked this:
+    in its pedestrian model nobody enters knowing the route (see the next test)."""
+    config = Config(observation_model="paper")
     ever = []
     for seed, geometry in enumerate((two_rooms_geometry, crossing_geometry, wide_geometry)):
         pu, _ = _crowd_run(geometry, config, 400, 600, route=True, seed=40 + seed)
         assert np.all(np.isnan(pu[:, -1]))  # everyone arrived
         ever.append(np.nan_to_num(pu) > THRESHOLD)
     assert np.mean(np.concatenate([e.any(axis=1) for e in ever])) < 0.05
+
+
+@pytest.mark.slow
+def test_calibration__model_few_walkers_who_learnt_their_route_pass_the_threshold(
+    two_rooms_geometry: Geometry, crossing_geometry: Geometry, wide_geometry: Geometry
+):
+    """Searchers who labelled their destination: under 5% pass 0.9 at any update from the one
+    after they learnt it on (measured 0 of about 650 walkers' updates)."""
+    config = Config(observation_model="model")
+    ever = []
+    for seed, geometry in enumerate((two_rooms_geometry, crossing_geometry, wide_geometry)):
+        pu, modes = _crowd_run(geometry, config, 400, 600, route=False, seed=40 + seed)
+        knows = modes == ROUTE
+        first = np.where(knows.any(axis=1), knows.argmax(axis=1), pu.shape[1])
+        after = knows & (np.arange(pu.shape[1])[None, :] > first[:, None]) & ~np.isnan(pu)
+        walkers = after.any(axis=1)
+        ever.append(((pu > THRESHOLD) & after).any(axis=1)[walkers])
+    ever = np.concatenate(ever)
+    assert ever.size > 300
+    assert np.mean(ever) < 0.05

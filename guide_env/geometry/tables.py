@@ -245,6 +245,8 @@ class KernelGeometry(NamedTuple):
     cell_wp: np.ndarray
     dest_xy: np.ndarray
     vert_dist: np.ndarray
+    entry_xy: np.ndarray
+    entry_sector: np.ndarray
 
 
 def kernel_geometry(g: Geometry) -> KernelGeometry:
@@ -268,6 +270,8 @@ def kernel_geometry(g: Geometry) -> KernelGeometry:
         g.cell_wp,
         g.dest_xy,
         g.vert_dist,
+        g.entry_xy,
+        g.entry_sector,
     )
 
 

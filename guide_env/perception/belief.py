@@ -33,7 +33,7 @@ import numpy as np
 from scipy.special import i0e
 
 from guide_env.config import Config
-from guide_env.geometry.tables import KernelGeometry, labels
+from guide_env.geometry.tables import Geometry, KernelGeometry, labels
 from guide_env.jit import hot
 from guide_env.perception.detector import (
     STANDING,
@@ -42,13 +42,20 @@ from guide_env.perception.detector import (
     still_speed,
     straight_resultant,
 )
+from guide_env.perception.motion import motion_tables
 
 SNAP_RADIUS = 1.0  # [m] farthest walkable cell centre an off-grid tracked position snaps to
 WAYPOINT_REACHED = 0.3  # [m] a route vertex this close is passed: aim at the next one
+# The "model" observation model's numerical constants (not fitted to any outcome):
+MIN_STEP_SD = 0.01  # [m] a tracked step is never trusted below this error (noise-free tracking)
+EMISSION_CUTOFF_SD = 6.0  # [-] a step's density beyond 6 sd is below the outlier floor
+OUTLIER = 1e-3  # [-] share of each step's likelihood for what the tables cannot explain: a
+# searcher's exact position differs from its tracked cell's centre (other free sectors near walls)
 
 
 class BeliefParams(NamedTuple):
-    """Detector and observation-model constants, precomputed from a :class:`Config`."""
+    """Detector and observation-model constants, precomputed from a :class:`Config` and the
+    map's geometry."""
 
     dt: float  # [s] between tracked positions
     v_still: float  # [m/s] slower velocity estimates have no direction
@@ -64,12 +71,30 @@ class BeliefParams(NamedTuple):
     snap_cells: int  # [-] cells searched around an off-grid position
     snap_radius: float  # [m]
     waypoint_reached: float  # [m]
+    # --- the "model" observation model (guide_env.perception.model_filter) ---
+    model: bool  # score tracks with the pedestrian model (else the paper's detector windows)
+    look_p: float  # [-] chance of a voluntary look per step
+    step: float  # [m] walked per step
+    margin: float  # [m] free distance a step needs beyond its length
+    half_sectors: int  # [-] heading sectors either side of the heading within view
+    arrival_r: float  # [m]
+    pos_sd: float  # [m] tracked position error per axis
+    cubature_offset: float  # [m] the four labelling points' distance from the tracked position
+    var_step: float  # [m^2] variance per axis of a tracked step's error
+    emission_cutoff2: float  # [m^2] farther from a predicted step, its density is left out
+    outlier: float  # [-] share of every likelihood given to steps the tables cannot explain
+    outlier_density: float  # [1/m^2] their density: uniform on a disc of two steps' radius
+    free_r2: np.ndarray  # (n, D) see guide_env.perception.motion
+    view_r2: np.ndarray  # (n, D)
+    width_r2: np.ndarray  # (n,)
 
 
-def belief_params(config: Config) -> BeliefParams:
+def belief_params(config: Config, geometry: Geometry) -> BeliefParams:
     eps = config.turn_probability_certain
     beta = config.direction_concentration
     p_straight_u = math.exp(-config.look_rate * config.detector_window)
+    pos_sd = config.sigma_pos / math.sqrt(config.scans_per_step)
+    var_step = 2.0 * pos_sd**2 + MIN_STEP_SD**2
     return BeliefParams(
         config.dt,
         still_speed(config),
@@ -85,12 +110,34 @@ def belief_params(config: Config) -> BeliefParams:
         math.ceil(SNAP_RADIUS / config.cell_size),
         SNAP_RADIUS,
         WAYPOINT_REACHED,
+        config.observation_model == "model",
+        config.look_probability,
+        config.step_length,
+        config.body_margin,
+        config.half_fov_sectors,
+        config.arrival_radius,
+        max(pos_sd, MIN_STEP_SD),
+        math.sqrt(2.0) * pos_sd,
+        var_step,
+        (EMISSION_CUTOFF_SD**2) * var_step,
+        OUTLIER,
+        1.0 / (math.pi * (2.0 * config.step_length) ** 2),
+        *motion_tables(geometry, config),
     )
 
 
 def uniform_belief(n: int, n_destinations: int) -> np.ndarray:
     """The even prior over the ``2G`` (destination, certainty) pairs, for ``n`` pedestrians."""
     return np.full((n, 2 * n_destinations), 1.0 / (2 * n_destinations))
+
+
+def prior_belief(geometry: Geometry, config: Config) -> np.ndarray:
+    """(2G,) a new track's belief: under ``model`` observations the model's entry state (every
+    entrant searching, destinations by the map's weights); under ``paper``, the even prior."""
+    n_g = geometry.n_destinations
+    if config.observation_model == "paper":
+        return uniform_belief(1, n_g)[0]
+    return np.concatenate([np.zeros(n_g), geometry.dest_weight])
 
 
 def p_uncertain(belief: np.ndarray) -> np.ndarray:

@@ -18,9 +18,11 @@ from guide_env.perception.belief import (
     BeliefParams,
     belief_params,
     p_uncertain,
+    prior_belief,
     uniform_belief,
     update_row,
 )
+from guide_env.perception.model_filter import SCRATCH_ROWS, enter_row, filter_step
 from guide_env.perception.tracking import tracked_position, tracker_keys
 
 
@@ -38,6 +40,8 @@ def observe_row(
     used: np.ndarray,
     velocity: np.ndarray,
     belief: np.ndarray,
+    heading: np.ndarray,
+    prior: np.ndarray,
     sigma: float,
     n_scans: int,
     dt: float,
@@ -48,14 +52,15 @@ def observe_row(
         return
     h = window.shape[1] - 1
     px, py = tracked_position(keys[i], step, x, y, sigma, n_scans)
-    if not was_present[i]:  # a new entrant: fresh track, even prior
+    if not was_present[i]:  # a new entrant: fresh track, the prior, any heading
         count[i] = 0
         used[i] = 0
         velocity[i, 0] = 0.0
         velocity[i, 1] = 0.0
-        prior = 1.0 / belief.shape[1]
         for j in range(belief.shape[1]):
-            belief[i, j] = prior
+            belief[i, j] = prior[j]
+        for k in range(heading.shape[1]):
+            heading[i, k] = 1.0 / heading.shape[1]
     else:
         velocity[i, 0] = (px - window[i, h, 0]) / dt
         velocity[i, 1] = (py - window[i, h, 1]) / dt
@@ -69,6 +74,47 @@ def observe_row(
 
 
 @hot
+def perceive_row(
+    T: KernelGeometry,
+    P: BeliefParams,
+    i: int,
+    step: int,
+    x: float,
+    y: float,
+    present: bool,
+    was_present: np.ndarray,
+    keys: np.ndarray,
+    window: np.ndarray,
+    count: np.ndarray,
+    used: np.ndarray,
+    velocity: np.ndarray,
+    belief: np.ndarray,
+    heading: np.ndarray,
+    prior: np.ndarray,
+    scratch: np.ndarray,
+    sigma: float,
+    n_scans: int,
+    dt: float,
+) -> None:
+    """One model step of the robot's perception of row i: track it and, under the ``model``
+    observation model, score the tracked step (the ``paper`` model waits for the decision)."""
+    observe_row(
+        i, step, x, y, present, was_present, keys, window, count, used, velocity, belief,
+        heading, prior, sigma, n_scans, dt,
+    )  # fmt: skip
+    if not (P.model and present):
+        return
+    h = window.shape[1] - 1
+    if count[i] >= 2:
+        filter_step(
+            T, P, belief, heading, i, window[i, h - 1, 0], window[i, h - 1, 1],
+            window[i, h, 0], window[i, h, 1], scratch,
+        )  # fmt: skip
+    elif count[i] == 1:
+        enter_row(T, P, belief, heading, i, window[i, h, 0], window[i, h, 1], scratch)
+
+
+@hot
 def update_if_due(
     T: KernelGeometry,
     P: BeliefParams,
@@ -78,7 +124,10 @@ def update_if_due(
     used: np.ndarray,
     belief: np.ndarray,
 ) -> None:
-    """Update row i's belief on its window if the window is full and not used yet."""
+    """At a decision, the ``paper`` model updates row i's belief on its window if the window is
+    full and not used yet (the ``model`` model is up to date after every step)."""
+    if P.model:
+        return
     if count[i] > window.shape[1] - 1 and used[i] != count[i]:
         update_row(T, P, belief, i, window)
         used[i] = count[i]
@@ -86,25 +135,20 @@ def update_if_due(
 
 @nb.njit(cache=True)
 def _observe(
+    T: KernelGeometry,
+    P: BeliefParams,
     step: int,
     x: np.ndarray,
     y: np.ndarray,
     present: np.ndarray,
-    was_present: np.ndarray,
-    keys: np.ndarray,
-    window: np.ndarray,
-    count: np.ndarray,
-    used: np.ndarray,
-    velocity: np.ndarray,
-    belief: np.ndarray,
-    sigma: float,
-    n_scans: int,
-    dt: float,
+    tracker: tuple,
 ) -> None:
+    (was_present, keys, window, count, used, velocity, belief, heading, prior, scratch, sigma,
+     n_scans, dt) = tracker  # fmt: skip
     for i in range(x.shape[0]):
-        observe_row(
-            i, step, x[i], y[i], present[i], was_present, keys, window, count, used, velocity,
-            belief, sigma, n_scans, dt,
+        perceive_row(
+            T, P, i, step, x[i], y[i], present[i], was_present, keys, window, count, used,
+            velocity, belief, heading, prior, scratch, sigma, n_scans, dt,
         )  # fmt: skip
 
 
@@ -134,9 +178,11 @@ class Perception:
 
     Call :meth:`observe` after every model step and :meth:`update` at every decision (every
     ``steps_per_decision`` steps). A row that is not present keeps its last values; a row that
-    becomes present starts a fresh track and the even prior. A row gets its first belief update
-    once its track holds ``h`` velocity estimates (``h + 1`` tracked positions). Until then its
-    velocity reads zero; rows never present read position and velocity zero.
+    becomes present starts a fresh track and the prior (:func:`prior_belief`). Under ``model``
+    observations the belief is updated on every tracked step from the second on; under
+    ``paper``, at a decision once the track holds ``h`` velocity estimates (``h + 1`` tracked
+    positions). Until its second position a row's velocity reads zero; rows never present read
+    position and velocity zero.
     """
 
     def __init__(self, geometry: Geometry, config: Config, seed: int, n: int) -> None:
@@ -146,7 +192,7 @@ class Perception:
         self.n_destinations = geometry.n_destinations
         h = config.detector_window
         self._tables = kernel_geometry(geometry)
-        self._params = belief_params(config)
+        self._params = belief_params(config, geometry)
         self._keys = tracker_keys(seed, n)
         self._window = np.zeros((n, h + 1, 2))
         self._count = np.zeros(n, np.int64)
@@ -154,32 +200,30 @@ class Perception:
         self._velocity = np.zeros((n, 2))
         self._present = np.zeros(n, np.bool_)
         self._belief = uniform_belief(n, self.n_destinations)
+        n_dir = geometry.dir_cos.shape[0]
+        self._heading = np.full((n, n_dir), 1.0 / n_dir)
+        self._prior = prior_belief(geometry, config)
+        self._scratch = np.zeros((SCRATCH_ROWS, n_dir))
         self._last_step: int | None = None
 
     def observe(
         self, step_index: int, x: np.ndarray, y: np.ndarray, present_mask: np.ndarray
     ) -> None:
-        """Track the present rows at model step ``step_index`` from their true positions [m]."""
+        """Track the present rows at model step ``step_index`` from their true positions [m]
+        (under the ``model`` observation model, each tracked step also updates the belief)."""
         if self._last_step is not None and step_index <= self._last_step:
             raise ValueError(
                 f"observe() steps must increase: got {step_index} after {self._last_step}"
             )
         self._last_step = int(step_index)
         _observe(
+            self._tables,
+            self._params,
             int(step_index),
             np.ascontiguousarray(x, dtype=np.float64),
             np.ascontiguousarray(y, dtype=np.float64),
             self._mask(present_mask),
-            self._present,
-            self._keys,
-            self._window,
-            self._count,
-            self._used,
-            self._velocity,
-            self._belief,
-            float(self.config.sigma_pos),
-            int(self.config.scans_per_step),
-            float(self.config.dt),
+            self.kernel_args()[0],
         )
 
     def update(self, present_mask: np.ndarray) -> None:
@@ -199,7 +243,8 @@ class Perception:
         cfg = self.config
         tracker = (
             self._present, self._keys, self._window, self._count, self._used, self._velocity,
-            self._belief, float(cfg.sigma_pos), int(cfg.scans_per_step), float(cfg.dt),
+            self._belief, self._heading, self._prior, self._scratch, float(cfg.sigma_pos),
+            int(cfg.scans_per_step), float(cfg.dt),
         )  # fmt: skip
         return tracker, self._params
 
@@ -223,6 +268,12 @@ class Perception:
     def beliefs(self) -> np.ndarray:
         """(n, 2G) belief rows: ``[:, :G]`` (g, certain), ``[:, G:]`` (g, uncertain) (read-only)."""
         return _readonly(self._belief)
+
+    @property
+    def headings(self) -> np.ndarray:
+        """(n, D) P(heading sector k) of each row if it is searching (``model`` observations;
+        uniform under ``paper``) (read-only)."""
+        return _readonly(self._heading)
 
     @property
     def window(self) -> np.ndarray:

@@ -1,0 +1,75 @@
+"""Per-cell tables of a searcher's next step, for the ``model`` observation model.
+
+From a cell centre, a heading sector is *free* when a step along it clears the walls by the body
+margin and ends in a walkable cell (the crowd kernel's test). A look picks a free sector in view
+with probability proportional to its ``r^2``, so the robot needs, per cell: ``r^2`` of each free
+sector (0 where blocked), the sum over the sectors in view of each heading, and the sum over all.
+Computed once per (map, step, margin, field of view) and kept in memory.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from guide_env.config import Config
+from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
+
+_CACHE: dict[tuple, MotionTables] = {}
+_CACHE_SIZE = 8  # maps kept at once
+
+
+class MotionTables(NamedTuple):
+    free_r2: np.ndarray  # (n, D) float32 [m^2] r^2 of each free sector, 0 where a step is blocked
+    view_r2: np.ndarray  # (n, D) float32 [m^2] sum of free_r2 over the sectors in view of each
+    width_r2: np.ndarray  # (n,) float32 [m^2] sum of free_r2 over every sector
+
+
+@nb.njit(cache=True)
+def _tables(
+    T: KernelGeometry, step: float, margin: float, half: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n, n_dir = T.vis.shape
+    free = np.zeros((n, n_dir), np.float32)
+    view = np.zeros((n, n_dir), np.float32)
+    width = np.zeros(n, np.float32)
+    everything = 2 * half + 1 >= n_dir
+    for row in range(n):
+        x = T.centres[row, 0]
+        y = T.centres[row, 1]
+        total = 0.0
+        for j in range(n_dir):
+            r = T.vis[row, j]
+            if r < step + margin:
+                continue
+            ci = int(np.floor((x + step * T.dir_cos[j] - T.origin_x) / T.cell_size))
+            cj = int(np.floor((y + step * T.dir_sin[j] - T.origin_y) / T.cell_size))
+            if 0 <= ci < T.nx and 0 <= cj < T.ny and T.row_of_cell[cj * T.nx + ci] >= 0:
+                free[row, j] = r * r
+                total += r * r
+        width[row] = total
+        for k in range(n_dir):
+            if everything:
+                view[row, k] = total
+                continue
+            s = 0.0
+            for d in range(-half, half + 1):
+                s += free[row, (k + d) % n_dir]
+            view[row, k] = s
+    return free, view, width
+
+
+def motion_tables(geometry: Geometry, config: Config) -> MotionTables:
+    """The tables of ``geometry`` for ``config``'s step, margin and field of view (cached)."""
+    args = (config.step_length, config.body_margin, config.half_fov_sectors)
+    key = (geometry.key, *args)
+    tables = _CACHE.get(key) if geometry.key else None
+    if tables is None:
+        tables = MotionTables(*_tables(kernel_geometry(geometry), *args))
+        if geometry.key:  # a geometry without a content key is not cached
+            if len(_CACHE) >= _CACHE_SIZE:
+                _CACHE.pop(next(iter(_CACHE)))
+            _CACHE[key] = tables
+    return tables
