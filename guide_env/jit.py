@@ -1,4 +1,5 @@
-"""The compile options shared by every per-element kernel.
+"""The compile options shared by every per-element kernel, and the notice the command-line tools
+give while numba compiles.
 
 Per-step functions run without numba's reference counting: they allocate nothing, and NRT's atomic
 increments on every array passed or read cost about ten times the model's own work.
@@ -6,6 +7,114 @@ increments on every array passed or read cost about ten times the model's own wo
 
 from __future__ import annotations
 
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
 import numba as nb
+from numba.core import event
 
 hot = nb.njit(cache=True, _nrt=False)
+
+COMPILING = "compiling numba kernels (first run only; cached for later runs)..."
+
+
+class _Notice:
+    """Counts compilations under way in this process and in workers that report to it; says
+    :data:`COMPILING` when the first starts and keeps the wall time while any is under way."""
+
+    def __init__(self, write: Callable[[str], None]) -> None:
+        self.write = write
+        self.lock = threading.Lock()
+        self.active = 0
+        self.since = 0.0
+        self.seconds = 0.0
+        self.announced = False
+
+    def started(self) -> None:
+        with self.lock:
+            if self.active == 0:
+                self.since = time.perf_counter()
+            self.active += 1
+            first, self.announced = not self.announced, True
+        if first:
+            self.write(COMPILING)
+
+    def ended(self) -> None:
+        with self.lock:
+            self.active -= 1
+            if self.active == 0:
+                self.seconds += time.perf_counter() - self.since
+
+
+class _Listener(event.Listener):
+    """Calls ``started``/``ended`` around each outermost compilation (a kernel compiles the
+    kernels it calls inside its own). Numba announces real compilations only, not cache loads."""
+
+    def __init__(self, started: Callable[[], None], ended: Callable[[], None]) -> None:
+        self.started, self.ended = started, ended
+        self.depth = 0
+
+    def on_start(self, _event: event.Event) -> None:
+        self.depth += 1
+        if self.depth == 1:
+            self.started()
+
+    def on_end(self, _event: event.Event) -> None:
+        self.depth -= 1
+        if self.depth == 0:
+            self.ended()
+
+
+_active: list[_Notice] = []
+
+
+def _stderr_line(text: str) -> None:
+    from tqdm import tqdm  # writes above a progress bar rather than through it
+
+    tqdm.write(text, file=sys.stderr)
+
+
+@contextmanager
+def compile_notice(write: Callable[[str], None] = _stderr_line) -> Iterator[None]:
+    """For command-line tools: within this block, the first numba compilation here or in a
+    worker that :func:`forward_compiles` (a cold cache: the first run on a machine, or after
+    the source changed) writes :data:`COMPILING`, once, and the block's end the time spent
+    compiling. A run whose kernels all load from the cache writes nothing."""
+    notice = _Notice(write)
+    _active.append(notice)
+    try:
+        with event.install_listener("numba:compile", _Listener(notice.started, notice.ended)):
+            yield
+    finally:
+        _active.remove(notice)
+        if notice.announced:
+            write(f"numba kernels compiled in {notice.seconds:.1f} s")
+
+
+def forward_compiles(queue: Any) -> None:
+    """In a worker process: report each compilation to the parent's :func:`relay_compiles`."""
+    listener = _Listener(lambda: queue.put("started"), lambda: queue.put("ended"))
+    event.register("numba:compile", listener)
+
+
+@contextmanager
+def relay_compiles(queue: Any) -> Iterator[None]:
+    """In the parent: pass its workers' compilations (see :func:`forward_compiles`) on to the
+    open :func:`compile_notice`, if any, until the block ends."""
+
+    def relay() -> None:
+        while (message := queue.get()) is not None:
+            for notice in _active:
+                getattr(notice, message)()
+
+    thread = threading.Thread(target=relay, daemon=True, name="compile-relay")
+    thread.start()
+    try:
+        yield
+    finally:
+        queue.put(None)
+        thread.join()
