@@ -54,6 +54,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """Validate, run (or resume) the sweep, write and print the summary; return the exit code."""
     args = parse_args(argv)
+    from guide_env import cli, jit
     from guide_env.evaluation import report, stats, sweep
 
     def fail(message: str) -> int:
@@ -61,34 +62,33 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     if args.workers < 1:
-        return fail(f"--workers must be >= 1, got {args.workers}")
+        return fail(f"argument --workers: must be >= 1, got {args.workers}")
     if args.backend == "ray":
         try:
             import ray  # noqa: F401
         except ImportError:
             return fail("the ray backend needs Ray: pip install 'ray[default]'")
     out = args.out or Path("out") / time.strftime("eval-%Y%m%d-%H%M%S")
-    try:
-        config = sweep.SweepConfig(
-            policies=tuple(dict.fromkeys(args.policy)),
-            domains=sweep.canonical_domains(args.domain),
-            inflows=tuple(dict.fromkeys(args.inflow)),
-            seeds=args.seeds,
-            duration=args.duration,
-            kappa=args.kappa,
-        )
-        sweep.validate(config)
-        config.to_dict()  # reads map files for their hashes
-    except (sweep.SweepError, ValueError, OSError) as exc:
+    config = sweep.SweepConfig(
+        policies=tuple(dict.fromkeys(args.policy)),
+        domains=sweep.canonical_domains(args.domain),
+        inflows=tuple(dict.fromkeys(args.inflow)),
+        seeds=args.seeds,
+        duration=args.duration,
+        kappa=args.kappa,
+    )
+    try:  # the cheap checks first: nothing is read, built or compiled for a bad argument
+        cli.check_out(out)
+        for inflow in config.inflows:
+            cli.check_world(**config.world_overrides(inflow))
+    except cli.ArgumentError as exc:
         return fail(str(exc))
 
     bar: list = []
 
     def start(done: int, total: int) -> None:
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            return
+        from tqdm import tqdm
+
         bar.append(tqdm(total=total, initial=done, unit="episode", file=sys.stderr))
 
     def advance(_record: dict) -> None:
@@ -96,15 +96,26 @@ def main(argv: list[str] | None = None) -> int:
             bar[0].update(1)
 
     started = time.perf_counter()
-    try:
-        records = sweep.run_sweep(
-            config, out, args.workers, advance, start, backend=args.backend, address=args.address
-        )
-    except sweep.SweepError as exc:
-        return fail(str(exc))
-    finally:
-        if bar:
-            bar[0].close()
+    problem = None
+    with jit.compile_notice():  # a first run says it compiles, and for how long
+        try:
+            sweep.validate(config)
+            config.to_dict()  # reads map files for their hashes
+        except (sweep.SweepError, ValueError, OSError) as exc:
+            problem = str(exc)
+        else:
+            try:
+                records = sweep.run_sweep(
+                    config, out, args.workers, advance, start, backend=args.backend,
+                    address=args.address,
+                )  # fmt: skip
+            except sweep.SweepError as exc:
+                problem = str(exc)
+            finally:
+                if bar:
+                    bar[0].close()
+    if problem is not None:
+        return fail(problem)
     summary = stats.summarise(records, config.policies, config.domains)
     paths = report.write_summary(summary, out)
     report.print_tables(summary)

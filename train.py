@@ -15,7 +15,9 @@ import sys
 from pathlib import Path
 
 from agents.training import ALGOS, TrainError, TrainSettings, train
+from guide_env import cli
 from guide_env.config import ConfigError
+from guide_env.jit import compile_notice
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -56,8 +58,11 @@ def main(argv: list[str] | None = None) -> int:
         config={} if args.duration is None else {"duration": args.duration},
     )
     try:
-        best = train(settings, args.out, progress_bar=not args.no_progress)
-    except (TrainError, ConfigError) as exc:
+        cli.check_out(args.out)  # the cheap checks first: nothing is built for a bad argument
+        cli.check_world(**settings.world_overrides())
+        with compile_notice():
+            best = train(settings, args.out, progress_bar=not args.no_progress)
+    except (cli.ArgumentError, TrainError, ConfigError) as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

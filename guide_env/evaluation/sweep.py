@@ -34,6 +34,7 @@ CONFIG_FILE = "config.json"
 EPISODES_FILE = "episodes.jsonl"
 KEY_FIELDS: tuple[str, ...] = ("policy", "domain", "inflow", "seed")
 WALL_FIELDS: tuple[str, ...] = ("wall_time",)
+MAX_SEEDS = 10_000  # per cell; every key of a sweep is held in memory
 
 
 class SweepError(ValueError):
@@ -129,7 +130,10 @@ def canonical_domains(domains: Iterable[str]) -> tuple[str, ...]:
 def validate(config: SweepConfig) -> None:
     """Check every argument before any episode runs, so a bad sweep fails at once and names
     the problem. Builds each domain's world once (which also fills the geometry cache before
-    workers start). Raises :class:`SweepError`."""
+    workers start). Raises :class:`SweepError`, or the ``ConfigError`` of a bad world field
+    (checked first, before any map is read)."""
+    for f in config.inflows:
+        Config().replace(**config.world_overrides(f))
     if not config.policies:
         raise SweepError("no policy given")
     for p in config.policies:
@@ -137,13 +141,10 @@ def validate(config: SweepConfig) -> None:
             baselines.agent_class(p)
         except ValueError as exc:
             raise SweepError(f"policy {p!r}: {exc}") from exc
-    if config.seeds < 1:
-        raise SweepError(f"--seeds must be >= 1, got {config.seeds}")
+    if not 1 <= config.seeds <= MAX_SEEDS:
+        raise SweepError(f"argument --seeds: must be in [1, {MAX_SEEDS}], got {config.seeds}")
     if not config.inflows:
         raise SweepError("no inflow given")
-    for f in config.inflows:
-        if not f > 0:
-            raise SweepError(f"inflow must be a number > 0 [1/s], got {f!r}")
     if not config.domains:
         raise SweepError("no domain given")
     for d in config.domains:

@@ -1,0 +1,53 @@
+"""What the command-line tools share: checks of their output folder and of world arguments,
+made before any work so that a bad argument costs nothing and leaves nothing behind."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from guide_env.config import Config, ConfigError
+
+WORLD_ARGUMENTS = {"duration": "--duration", "inflow": "--inflow", "kappa": "--kappa"}
+"""``Config`` fields that ``evaluate.py`` and ``train.py`` take as arguments."""
+
+
+class ArgumentError(ValueError):
+    """A command-line argument cannot be used; the message names it and its value."""
+
+
+def check_out(out: Path, argument: str = "--out") -> None:
+    """Refuse an output folder that is a file, lies below one, or cannot be written, without
+    creating anything: the nearest existing folder on its path must take a new entry (tried
+    with a temporary folder that is removed again, which also holds for root and read-only
+    file systems, where permission bits tell nothing)."""
+    if os.path.lexists(out) and not out.is_dir():
+        raise ArgumentError(f"argument {argument}: {out} exists and is not a folder")
+    base = out.absolute()
+    while not os.path.lexists(base):
+        base = base.parent
+    if not base.is_dir():
+        raise ArgumentError(f"argument {argument}: cannot create {out}: {base} is not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".write-check-", dir=base))
+    except OSError as exc:
+        raise ArgumentError(
+            f"argument {argument}: cannot create {out}: nothing can be created in {base} "
+            f"({exc.strerror or exc})"
+        ) from exc
+
+
+def check_world(**overrides: object) -> Config:
+    """The world ``Config`` of these overrides; a bad field raises :class:`ArgumentError`
+    naming the command-line argument it came from (``Config`` is the one judge of values)."""
+    try:
+        return Config().replace(**overrides)
+    except ConfigError as exc:
+        raise ArgumentError(config_message(exc)) from exc
+
+
+def config_message(exc: ConfigError) -> str:
+    """A ``ConfigError``'s message led by the arguments that set its fields, if any."""
+    named = [WORLD_ARGUMENTS[f] for f in exc.fields if f in WORLD_ARGUMENTS]
+    return f"argument {'/'.join(named)}: {exc}" if named else str(exc)
