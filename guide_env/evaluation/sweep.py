@@ -11,11 +11,15 @@ the keys already in ``episodes.jsonl``.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import dataclasses
 import hashlib
 import json
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -25,6 +29,7 @@ from typing import Any, NamedTuple
 import baselines
 from guide_env.config import Config
 from guide_env.env import build_world
+from guide_env.jit import forward_compiles, relay_compiles
 from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_domain_id
 from guide_env.world import GuidanceWorld
 
@@ -35,6 +40,8 @@ EPISODES_FILE = "episodes.jsonl"
 KEY_FIELDS: tuple[str, ...] = ("policy", "domain", "inflow", "seed")
 WALL_FIELDS: tuple[str, ...] = ("wall_time",)
 MAX_SEEDS = 10_000  # per cell; every key of a sweep is held in memory
+_PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+_WATCH_PERIOD = 0.5  # [s] how often a worker without that signal looks for its parent
 
 
 class SweepError(ValueError):
@@ -288,10 +295,12 @@ def run_sweep(
     """Run the episodes of ``config`` not yet in ``out/episodes.jsonl``, appending each record
     as it finishes, and return all the sweep's records sorted by key.
 
-    The ``local`` backend runs ``workers > 1`` episodes at once in a ``ProcessPoolExecutor``
-    (spawn start method); ``ray`` runs them as Ray tasks (on the cluster at ``address``, or a
-    local instance). ``pending_hook(done, total)`` is called once before running, ``on_record``
-    after each episode.
+    The ``local`` backend runs the first pending episode of each policy in this process, so
+    that its kernels compile (or load from numba's cache) once rather than in every worker at
+    the same time, then ``workers > 1`` episodes at once in a ``ProcessPoolExecutor`` (spawn
+    start method) whose workers end with this process; ``ray`` runs them as Ray tasks (on the
+    cluster at ``address``, or a local instance). ``pending_hook(done, total)`` is called once
+    when the remaining episodes start, ``on_record`` after each episode.
     """
     if workers < 1:
         raise SweepError(f"--workers must be >= 1, got {workers}")
@@ -300,8 +309,7 @@ def run_sweep(
     records = prepare_out(config, out)
     done = {record_key(r) for r in records}
     todo = [k for k in config.keys() if k not in done]
-    if pending_hook is not None:
-        pending_hook(len(done), len(done) + len(todo))
+    total = len(done) + len(todo)
     with (out / EPISODES_FILE).open("a", encoding="utf-8") as fh:
 
         def deliver(record: dict[str, Any]) -> None:
@@ -313,14 +321,29 @@ def run_sweep(
         if backend == "ray":
             from guide_env.evaluation.ray_backend import run_with_ray
 
+            if pending_hook is not None:
+                pending_hook(len(done), total)
             run_with_ray(todo, config, deliver, address)
-        elif workers == 1 or len(todo) <= 1:
-            for key in todo:
+            return sorted(records, key=record_key)
+        first: dict[str, EpisodeKey] = {}
+        for key in todo:
+            first.setdefault(key.policy, key)
+        for key in first.values():
+            deliver(run_episode_key(key, config))
+        rest = [k for k in todo if first[k.policy] != k]
+        if pending_hook is not None:
+            pending_hook(total - len(rest), total)
+        if workers == 1 or len(rest) <= 1:
+            for key in rest:
                 deliver(run_episode_key(key, config))
         else:
             ctx = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
-                futures = [pool.submit(run_episode_key, key, config) for key in todo]
+            compiles = ctx.SimpleQueue()
+            with relay_compiles(compiles), cf.ProcessPoolExecutor(
+                min(workers, len(rest)), mp_context=ctx, initializer=start_worker,
+                initargs=(os.getpid(), compiles),
+            ) as pool:  # fmt: skip
+                futures = [pool.submit(run_episode_key, key, config) for key in rest]
                 try:
                     for future in cf.as_completed(futures):
                         deliver(future.result())
@@ -329,6 +352,36 @@ def run_sweep(
                         future.cancel()
                     raise
     return sorted(records, key=record_key)
+
+
+def start_worker(parent: int, compiles: Any) -> None:
+    """Pool worker initializer: report numba compilations to the parent (which says so on a
+    cold cache) and end with the parent."""
+    forward_compiles(compiles)
+    end_with_parent(parent)
+
+
+def end_with_parent(parent: int) -> None:
+    """End this process when ``parent``, the process that started it, dies. A killed sweep
+    (SIGKILL) cannot shut its pool down, and a worker blocked on the task queue would
+    otherwise wait for ever, orphaned. On Linux the kernel sends SIGKILL at the parent's death
+    (``PR_SET_PDEATHSIG``); elsewhere, and should that be refused, a thread watches
+    ``os.getppid()``."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watching thread below still ends the worker
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(_WATCH_PERIOD)
+    os._exit(1)
 
 
 def strip_wall(record: dict[str, Any]) -> dict[str, Any]:
