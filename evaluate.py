@@ -42,6 +42,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     parser.add_argument("--out", type=Path, default=None, help="default: out/eval-<timestamp>")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument(
+        "--observation-model", choices=["model", "paper"], default="model",
+        help="how the robot's belief scores tracks: the pedestrian model's own likelihood "
+        "(default) or the paper's straight/turn detector windows",
+    )  # fmt: skip
+    parser.add_argument(
+        "--belief-quality", action="store_true",
+        help="also score the robot's belief against the hidden truth on the same seeds, robot "
+        "keeping course (belief_quality.json, belief_quality.png)",
+    )  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument(
         "--backend", choices=["local", "ray"], default="local",
@@ -76,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         seeds=args.seeds,
         duration=args.duration,
         kappa=args.kappa,
+        overrides={"observation_model": args.observation_model},
     )
     try:  # the cheap checks first: nothing is read, built or compiled for a bad argument
         cli.check_out(out)
@@ -125,7 +136,35 @@ def main(argv: list[str] | None = None) -> int:
     )
     if not args.no_plots:
         write_figures(config, summary, records, out)
+    if args.belief_quality:
+        write_belief_quality(config, out, plot=not args.no_plots)
     return 0
+
+
+def write_belief_quality(config: Any, out: Path, plot: bool) -> None:
+    """Score the belief of every domain and inflow on the sweep's seeds (robot keeping course)
+    against the hidden truth; print the reports and write them (and their plot) into ``out``."""
+    import json
+    from dataclasses import asdict
+
+    from guide_env import belief_quality
+    from guide_env.evaluation.sweep import world_for
+
+    results = {}
+    for domain in config.domains:
+        for inflow in config.inflows:
+            world = world_for(config, domain, inflow)
+            rows = belief_quality.collect_rows(world, list(range(config.seeds)))
+            key = f"{domain} {inflow}"
+            results[key] = belief_quality.score(rows)
+            print(belief_quality.format_quality(results[key], f"belief, {key}"))
+    path = out / "belief_quality.json"
+    path.write_text(json.dumps({k: asdict(v) for k, v in results.items()}, indent=1))
+    written = [path.name]
+    if plot:
+        belief_quality.plot_quality(results, out / "belief_quality.png")
+        written.append("belief_quality.png")
+    print("belief quality: " + ", ".join(written))
 
 
 def write_figures(config: Any, summary: dict, records: list[dict], out: Path) -> None:

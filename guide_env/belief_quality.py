@@ -6,7 +6,8 @@ pedestrian in the map is one row: its belief over (g, c) and the truth.
 
 - information gain [nats per row]: ``log b(true g, c)`` minus the log of the even prior
   ``1 / 2G``, and minus the log of a constant belief that knows only the share of searchers
-  (measured on the same rows, so it is a generous reference);
+  (measured on the same rows, so it is a generous reference); a truth below 1e-6 counts as
+  1e-6, so a ruled-out truth costs about 14 nats rather than an infinity;
 - Brier score of P(uncertain) against "is searching", beside the constant share's;
 - reliability of P(uncertain): rows by decile of P(uncertain), mean predicted against the observed
   share of searchers (a reliable belief has them equal);
@@ -124,10 +125,9 @@ def score(rows: BeliefRows) -> Quality:
     n_g = rows.n_destinations
     s = float(rows.searching.mean())
     log_uniform = -math.log(2 * n_g)
-    tiny = np.finfo(float).tiny
-    log_truth = np.log(np.maximum(rows.p_truth, tiny))
+    log_truth = np.log(np.maximum(rows.p_truth, RULED_OUT))
     share = np.where(rows.searching, s, 1.0 - s) / n_g
-    log_share = np.log(np.maximum(share, tiny))
+    log_share = np.log(np.maximum(share, RULED_OUT))
     y = rows.searching.astype(float)
     reliability = []
     edges = np.linspace(0.0, 1.0, 11)

@@ -294,8 +294,9 @@ def test_forward_model_observes_futures_with_the_robots_own_perception(world, ob
             robot.update(present)
             expected.append(robot.beliefs.copy())
     out = _posteriors(
-        kernel_geometry(geometry), belief_params(cfg, geometry), path, robot._keys, *start, deferrals,
-        cfg.steps_per_decision, cfg.detector_window, cfg.sigma_pos, cfg.scans_per_step, cfg.dt,
+        kernel_geometry(geometry), belief_params(cfg, geometry), path, robot._keys, *start,
+        deferrals, cfg.steps_per_decision, cfg.detector_window, cfg.sigma_pos,
+        cfg.scans_per_step, cfg.dt,
     )  # fmt: skip
     np.testing.assert_array_equal(out[0], np.concatenate(expected))
     assert not np.allclose(out[0, 0], out[0, -1])  # the path told the belief something

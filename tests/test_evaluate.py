@@ -222,3 +222,24 @@ def test_load_records_cuts_a_truncated_last_line(tmp_path: Path) -> None:
     path.write_text("garbage\n" + json.dumps(good) + "\n")
     with pytest.raises(ValueError, match="line 1"):
         load_records(path)
+
+
+def test_observation_model_and_belief_quality_options(tmp_path: Path, capsys) -> None:
+    """--observation-model reaches every episode (and config.json); --belief-quality scores
+    each cell's belief on the sweep's seeds: the paper's windows rule truths out, the model's
+    does not."""
+    reports = {}
+    for model in ("paper", "model"):
+        out = tmp_path / model
+        args = ["--policy", "now", "--domain", "II", "--inflow", "0.1", "--seeds", "2"]
+        args += ["--duration", "150", "--workers", "1", "--no-plots", "--out", str(out)]
+        code = _evaluate_module().main([*args, "--observation-model", model, "--belief-quality"])
+        assert code == 0
+        assert "information gain over the even prior" in capsys.readouterr().out
+        config = json.loads((out / "config.json").read_text())
+        assert config["overrides"] == {"observation_model": model}
+        reports[model] = json.loads((out / "belief_quality.json").read_text())["II 0.1"]
+        assert not (out / "belief_quality.png").exists()  # --no-plots
+    assert reports["paper"]["rows"] == reports["model"]["rows"] > 100
+    assert reports["model"]["ruled_out"] < 0.01 < reports["paper"]["ruled_out"]
+    assert reports["model"]["gain_over_uniform"] > reports["paper"]["gain_over_uniform"]
