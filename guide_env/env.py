@@ -54,7 +54,9 @@ class GuidanceInitiationEnv(gym.Env):
     (one-hot mode available/switching/guiding, fraction of the current switch or guidance left,
     fraction of the episode elapsed), then per slot: present, tracked position scaled to the map's
     box, velocity / 3 m/s, time in map / 1200 s, served, attempted, is this robot's target, and the
-    belief: P(destination g, certain) for each g, then P(g, uncertain). Empty slots are zeros.
+    belief: P(destination g, certain) for each g, then P(g, uncertain) (scored with the
+    pedestrian model's own likelihood of each tracked step; `observation_model="paper"` gives the
+    paper's detector-window belief instead). Empty slots are zeros.
     A pedestrian keeps its slot while in the map. `env.unwrapped.view()` returns the same
     information as a typed `RobotView` (for scripted agents).
 
@@ -90,7 +92,8 @@ class GuidanceInitiationEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. The belief in the observation is the `model` observation model's
+      (every entrant starts searching); the first release's is `observation_model="paper"`.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 4}

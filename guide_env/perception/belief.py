@@ -1,7 +1,12 @@
-"""The robot's belief b^R over each pedestrian's (destination g, certainty c) (SPEC section 4).
+"""The robot's belief b^R over each pedestrian's (destination g, certainty c): the parameters
+both observation models share, and the ``paper`` observation model.
 
-A belief row has ``2G`` columns: ``[0:G]`` are (g, certain), ``[G:2G]`` are (g, uncertain); the
-prior is uniform, ``1 / (2G)``. One update per detector window (``h + 1`` tracked positions):
+A belief row has ``2G`` columns: ``[0:G]`` are (g, certain), ``[G:2G]`` are (g, uncertain).
+``Config.observation_model`` chooses how tracks update it: ``"model"`` (the default,
+:mod:`guide_env.perception.model_filter`) scores every tracked step with the pedestrian model;
+``"paper"`` is the literal reading of the paper's detector-based update, below. It keeps the
+paper's even prior ``1 / (2G)`` and updates once per detector window (``h + 1`` tracked
+positions), at decisions:
 
 1. Transition. Mass at (g, uncertain) moves to (g, certain) when g would be labelled from the
    latest tracked position with the heading of the latest velocity: the label table of that
@@ -21,6 +26,11 @@ prior is uniform, ``1 / (2G)``. One update per detector window (``h + 1`` tracke
 A tracked position outside the walkable grid (noise near a wall) uses the nearest walkable cell
 within ``SNAP_RADIUS``; farther away, the transition is skipped and every direction is uniform.
 STANDING windows (see the detector) leave the belief unchanged.
+
+Measured against the simulator's hidden truth (``python -m guide_env.belief_quality``), this
+model is overconfident: searchers walking straight down a corridor look like walkers on their
+route, and the hard transition rules out truths the pedestrian never labelled, so the belief
+knows less than the even prior. It is kept as the paper's own reading, for comparison.
 """
 
 from __future__ import annotations
