@@ -166,6 +166,8 @@ class GuidanceWorld:
         """Which of ``pedestrians`` (ids, -1 for none) :meth:`eligible` accepts, as bools."""
         ids = np.asarray(pedestrians, dtype=np.int64)
         ok = (ids >= 0) & (ids < len(self.served))
+        if not ok.any():  # e.g. an episode without arrivals, whose arrays are empty
+            return ok
         safe = np.where(ok, ids, 0)
         ok &= self._present[safe] & ~self.served[safe]
         for r in self.robots:
