@@ -9,7 +9,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
+from guide_env.numba_cache import use_source_keyed_cache
+
+use_source_keyed_cache()  # before any kernel is defined
+
+import gymnasium as gym  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -18,14 +18,9 @@ import numpy as np
 from guide_env.config import Config
 from guide_env.geometry.tables import Geometry, build_geometry, geometry_key
 from guide_env.maps.model import MapSpec
+from guide_env.paths import cache_dir
 
 _SCALARS = ("cell_size", "rmax", "nx", "ny")
-
-
-def cache_dir() -> Path:
-    """``$GUIDEINIT_CACHE`` if set, else ``~/.cache/guideinit``."""
-    root = os.environ.get("GUIDEINIT_CACHE") or Path.home() / ".cache" / "guideinit"
-    return Path(root)
 
 
 def _checksum(arrays: dict[str, np.ndarray]) -> str:
