@@ -37,7 +37,7 @@ from guide_env.geometry.tables import KernelGeometry
 from guide_env.jit import hot
 from guide_env.perception.belief import BeliefParams, nearest_row
 
-SCRATCH_ROWS = 3  # work arrays of n_directions each that a step needs (see filter_step)
+SCRATCH_ROWS = 2  # work arrays of n_directions each that a step needs (see filter_step)
 
 
 @hot
@@ -190,8 +190,7 @@ def filter_step(
         return  # off the grid (tracker noise at a wall): this step tells nothing
     q = heading[i]
     new = scratch[0]  # the heading belief being formed
-    nz_k = scratch[1]  # headings holding mass, and their look mass per unit r^2 in view
-    nz_a = scratch[2]
+    look_mass = scratch[1]  # each heading's look mass per unit r^2 in its view
 
     # 1. Labelling, averaged over the tracked position's error (four cubature cells).
     o = P.cubature_offset
@@ -245,38 +244,42 @@ def filter_step(
     if width < some:  # nothing free at all: the searcher stays where it is
         e_search = (1.0 - P.outlier) * _gauss(dx, dy, P.var_step) + floor
     else:
-        nz = 0
         around = 0.0  # look mass of headings with nothing free in view: they look all round
         for k in range(n_dir):
+            look_mass[k] = 0.0
             if q[k] > 0.0:
                 look = P.look_p if P.free_r2[row, k] > 0.0 else 1.0
                 view = P.view_r2[row, k]
                 if view > some:
-                    nz_k[nz] = k
-                    nz_a[nz] = q[k] * look / view
-                    nz += 1
+                    look_mass[k] = q[k] * look / view
                 else:
                     around += q[k] * look
         lo, hi = _sector_range(P, n_dir, dx, dy)
+        half = P.half_sectors
+        everything = 2 * half + 1 >= n_dir
+        carry = 0.0  # look mass landing on sector lo: the headings that have it in view
+        if everything:
+            for k in range(n_dir):
+                carry += look_mass[k]
+        else:
+            for d in range(-half, half + 1):
+                carry += look_mass[(lo + d) % n_dir]
+        carry = max(carry, 0.0)
         e_gauss = 0.0
         for jj in range(lo, hi + 1):
             j = jj % n_dir
             new[j] = 0.0
             f = P.free_r2[row, j]
-            if f <= 0.0:
-                continue
-            ex = dx - P.step * T.dir_cos[j]
-            ey = dy - P.step * T.dir_sin[j]
-            if ex * ex + ey * ey >= P.emission_cutoff2:
-                continue
-            carry = around / width
-            for m in range(nz):
-                dk = abs(int(nz_k[m]) - j)
-                if min(dk, n_dir - dk) <= P.half_sectors:
-                    carry += nz_a[m]
-            pred = f * carry + (1.0 - P.look_p) * q[j]
-            new[j] = pred * _gauss(ex, ey, P.var_step)
-            e_gauss += new[j]
+            if f > 0.0:
+                ex = dx - P.step * T.dir_cos[j]
+                ey = dy - P.step * T.dir_sin[j]
+                if ex * ex + ey * ey < P.emission_cutoff2:
+                    pred = f * (carry + around / width) + (1.0 - P.look_p) * q[j]
+                    new[j] = pred * _gauss(ex, ey, P.var_step)
+                    e_gauss += new[j]
+            if not everything:  # slide the window on to sector jj + 1
+                carry += look_mass[(jj + half + 1) % n_dir] - look_mass[(jj - half) % n_dir]
+                carry = max(carry, 0.0)  # a running sum can round below zero
         if e_gauss > 0.0:
             for k in range(n_dir):
                 q[k] = 0.0
@@ -284,7 +287,7 @@ def filter_step(
                 j = jj % n_dir
                 q[j] = new[j] / e_gauss
         else:  # no free heading explains the step: keep the prediction
-            _predict(P, row, n_dir, q, nz_k, nz_a, nz, around, width, new)
+            _predict(P, row, n_dir, q, look_mass, around, width, new)
         e_search = (1.0 - P.outlier) * e_gauss + floor
 
     # 4. Bayes' rule on (g, c), arrival included, normalised by the largest term.
@@ -339,25 +342,22 @@ def _predict(
     row: int,
     n_dir: int,
     q: np.ndarray,
-    nz_k: np.ndarray,
-    nz_a: np.ndarray,
-    nz: int,
+    look_mass: np.ndarray,
     around: float,
     width: float,
     new: np.ndarray,
 ) -> None:
     """Replace the heading belief ``q`` by its one-step prediction (all sectors)."""
+    half = P.half_sectors
     total = 0.0
     for j in range(n_dir):
         f = P.free_r2[row, j]
+        new[j] = 0.0
         if f <= 0.0:
-            new[j] = 0.0
             continue
         carry = around / width
-        for m in range(nz):
-            dk = abs(int(nz_k[m]) - j)
-            if min(dk, n_dir - dk) <= P.half_sectors:
-                carry += nz_a[m]
+        for d in range(-half, half + 1) if 2 * half + 1 < n_dir else range(n_dir):
+            carry += look_mass[(j + d) % n_dir] if 2 * half + 1 < n_dir else look_mass[d]
         new[j] = f * carry + (1.0 - P.look_p) * q[j]
         total += new[j]
     if total > 0.0:
