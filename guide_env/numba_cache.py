@@ -22,9 +22,13 @@ KEEP = 3  # cache folders of older sources kept (other checkouts may still use t
 _PACKAGES = ("guide_env", "baselines")  # every package that defines kernels
 
 
+def _root() -> Path:
+    return Path(__file__).resolve().parents[1]
+
+
 def source_hash() -> str:
     """A short hash of the packages' Python sources (names and contents)."""
-    root = Path(__file__).resolve().parents[1]
+    root = _root()
     h = hashlib.sha256()
     for package in _PACKAGES:
         for path in sorted((root / package).rglob("*.py")):
