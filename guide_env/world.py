@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from guide_env.config import Config
@@ -164,16 +165,10 @@ class GuidanceWorld:
 
     def targetable(self, pedestrians: np.ndarray) -> np.ndarray:
         """Which of ``pedestrians`` (ids, -1 for none) :meth:`eligible` accepts, as bools."""
-        ids = np.asarray(pedestrians, dtype=np.int64)
-        ok = (ids >= 0) & (ids < len(self.served))
-        if not ok.any():  # e.g. an episode without arrivals, whose arrays are empty
-            return ok
-        safe = np.where(ok, ids, 0)
-        ok &= self._present[safe] & ~self.served[safe]
-        for r in self.robots:
-            if r.target >= 0:
-                ok &= ids != r.target
-        return ok
+        targets = np.array([r.target for r in self.robots], dtype=np.int64)
+        return _targetable(
+            np.asarray(pedestrians, dtype=np.int64), self._present, self.served, targets
+        )
 
     def decide(self, actions: list[Action]) -> list[Outcome]:
         """Apply one action per robot (in index order), then advance one decision period."""
@@ -328,3 +323,20 @@ class GuidanceWorld:
             "actual_mean": float(actual.mean()) if actual.size else 0.0,
             "actual_std": float(actual.std()) if actual.size else 0.0,
         }
+
+
+@nb.njit(cache=True)
+def _targetable(
+    ids: np.ndarray, present: np.ndarray, served: np.ndarray, targets: np.ndarray
+) -> np.ndarray:
+    """In the map, not yet guided and no robot's target: one compiled pass (it runs every
+    decision, for the action mask)."""
+    ok = np.zeros(ids.shape[0], dtype=np.bool_)
+    for k in range(ids.shape[0]):
+        pid = ids[k]
+        if 0 <= pid < served.shape[0] and present[pid] and not served[pid]:
+            ok[k] = True
+            for t in targets:
+                if t == pid:
+                    ok[k] = False
+    return ok
