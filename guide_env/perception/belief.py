@@ -97,6 +97,7 @@ class BeliefParams(NamedTuple):
     free_r2: np.ndarray  # (n, D) see guide_env.perception.motion
     view_r2: np.ndarray  # (n, D)
     width_r2: np.ndarray  # (n,)
+    label_any: np.ndarray  # (n,)
 
 
 def belief_params(config: Config, geometry: Geometry) -> BeliefParams:

@@ -93,7 +93,7 @@ def guided_row(belief: np.ndarray, i: int) -> None:
 @hot
 def _gauss(dx: float, dy: float, var: float) -> float:
     """Isotropic 2-D normal density of the error (dx, dy) with variance ``var`` per axis."""
-    return np.exp(-(dx * dx + dy * dy) / (2.0 * var)) / (2.0 * np.pi * var)
+    return np.exp(-(dx * dx + dy * dy) * (0.5 / var)) * (0.5 / (np.pi * var))
 
 
 @hot
@@ -161,10 +161,12 @@ def _label_fraction(
 def _not_arrived(T: KernelGeometry, P: BeliefParams, g: int, x: float, y: float) -> float:
     """P(the pedestrian tracked at (x, y) is beyond the arrival radius of g): it is still in the
     map, so if it were within the radius it would have left. Never below the outlier share."""
-    d = np.hypot(x - T.dest_xy[g, 0], y - T.dest_xy[g, 1])
-    z = (d - P.arrival_r) / P.pos_sd
-    if z > 8.0:
-        return 1.0  # erfc(-8 / sqrt 2) / 2 is 1 in double precision
+    dx = x - T.dest_xy[g, 0]
+    dy = y - T.dest_xy[g, 1]
+    far = P.arrival_r + 8.0 * P.pos_sd  # erfc(-8 / sqrt 2) / 2 is 1 in double precision
+    if dx * dx + dy * dy > far * far:
+        return 1.0
+    z = (np.hypot(dx, dy) - P.arrival_r) / P.pos_sd
     return max(0.5 * math.erfc(-z / math.sqrt(2.0)), P.outlier)
 
 
@@ -200,7 +202,11 @@ def filter_step(
     r3 = nearest_row(T, P, x0, y0 - o)
     touched = False
     kept = 0.0  # search mass of the destinations nobody could label from here
-    for g in range(n_g):
+    near = False  # some destination is labellable from a cubature cell (rarely so)
+    for r in (r0, r1, r2, r3):
+        if r >= 0 and P.label_any[r]:
+            near = True
+    for g in range(n_g if near else 0):
         m = belief[i, n_g + g]
         if m <= 0.0:
             continue
@@ -293,15 +299,16 @@ def filter_step(
     # 4. Bayes' rule on (g, c), arrival included, normalised by the largest term.
     top = 0.0
     for g in range(n_g):
-        ok, px, py = route_step(T, P, row, x0, y0, g)
-        e_route = floor
-        if ok:
-            ex = dx - (px - x0)
-            ey = dy - (py - y0)
-            if ex * ex + ey * ey < P.emission_cutoff2:
-                e_route += (1.0 - P.outlier) * _gauss(ex, ey, P.var_step)
         stay = _not_arrived(T, P, g, x1, y1)
-        belief[i, g] *= e_route * stay
+        if belief[i, g] > 0.0:  # (g, certain) holds mass only once g could have been labelled
+            ok, px, py = route_step(T, P, row, x0, y0, g)
+            e_route = floor
+            if ok:
+                ex = dx - (px - x0)
+                ey = dy - (py - y0)
+                if ex * ex + ey * ey < P.emission_cutoff2:
+                    e_route += (1.0 - P.outlier) * _gauss(ex, ey, P.var_step)
+            belief[i, g] *= e_route * stay
         belief[i, n_g + g] *= e_search * stay
         top = max(top, belief[i, g], belief[i, n_g + g])
     if not (np.isfinite(top) and top > 0.0):

@@ -3,7 +3,8 @@
 From a cell centre, a heading sector is *free* when a step along it clears the walls by the body
 margin and ends in a walkable cell (the crowd kernel's test). A look picks a free sector in view
 with probability proportional to its ``r^2``, so the robot needs, per cell: ``r^2`` of each free
-sector (0 where blocked), the sum over the sectors in view of each heading, and the sum over all.
+sector (0 where blocked), the sum over the sectors in view of each heading, and the sum over all;
+and whether any destination can be labelled from the cell at all.
 Computed once per (map, step, margin, field of view) and kept in memory.
 """
 
@@ -25,6 +26,8 @@ class MotionTables(NamedTuple):
     free_r2: np.ndarray  # (n, D) float32 [m^2] r^2 of each free sector, 0 where a step is blocked
     view_r2: np.ndarray  # (n, D) float32 [m^2] sum of free_r2 over the sectors in view of each
     width_r2: np.ndarray  # (n,) float32 [m^2] sum of free_r2 over every sector
+    label_any: np.ndarray  # (n,) bool: some destination is labellable from the cell (one read
+    # instead of one per destination, each far apart in the (G, n) label table)
 
 
 @nb.njit(cache=True)
@@ -67,7 +70,9 @@ def motion_tables(geometry: Geometry, config: Config) -> MotionTables:
     key = (geometry.key, *args)
     tables = _CACHE.get(key) if geometry.key else None
     if tables is None:
-        tables = MotionTables(*_tables(kernel_geometry(geometry), *args))
+        tables = MotionTables(
+            *_tables(kernel_geometry(geometry), *args), geometry.label.any(axis=0)
+        )
         if geometry.key:  # a geometry without a content key is not cached
             if len(_CACHE) >= _CACHE_SIZE:
                 _CACHE.pop(next(iter(_CACHE)))
