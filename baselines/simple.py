@@ -101,6 +101,9 @@ class NowAgent(_ServingAgent):
         return int(np.argmax(age))
 
 
+TIE = 1e-6  # [-] P(uncertain) this close to the highest counts as equally high
+
+
 class UncertaintyAgent(_ServingAgent):
     """pi-UncertaintyDetect: serve the most likely lost pedestrian once P(uncertain) > threshold."""
 
@@ -117,7 +120,8 @@ class UncertaintyAgent(_ServingAgent):
     def choose(self, view: RobotView, candidates: np.ndarray) -> int:
         if not candidates.any():
             return -1
-        # Ties go to the lower row, i.e. the earlier arrival.
+        # Ties go to the lower row, i.e. the earlier arrival. A tie is within TIE: a belief sure
+        # of several searchers gives them P(uncertain) that differ only by rounding.
         p = np.where(candidates, view.pedestrians.p_uncertain, -np.inf)
-        row = int(np.argmax(p))
+        row = int(np.argmax(p >= p.max() - TIE))
         return row if p[row] > self.threshold else -1

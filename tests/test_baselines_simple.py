@@ -15,7 +15,7 @@ import baselines
 from baselines import registry
 from baselines.agent import Agent
 from baselines.runner import run_episode, slot_action
-from baselines.simple import KeepAgent, NowAgent, UncertaintyAgent
+from baselines.simple import TIE, KeepAgent, NowAgent, UncertaintyAgent
 from guide_env.crowd.kernels import EXPLORE, ROUTE
 from guide_env.env import build_world
 from guide_env.parallel import GuidanceParallelEnv
@@ -136,8 +136,9 @@ def test_uncertainty__initiates_only_above_threshold_and_always_then(domain):
             assert action == Action.keep()
             continue
         assert action.kind == "initiate"
-        target = p[peds.ids == action.target][0]
-        assert target > 0.9 and target == p.max()
+        row = int(np.flatnonzero(peds.ids == action.target)[0])
+        assert p[row] > 0.9 and p[row] >= p.max() - TIE
+        assert not np.any(p[:row] >= p.max() - TIE)  # the earliest of the (near) ties
         n_initiations += 1
     assert n_initiations == world.metrics()["attempted_switches"] > 5
 
