@@ -20,6 +20,7 @@ from numba.core import event
 hot = nb.njit(cache=True, _nrt=False)
 
 COMPILING = "compiling numba kernels (first run only; cached for later runs)..."
+COMPILED = "numba kernels compiled in"  # the notice's closing line begins so
 
 
 class _Notice:
@@ -92,7 +93,7 @@ def compile_notice(write: Callable[[str], None] = _stderr_line) -> Iterator[None
     finally:
         _active.remove(notice)
         if notice.announced:
-            write(f"numba kernels compiled in {notice.seconds:.1f} s")
+            write(f"{COMPILED} {notice.seconds:.1f} s")
 
 
 def forward_compiles(queue: Any) -> None:

@@ -81,3 +81,11 @@ def training_files(root: Path, hyperparams: str) -> dict[str, str]:
     (root / "crossing.json").write_text(json.dumps(CROSSING))
     (root / "hyperparams.yml").write_text(hyperparams)
     return {"map": str(root / "crossing.json"), "hp": str(root / "hyperparams.yml")}
+
+
+def error_lines(err: str) -> list[str]:
+    """A command's standard error without the compile notice (a cold numba cache adds it)."""
+    from guide_env import jit
+
+    notice = (jit.COMPILING, jit.COMPILED)
+    return [line for line in err.strip().splitlines() if not line.startswith(notice)]

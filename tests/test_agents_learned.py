@@ -22,7 +22,7 @@ pytest.importorskip("sb3_contrib")  # the rl extra
 import cloudpickle
 import torch as th
 from sb3_contrib import MaskablePPO
-from scenarios import TINY_HYPERPARAMS, training_files
+from scenarios import TINY_HYPERPARAMS, error_lines, training_files
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.save_util import load_from_zip_file
@@ -100,7 +100,7 @@ def test_a_pickle_payload_in_data_never_runs(tmp_path: Path) -> None:
     model = _crafted(tmp_path / "crafted.zip", marker, described=False)
     proc = _evaluate_cli(model, tmp_path / "out")
     assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    lines = error_lines(proc.stderr)
     assert len(lines) == 1, proc.stderr
     assert str(model) in lines[0] and "not a loadable PPO / MaskablePPO model" in lines[0]
     assert f"no {DESCRIPTION_ENTRY} entry" in lines[0]
@@ -192,7 +192,7 @@ def test_bad_model_files_exit_2_naming_the_file_and_the_fault(case, tmp_path, ca
         _write_zip(model, content)
     code = evaluate.main(["--policy", f"ppo:{model}", *EVALUATE, "--out", str(tmp_path / "o")])
     assert code == 2
-    lines = capsys.readouterr().err.strip().splitlines()
+    lines = error_lines(capsys.readouterr().err)
     assert len(lines) == 1
     assert f"{model} is not a loadable PPO / MaskablePPO model: " in lines[0]
     assert re.search(fault, lines[0]), lines[0]

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import pytest
+from scenarios import error_lines
 
 import evaluate
 import guide_env  # noqa: F401  (registers the environments)
@@ -29,7 +30,7 @@ def tree(root: Path) -> list[str]:
 
 
 def one_line(err: str, script: str) -> str:
-    lines = err.strip().splitlines()
+    lines = error_lines(err)
     assert len(lines) == 1, err
     assert lines[0].startswith(f"{script}: error: ")
     return lines[0]

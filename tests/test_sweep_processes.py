@@ -74,7 +74,7 @@ def alive(processes: dict[int, str]) -> list[int]:
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_a_killed_sweep_leaves_no_process_and_resumes_without_loss(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    args = [*ARGS, "--seeds", "8", "--duration", "200", "--out", out]
+    args = [*ARGS, "--seeds", "40", "--duration", "200", "--out", out]
     proc = evaluate(*args, "--workers", "2", stderr=subprocess.DEVNULL)
     episodes = out / "episodes.jsonl"
     deadline = time.monotonic() + 240
@@ -82,8 +82,9 @@ def test_a_killed_sweep_leaves_no_process_and_resumes_without_loss(tmp_path: Pat
     while time.monotonic() < deadline and proc.poll() is None:
         family = descendants(proc.pid)
         workers = {p: s for p, s in family.items() if b"spawn_main" in _cmdline(p)}
-        if len(workers) == 2 and episodes.exists() and episodes.read_text().count("\n") >= 2:
-            break  # the pool runs: the first episode of each policy ran in the parent
+        if len(workers) == 2 and episodes.exists() and episodes.read_text().count("\n") >= 4:
+            break  # the first episode of each policy ran in the parent, later ones in the pool:
+            # its workers have started (a worker still importing has no parent watch yet)
         time.sleep(0.1)
     assert proc.poll() is None and len(workers) == 2, "the pool never started"
     family = descendants(proc.pid)  # the workers and multiprocessing's resource tracker
@@ -105,7 +106,7 @@ def test_a_killed_sweep_leaves_no_process_and_resumes_without_loss(tmp_path: Pat
     after = episodes.read_text().splitlines(keepends=True)
     assert after[: len(complete)] == complete  # finished episodes kept, not rerun
     keys = [tuple(json.loads(line)[k] for k in ("policy", "seed")) for line in after]
-    assert sorted(keys) == sorted((p, s) for p in ("now", "uncertainty") for s in range(8))
+    assert sorted(keys) == sorted((p, s) for p in ("now", "uncertainty") for s in range(40))
 
 
 @pytest.mark.slow
