@@ -781,14 +781,6 @@ def test_reference__unexplained_step_keeps_the_prediction(two_rooms_geometry, co
     np.testing.assert_allclose(cb, ref.belief, rtol=RTOL, atol=ATOL)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="model_filter.py lines 266-288 slide a running sum of the look masses round the "
-    "circle; at line 287, subtracting the last heading that has a sector in view leaves a "
-    "rounding residue (~1e-19) instead of 0 on the sectors no heading has in view, so e_gauss "
-    "> 0 at line 289 and the heading row becomes the residue's posterior (west) instead of the "
-    "prediction that line 295 keeps when no free heading explains the step",
-)
 def test_filter_step__unexplained_step_keeps_the_prediction(two_rooms_geometry, config):
     ref, _, ch = _door_step(two_rooms_geometry, config)
     np.testing.assert_allclose(ch, ref.heading, rtol=RTOL, atol=ATOL)

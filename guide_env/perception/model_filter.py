@@ -16,11 +16,14 @@ A tracked step is the difference of two tracked positions, so its error is Gauss
 the tracked position's variance per axis. The row's belief over (g, c) and one distribution over
 the searcher's heading sector (shared by the destinations: it is fixed by the track far more than
 by the labelling, which is the only place g enters) are updated exactly by Bayes' rule on each
-step, with two approximations that keep them cheap: the searcher's cell is the tracked
-position's cell, and after labelling the heading distributions of the destinations are merged
-into their mixture. Labelling is averaged over the tracked position's error (a four-point
-Gaussian cubature of the cell), and every likelihood is mixed with a small outlier density, so
-no hypothesis is ever made exactly zero by evidence the tables cannot explain.
+step, with three approximations that keep them cheap: the searcher's cell is the tracked
+position's cell; after labelling, the heading distributions of the destinations are merged
+into their mixture; and the heading distribution is updated with the Gaussian part of the step's
+likelihood only (sectors beyond the emission cutoff get none), unless no heading explains the
+step, when it keeps its prediction. Labelling is averaged over the tracked position's error (a
+four-point Gaussian cubature of the cell), and every likelihood is mixed with a small outlier
+density, so no step's evidence makes a hypothesis exactly zero (a mass already below 1e-250 can
+still underflow over a long track).
 
 The prior is the model's own entry state: every entrant is searching, for a destination drawn by
 the map's weights, and enters with its entrance's inward heading; its first tracked position is
@@ -163,9 +166,9 @@ def _not_arrived(T: KernelGeometry, P: BeliefParams, g: int, x: float, y: float)
     map, so if it were within the radius it would have left. Never below the outlier share."""
     dx = x - T.dest_xy[g, 0]
     dy = y - T.dest_xy[g, 1]
-    far = P.arrival_r + 8.0 * P.pos_sd  # erfc(-8 / sqrt 2) / 2 is 1 in double precision
+    far = P.arrival_r + 8.0 * P.pos_sd  # erfc(-8 / sqrt 2) / 2 = 1 - 6.7e-16
     if dx * dx + dy * dy > far * far:
-        return 1.0
+        return 1.0  # within 1e-15 of it
     z = (np.hypot(dx, dy) - P.arrival_r) / P.pos_sd
     return max(0.5 * math.erfc(-z / math.sqrt(2.0)), P.outlier)
 
@@ -264,13 +267,12 @@ def filter_step(
         half = P.half_sectors
         everything = 2 * half + 1 >= n_dir
         carry = 0.0  # look mass landing on sector lo: the headings that have it in view
-        if everything:
-            for k in range(n_dir):
-                carry += look_mass[k]
-        else:
-            for d in range(-half, half + 1):
-                carry += look_mass[(lo + d) % n_dir]
-        carry = max(carry, 0.0)
+        holding = 0  # how many of those hold mass: none means exactly none lands, whatever
+        # rounding the sliding sum has left
+        for d in range(n_dir) if everything else range(-half, half + 1):
+            m = look_mass[d] if everything else look_mass[(lo + d) % n_dir]
+            carry += m
+            holding += m > 0.0
         e_gauss = 0.0
         for jj in range(lo, hi + 1):
             j = jj % n_dir
@@ -284,8 +286,10 @@ def filter_step(
                     new[j] = pred * _gauss(ex, ey, P.var_step)
                     e_gauss += new[j]
             if not everything:  # slide the window on to sector jj + 1
-                carry += look_mass[(jj + half + 1) % n_dir] - look_mass[(jj - half) % n_dir]
-                carry = max(carry, 0.0)  # a running sum can round below zero
+                enter = look_mass[(jj + half + 1) % n_dir]
+                leave = look_mass[(jj - half) % n_dir]
+                holding += (enter > 0.0) - (leave > 0.0)
+                carry = max(carry + enter - leave, 0.0) if holding > 0 else 0.0
         if e_gauss > 0.0:
             for k in range(n_dir):
                 q[k] = 0.0
