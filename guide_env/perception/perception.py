@@ -227,7 +227,8 @@ class Perception:
         )
 
     def update(self, present_mask: np.ndarray) -> None:
-        """Run the detector on each present row's last window and update its belief."""
+        """At a decision: under ``paper`` observations, run the detector on each present row's
+        last window and update its belief (under ``model`` every step already did)."""
         _update(
             self._tables,
             self._params,
