@@ -154,14 +154,18 @@ def write_belief_quality(config: Any, out: Path, plot: bool) -> None:
     for domain in config.domains:
         for inflow in config.inflows:
             world = world_for(config, domain, inflow)
-            rows = belief_quality.collect_rows(world, list(range(config.seeds)))
             key = f"{domain} {inflow}"
+            try:
+                rows = belief_quality.collect_rows(world, list(range(config.seeds)))
+            except ValueError:  # nobody entered in any of the episodes
+                print(f"belief, {key}: no pedestrian entered, nothing to score")
+                continue
             results[key] = belief_quality.score(rows)
             print(belief_quality.format_quality(results[key], f"belief, {key}"))
     path = out / "belief_quality.json"
     path.write_text(json.dumps({k: asdict(v) for k, v in results.items()}, indent=1))
     written = [path.name]
-    if plot:
+    if plot and results:
         belief_quality.plot_quality(results, out / "belief_quality.png")
         written.append("belief_quality.png")
     print("belief quality: " + ", ".join(written))

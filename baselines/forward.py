@@ -4,8 +4,9 @@ crowd kernels on the agent's own random stream.
 For each candidate and each of K samples drawn from its belief (a destination and a certainty),
 one rollout gives: the unguided remaining time, the positions at every step of the planning
 horizon (where guidance would begin after a switch started at each deferral), the guided remaining
-time for each deferral, and the belief the robot would hold at each later decision given the
-detector observations that future would produce (tracker noise from the agent's stream too).
+time for each deferral, and the belief the robot would hold at each later decision: the robot's
+own perception (tracker, then the observation model) run on that future's path, with tracker
+noise from the agent's stream.
 All candidates and samples go through the kernels in one batch.
 """
 
@@ -284,7 +285,7 @@ def _posteriors(
     was_present = np.ones(n, np.bool_)
     belief = belief0.copy()
     heading = heading0.copy()
-    prior = belief0[0].copy()  # unused: a sample's track never restarts
+    prior = np.zeros(n_b)  # unused: a sample's track never restarts
     scratch = np.empty((SCRATCH_ROWS, heading0.shape[1]))
     for i in range(n):
         j = 0

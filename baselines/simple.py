@@ -123,5 +123,5 @@ class UncertaintyAgent(_ServingAgent):
         # Ties go to the lower row, i.e. the earlier arrival. A tie is within TIE: a belief sure
         # of several searchers gives them P(uncertain) that differ only by rounding.
         p = np.where(candidates, view.pedestrians.p_uncertain, -np.inf)
-        row = int(np.argmax(p >= p.max() - TIE))
-        return row if p[row] > self.threshold else -1
+        best = p.max()
+        return int(np.argmax(p >= best - TIE)) if best > self.threshold else -1

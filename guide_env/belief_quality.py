@@ -262,13 +262,16 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, Quality] = {}
     for domain in args.domain:
         for model in args.observation_model:
-            q, _ = belief_quality(
-                domain,
-                args.seeds,
-                inflow=args.inflow,
-                duration=args.duration,
-                observation_model=model,
-            )
+            try:
+                q, _ = belief_quality(
+                    domain,
+                    args.seeds,
+                    inflow=args.inflow,
+                    duration=args.duration,
+                    observation_model=model,
+                )
+            except ValueError as exc:  # a bad field or map, or no pedestrian in any episode
+                parser.exit(2, f"{parser.prog}: error: {domain}, {model}: {exc}\n")
             key = f"{domain} {model}"
             results[key] = q
             print(format_quality(q, key), flush=True)

@@ -1,6 +1,7 @@
-"""One compiled call per robot decision: the crowd's steps, each followed by the tracker, then the
-belief update. Fusing them keeps the environment's per-decision cost near numba's call overhead,
-which a call per model step and per stage would multiply (see benchmarks/bench_env.py).
+"""One compiled call per robot decision: the crowd's steps, each followed by the tracker and
+(``model`` observations) the belief's step, then (``paper``) the window's belief update. Fusing
+them keeps the environment's per-decision cost near numba's call overhead, which a call per model
+step and per stage would multiply (see benchmarks/bench_env.py).
 """
 
 from __future__ import annotations

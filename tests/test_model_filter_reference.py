@@ -33,10 +33,10 @@ step, except (g, uncertain) where the model makes labelling g certain.
 The comparison is to 1e-9 relative and 1e-12 absolute, loosened only by two rounding bounds the
 reference computes: P(label) is known to D ulps (``belief_slack``), and the compiled running sum
 over each heading's view is exact only to a few hundred ulps (``running_sum_slack``). The latter
-is also where the compiled step departs from the model: when no free heading explains a step,
-that sum's rounding residue can become the heading row instead of the prediction. The last test
-pins that case as an expected failure; elsewhere such steps are compared on the belief, and
-on where the heading row may hold mass, only.
+is also where the compiled step could depart from the model: when no free heading explains a
+step, a rounding residue must not become the heading row instead of the prediction (the last
+test pins that case); where the bound could decide the heading row, steps are compared on the
+belief, and on where the heading row may hold mass, only.
 """
 
 from __future__ import annotations
@@ -193,7 +193,7 @@ def running_sum_slack(
     whether it may decide the row outright.
 
     The filter adds up each heading's look mass over the sectors that have it in view with a
-    running sum slid round the circle (model_filter.py, lines 266-288). Its value is exact only
+    running sum slid round the circle (model_filter.py, filter_step). Its value is exact only
     to ``r`` = 128 ulps of the largest window's sum (35 starting terms, then at most 72 slides of
     one subtraction and one addition, each rounding by half an ulp: under 90 ulps), so a sector
     may carry up to ``r`` more or less look mass than the model gives it, also where the model

@@ -7,8 +7,8 @@ tracked step is under each hypothesis, step by step, instead of summarising wind
   labels g with the labelling rule from its cell and heading (then it knows the route); otherwise
   it keeps k with probability ``exp(-lambda)`` where k is free, else it looks: a new sector within
   the field of view with probability proportional to ``r^2`` of that sector in the cell's
-  visibility table (the full circle if none in view is free), and steps 0.6 m along it.
-- (g, certain): a walker on its shortest path to g; its step is the route's next 0.6 m.
+  visibility table (the full circle if none in view is free), and walks one step along it.
+- (g, certain): a walker on its shortest path to g; its step is the route's next step length.
 - Either way, a pedestrian still in the map after a step has not arrived: one that is tracked
   within the arrival radius of g is not walking to g.
 
@@ -41,18 +41,6 @@ from guide_env.jit import hot
 from guide_env.perception.belief import BeliefParams, nearest_row
 
 SCRATCH_ROWS = 2  # work arrays of n_directions each that a step needs (see filter_step)
-
-
-@hot
-def start_row(belief: np.ndarray, heading: np.ndarray, i: int, dest_weight: np.ndarray) -> None:
-    """The prior of a new track: searching, destination by the map's weights, any heading."""
-    n_g = dest_weight.shape[0]
-    for g in range(n_g):
-        belief[i, g] = 0.0
-        belief[i, n_g + g] = dest_weight[g]
-    n_dir = heading.shape[1]
-    for k in range(n_dir):
-        heading[i, k] = 1.0 / n_dir
 
 
 @hot

@@ -3,7 +3,8 @@
 Rows are aligned with a :class:`~guide_env.crowd.population.Crowd`'s state rows (row ``i`` is the
 ``i``-th arrival). Perception sees positions and presence only, never destinations, modes or
 random streams: :meth:`Perception.observe` takes the true positions of the pedestrians in the map
-and adds the tracker's noise, :meth:`Perception.update` runs the detector and belief update.
+and adds the tracker's noise (and, under ``model`` observations, scores the step), and
+:meth:`Perception.update` runs the ``paper`` model's detector and belief update at decisions.
 """
 
 from __future__ import annotations
