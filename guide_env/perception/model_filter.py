@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from guide_env.geometry.tables import KernelGeometry
+from guide_env.geometry.tables import KernelGeometry, labels
 from guide_env.jit import hot
 from guide_env.perception.belief import BeliefParams, nearest_row
 
@@ -120,17 +120,6 @@ def route_step(
 
 
 @hot
-def _labels_from(T: KernelGeometry, P: BeliefParams, r: int, g: int, hx: float, hy: float) -> bool:
-    """The labelling rule from cell ``r`` with the unit heading (hx, hy)."""
-    if not T.label[g, r]:
-        return False
-    dx = T.dest_xy[g, 0] - T.centres[r, 0]
-    dy = T.dest_xy[g, 1] - T.centres[r, 1]
-    d = np.hypot(dx, dy)
-    return d < 1e-9 or dx * hx + dy * hy >= P.cos_half_fov * d
-
-
-@hot
 def _label_fraction(
     T: KernelGeometry, P: BeliefParams, r0: int, r1: int, r2: int, r3: int, g: int, k: int
 ) -> float:
@@ -143,7 +132,7 @@ def _label_fraction(
     for r in (r0, r1, r2, r3):
         if r >= 0:
             n += 1.0
-            if _labels_from(T, P, r, g, hx, hy):
+            if labels(T, r, hx, hy, g, P.cos_half_fov):
                 hits += 1.0
     return hits / n if n > 0.0 else 0.0
 
