@@ -11,7 +11,10 @@ import numbers
 from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
 
+import numpy as np
+
 OBSERVATION_MODELS = ("model", "paper")
+INFLOW_STREAM = 0x1F10  # the episode-inflow draw's own stream (apart from every crowd stream)
 MAX_ARRIVALS = 100_000  # [-] expected arrivals per episode (inflow * duration): memory and time
 
 
@@ -110,6 +113,8 @@ class Config:
     max_travel_time: float = 1200.0  # [s] a pedestrian still searching then gives up (censored)
     # --- arrivals ---
     inflow: float = 0.05  # [1/s] Poisson arrival rate
+    inflow_max: float = 0.0  # [1/s] above inflow: each episode's rate is drawn uniformly from
+    # [inflow, inflow_max] by its seed (a training mix of densities); else each one is inflow
     # --- pedestrian model (Turner & Penn style exploration) ---
     speed: float = 1.2  # [m/s] walking speed
     label_radius: float = 5.0  # [m] a destination this close, visible and in view is labelled
@@ -170,7 +175,13 @@ class Config:
                 f"decision_period = {self.decision_period} s",
                 "duration",
             )
-        expected = self.inflow * self.duration
+        if 0 < self.inflow_max < self.inflow:
+            raise ConfigError(
+                f"config field 'inflow_max' ({self.inflow_max}) must be 0 (off) or at least "
+                f"'inflow' ({self.inflow})",
+                "inflow_max",
+            )
+        expected = max(self.inflow, self.inflow_max) * self.duration
         if expected > MAX_ARRIVALS:
             raise ConfigError(
                 f"config fields 'inflow' ({self.inflow}) and 'duration' ({self.duration}) give "
@@ -192,6 +203,14 @@ class Config:
             )
 
     # --- derived quantities (never stored, so they cannot disagree) ---
+    def episode_inflow(self, seed: int) -> float:
+        """[1/s] the arrival rate of episode ``seed``: ``inflow``, or with ``inflow_max`` above
+        it a uniform draw from [inflow, inflow_max] that depends on the seed alone."""
+        if self.inflow_max <= self.inflow:
+            return self.inflow
+        u = np.random.default_rng(np.random.SeedSequence([int(seed), INFLOW_STREAM])).random()
+        return self.inflow + (self.inflow_max - self.inflow) * float(u)
+
     @property
     def step_length(self) -> float:
         """[m] distance walked in one step."""
@@ -276,6 +295,7 @@ RULES: dict[str, Number | Choice] = {
     "duration": Number("(0, 86400]", "s"),  # at most a day
     "max_travel_time": Number("(0, 86400]", "s"),
     "inflow": Number("[0, inf)", "1/s"),  # 0: an episode without arrivals
+    "inflow_max": Number("[0, inf)", "1/s"),  # 0: off
     "speed": Number("(0, 10]", "m/s"),
     "label_radius": Number("(0, inf)", "m"),
     "fov": Number("(0, 2pi]", "rad"),

@@ -11,7 +11,7 @@ from guide_env.config import ConfigError
 from guide_env.encoding import ObservationCodec
 from guide_env.view import RobotView
 from guide_env.viz.render import Renderer
-from guide_env.world import DEFAULT_SLOTS, build_world, episode_seed
+from guide_env.world import DEFAULT_SLOTS, Outcome, build_world, episode_seed
 
 
 class GuidanceInitiationEnv(gym.Env):
@@ -131,6 +131,7 @@ class GuidanceInitiationEnv(gym.Env):
         domain: str | None = "II",
         render_mode: str | None = None,
         n_slots: int = DEFAULT_SLOTS,
+        choices_only: bool = False,
         **config: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -144,6 +145,7 @@ class GuidanceInitiationEnv(gym.Env):
                 "gym.make('GuideInit-Custom-v0', domain='my_map.json')"
             )
         self.domain = domain
+        self.choices_only = bool(choices_only)
         self.world = build_world(domain, n_robots=1, n_slots=n_slots, **config)
         self.config = self.world.config
         self.codec = ObservationCodec(self.world.geometry, self.config, n_slots)
@@ -160,12 +162,13 @@ class GuidanceInitiationEnv(gym.Env):
         seed_of_episode = episode_seed(self.np_random, options)
         self.world.reset(seed_of_episode)
         self._started = True
+        info: dict[str, Any] = {"episode_seed": seed_of_episode}
+        if self.choices_only:  # the last decision is handed over even if it offers no choice
+            skipped = self.world.advance_to_choice(until=self.world.n_decisions - 1)
+            info["skipped_decisions"] = len(skipped)
         view = self.world.view(0)
-        info = {
-            "episode_seed": seed_of_episode,
-            "metrics": self.world.metrics(),
-            "action_mask": view.action_mask.astype(np.int8),
-        }
+        info["metrics"] = self.world.metrics()
+        info["action_mask"] = view.action_mask.astype(np.int8)
         if self.render_mode == "human":
             self.render()
         return self.codec.encode(view), info
@@ -177,6 +180,10 @@ class GuidanceInitiationEnv(gym.Env):
             raise RuntimeError("the episode has ended: call reset()")
         outcome = self.world.decide([self.codec.decode(action, self.world.view(0))])[0]
         reward, info = outcome.step_info(self.config.kappa)
+        if self.choices_only:
+            reward, info = choice_step_info(
+                reward, info, self.world.advance_to_choice(), self.config.kappa
+            )
         if self.world.done:
             info["metrics"] = self.world.metrics()
         if self.render_mode == "human":
@@ -214,3 +221,17 @@ class GuidanceInitiationEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def choice_step_info(
+    reward: float, info: dict[str, Any], skipped: list[Outcome], kappa: float
+) -> tuple[float, dict[str, Any]]:
+    """The reward and info of a choices-only step: the chosen decision's (``reward``, ``info``)
+    and those of the forced decisions after it, rewards summed in order, reward terms too."""
+    total, terms = reward, dict(info["reward_terms"])
+    for outcome in skipped:
+        r, i = outcome.step_info(kappa)
+        total += r
+        for key, value in i["reward_terms"].items():
+            terms[key] += value
+    return total, {**info, "reward_terms": terms, "skipped_decisions": len(skipped)}

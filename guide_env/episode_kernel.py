@@ -25,6 +25,7 @@ from guide_env.geometry.tables import KernelGeometry
 from guide_env.perception.belief import BeliefParams
 from guide_env.perception.model_filter import guided_row
 from guide_env.perception.state import Perception, PerceptionState, perceive_row, update_if_due
+from guide_env.view import assign_slots
 
 
 def kernel_args(
@@ -56,11 +57,14 @@ def advance_observed(
     each step the tracker observes those in the map; with ``update``, beliefs are then updated.
     ``g, p, s, r, bp`` come from :func:`kernel_args`; ``present`` receives who is in the map at
     the end."""
-    G = KernelGeometry(*g)
-    P = KernelParams(*p)
-    S = PedState(*s)
-    R = PerceptionState(*r)
-    BP = BeliefParams(*bp)
+    _advance(
+        KernelGeometry(*g), KernelParams(*p), PedState(*s), PerceptionState(*r),
+        BeliefParams(*bp), t0, n_steps, stand_at, stand_steps, update, present,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True)
+def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present):
     no_record = np.zeros((0, 0, 2))
     for i in range(S.x.shape[0]):
         mode = S.mode[i]
@@ -83,3 +87,91 @@ def advance_observed(
         present[i] = m == EXPLORE or m == ROUTE or m == STAND
         if update and present[i]:
             update_if_due(G, BP, R, i)
+
+
+@nb.njit(cache=True)
+def advance_decisions(
+    g: tuple,
+    p: tuple,
+    bp: tuple,
+    world: tuple,
+    t0: int,
+    n_steps: int,
+    max_decisions: int,
+    stand_steps: int,
+    seek: bool,
+    final: bool,
+) -> tuple[int, int]:
+    """Run up to ``max_decisions`` decisions of ``n_steps`` model steps from step ``t0``, each
+    ending with the slots assigned, and stop early after a decision in which some robot's target
+    left the map or, with ``seek`` (a robot is available), after one that leaves a slot a robot
+    could name. With ``final`` the last decision ends the episode and its slots are left to the
+    caller (they follow the services carried through after it). ``world`` holds the crowd's and
+    the perception's states (as :func:`kernel_args`), then ``stand_at``, ``present``, ``slots``,
+    ``served`` and every robot's target. Returns the decisions run and at how many of them some
+    pedestrian found no slot."""
+    s, r, stand_at, present, slots, served, targets = world
+    G, P, BP = KernelGeometry(*g), KernelParams(*p), BeliefParams(*bp)
+    S, R = PedState(*s), PerceptionState(*r)
+    overflow = 0
+    for d in range(max_decisions):
+        _advance(G, P, S, R, BP, t0 + d * n_steps, n_steps, stand_at, stand_steps, True, present)
+        if final and d == max_decisions - 1:
+            break
+        overflow += assign_slots(present, slots)
+        for t in targets:
+            if t >= 0 and not present[t]:
+                return d + 1, overflow
+        if seek and nameable(slots, present, served, targets):
+            return d + 1, overflow
+    return max_decisions, overflow
+
+
+@nb.njit(cache=True)
+def nameable(
+    slots: np.ndarray, present: np.ndarray, served: np.ndarray, targets: np.ndarray
+) -> bool:
+    """Whether some slot holds a pedestrian a robot may offer guidance (the action mask's rule)."""
+    for k in range(slots.shape[0]):
+        pid = slots[k]
+        if pid >= 0 and present[pid] and not served[pid]:
+            free = True
+            for t in targets:
+                if t == pid:
+                    free = False
+            if free:
+                return True
+    return False
+
+
+@nb.njit(cache=True, parallel=True)
+def advance_worlds(
+    g: tuple,
+    p: tuple,
+    bp: tuple,
+    worlds: list,
+    t0: np.ndarray,
+    n_steps: int,
+    max_decisions: np.ndarray,
+    stand_steps: int,
+    seek: np.ndarray,
+    final: np.ndarray,
+    ran: np.ndarray,
+    overflow: np.ndarray,
+) -> None:
+    """:func:`advance_decisions` for every world of a typed list (one map and configuration),
+    in parallel threads: worlds share nothing, so each runs exactly as it would alone."""
+    for w in nb.prange(len(worlds)):
+        if max_decisions[w] > 0:
+            ran[w], overflow[w] = advance_decisions(
+                g,
+                p,
+                bp,
+                worlds[w],
+                t0[w],
+                n_steps,
+                max_decisions[w],
+                stand_steps,
+                seek[w],
+                final[w],
+            )

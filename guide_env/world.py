@@ -20,13 +20,14 @@ from guide_env.crowd.kernels import (
     run_to_exit,
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
-from guide_env.episode_kernel import advance_observed, kernel_args
+from guide_env.episode_kernel import advance_decisions, advance_observed, kernel_args, nameable
 from guide_env.geometry import Geometry, get_geometry
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps import validate
 from guide_env.maps.builtin import resolve_map
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
+from guide_env.perception.belief import belief_params
 from guide_env.robot import Robot, RobotMode
 from guide_env.view import RobotView, assign_slots, snapshot
 
@@ -107,12 +108,17 @@ class GuidanceWorld:
         self.n_decisions = config.n_decisions
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
+        # what every episode's kernel calls share, as kernel_args gives them
+        self._kernel_shared = tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         self._steps_per_decision = config.steps_per_decision
 
     # --- episode lifecycle ---
     def reset(self, seed: int) -> None:
-        cfg = self.config
         self.seed = int(seed)
+        self.inflow = self.config.episode_inflow(self.seed)
+        cfg = self.config
+        if self.inflow != cfg.inflow:  # a mix of densities: this episode's crowd
+            cfg = cfg.replace(inflow=self.inflow, inflow_max=0.0)
         self.crowd = Crowd(self.geometry, cfg, self.seed)
         n = len(self.crowd.arrivals)
         self.twin_time, self.twin_censored = unguided_travel_times(
@@ -131,7 +137,13 @@ class GuidanceWorld:
         self.decision = 0
         self.slots = np.full(self.n_slots, -1, dtype=np.int64)  # pedestrian id per slot
         self.overflow = 0  # decisions at which some pedestrian in the map had no slot
-        self._assign_slots()
+        self.overflow += bool(assign_slots(self._present, self.slots))
+        self._views: dict[int, RobotView] = {}
+        self._targets = np.full(self.n_robots, -1, dtype=np.int64)  # each robot's, for kernels
+        self._run_args = (
+            self._kernel_args[2], self._kernel_args[3], self.stand_at, self._present, self.slots,
+            self.served, self._targets,
+        )  # fmt: skip
 
     @property
     def time(self) -> float:
@@ -160,23 +172,72 @@ class GuidanceWorld:
 
     def decide(self, actions: list[Action]) -> list[Outcome]:
         """Apply one action per robot (in index order), then advance one decision period."""
+        step = self.begin(actions, 1)
+        return self.finish(*advance_decisions(*self._kernel_shared, *step))[0]
+
+    def advance_to_choice(self, until: int | None = None) -> list[Outcome]:
+        """Keep course until the robot (the world's only one) can offer guidance, or until
+        decision ``until`` (default: the episode's end); the outcome of each decision run."""
+        if self.n_robots != 1:
+            raise ValueError(
+                f"only a one-robot world keeps course to a choice, not {self.n_robots}"
+            )
+        until = self.n_decisions if until is None else until
+        out: list[Outcome] = []
+        while self.decision < until and not self.has_choice():
+            step = self.begin([_KEEP], until - self.decision)
+            out += (o[0] for o in self.finish(*advance_decisions(*self._kernel_shared, *step)))
+        return out
+
+    def has_choice(self, robot: int = 0) -> bool:
+        """Whether ``robot`` can offer guidance now: its action mask allows some pedestrian."""
+        return self.robots[robot].mode == RobotMode.AVAILABLE and nameable(
+            self.slots, self._present, self.served, self._targets
+        )
+
+    def begin(self, actions: list[Action], max_decisions: int) -> tuple:
+        """Apply one action per robot (in index order) and plan up to ``max_decisions``
+        decisions (keeping course after the first): the arguments of
+        :func:`~guide_env.episode_kernel.advance_decisions` after the shared ones. The run stops
+        early where a service ends or, if a robot is available, where it could offer guidance;
+        :meth:`finish` accounts for it."""
         if self.done:
             raise RuntimeError("the episode is over: call reset()")
         if len(actions) != self.n_robots:
             raise ValueError(f"expected {self.n_robots} actions, got {len(actions)}")
-        outcomes = [self._apply(r, a) for r, a in enumerate(actions)]
-        self._advance(self._steps_per_decision, outcomes, update=True)
-        self.decision += 1
-        if self.done:
-            self._drain(outcomes)
-        self._assign_slots()
-        return outcomes
+        self._first = [self._apply(r, a) for r, a in enumerate(actions)]
+        t0, spd = self.crowd.step_index, self._steps_per_decision
+        limit = min(max_decisions, self.n_decisions - self.decision)
+        seek = False
+        for k, robot in enumerate(self.robots):
+            self._targets[k] = robot.target
+            if robot.mode == RobotMode.AVAILABLE:
+                seek = True
+            else:  # the step at which the service completes, unless the target leaves first
+                end = robot.remaining_steps + (
+                    robot.guide_steps if robot.mode == RobotMode.SWITCHING else 0
+                )
+                limit = min(limit, -(-end // spd))
+        self._t0 = t0
+        final = self.decision + limit == self.n_decisions
+        return self._run_args, t0, spd, limit, self.robots[0].guide_steps, seek, final
 
-    # --- internals ---
-    def _assign_slots(self) -> None:
-        """Once per decision: slots follow who is in the map; views of the last one expire."""
-        self.overflow += bool(assign_slots(self._present, self.slots))
-        self._views: dict[int, RobotView] = {}
+    def finish(self, ran: int, overflow: int) -> list[list[Outcome]]:
+        """Account for the ``ran`` decisions the kernel ran since :meth:`begin` (the robots'
+        services step by step): each decision's outcomes, one per robot."""
+        t0, spd = self._t0, self._steps_per_decision
+        self.crowd.step_index = t0 + ran * spd
+        decisions = []
+        for d in range(ran):
+            outcomes = self._first if d == 0 else [Outcome() for _ in self.robots]
+            self._account(t0 + d * spd, spd, outcomes)
+            decisions.append(outcomes)
+        self.decision += ran
+        self.overflow += overflow
+        if self.done:
+            self._drain(decisions[-1])
+        self._views = {}  # views of earlier decisions expire
+        return decisions
 
     def _apply(self, r: int, action: Action) -> Outcome:
         robot = self.robots[r]
@@ -200,17 +261,10 @@ class GuidanceWorld:
         self.attempted[action.target] = True
         return Outcome()
 
-    def _advance(self, n_steps: int, outcomes: list[Outcome], update: bool) -> None:
-        """Advance the crowd and the tracker ``n_steps`` model steps in one compiled call, then
-        account the robots step by step (who left when is read off the exit ages)."""
-        crowd = self.crowd
-        t0 = crowd.step_index
-        advance_observed(
-            *self._kernel_args, t0, n_steps, self.stand_at, self.robots[0].guide_steps, update,
-            self._present,
-        )  # fmt: skip
-        crowd.step_index += n_steps
-        s = crowd.state
+    def _account(self, t0: int, n_steps: int, outcomes: list[Outcome]) -> None:
+        """Account the robots through model steps ``t0 .. t0 + n_steps - 1`` the crowd has
+        taken (who left when is read off the exit ages)."""
+        s = self.crowd.state
         for robot, out in zip(self.robots, outcomes, strict=True):
             if robot.mode == RobotMode.AVAILABLE:  # stays so: only a decision changes that
                 robot.idle(n_steps)
@@ -246,12 +300,20 @@ class GuidanceWorld:
         out.completed += 1
 
     def _drain(self, outcomes: list[Outcome]) -> None:
-        """Services under way when the episode ends are carried through and accounted in full."""
+        """Services under way when the episode ends are carried through and accounted in full;
+        the slots then follow who is left."""
         while any(r.mode != RobotMode.AVAILABLE for r in self.robots):
             before = [r.undeployed_steps for r in self.robots]
-            self._advance(1, outcomes, update=False)
+            t0 = self.crowd.step_index
+            advance_observed(
+                *self._kernel_args, t0, 1, self.stand_at, self.robots[0].guide_steps, False,
+                self._present,
+            )  # fmt: skip
+            self.crowd.step_index += 1
+            self._account(t0, 1, outcomes)
             for r, b in zip(self.robots, before, strict=True):
                 r.undeployed_steps = b  # the robot's own time after the episode is not counted
+        self.overflow += bool(assign_slots(self._present, self.slots))
 
     # --- what agents and reports see ---
     def view(self, robot: int = 0) -> RobotView:
