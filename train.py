@@ -14,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from agents.settings import VEC_ENVS
 from agents.training import ALGOS, TrainError, TrainSettings, train
 from guide_env import cli
 from guide_env.config import ConfigError
@@ -28,11 +29,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--timesteps", type=int, help="decisions with a choice to train on (default: the file's)"
     )
-    parser.add_argument("--n-envs", type=int, help="parallel environments (SubprocVecEnv)")
+    parser.add_argument(
+        "--inflow-max",
+        type=float,
+        help="with it, each episode's inflow is drawn "
+        "uniformly from [--inflow, --inflow-max] (default: every one at --inflow)",
+    )
+    parser.add_argument("--n-envs", type=int, help="parallel environments (default: the file's)")
     parser.add_argument(
         "--vec-env",
-        choices=["subproc", "dummy"],
-        help="subproc: one process per environment (default); dummy: all in this process",
+        choices=list(VEC_ENVS),
+        help="native: every environment in one compiled call per decision (default); subproc: "
+        "one process per environment; dummy: all in this process, one after the other",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--kappa", type=float, default=0.0, help="cost of robot deployed time")
@@ -48,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     world = {"inflow": args.inflow, "kappa": args.kappa}
     if args.duration is not None:
         world["duration"] = args.duration
+    if args.inflow_max is not None:
+        world["inflow_max"] = args.inflow_max
     try:
         cli.check_out(args.out)  # the cheap checks first: nothing is built for a bad argument
         settings = TrainSettings(

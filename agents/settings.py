@@ -17,10 +17,13 @@ from guide_env.maps.builtin import builtin_domain_id
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 # the run's own settings (environments, budget, evaluation, warm start) and their defaults;
 # every other key of a hyperparameter table goes to the algorithm
-RUN_DEFAULTS = {"n_envs": 2, "vec_env": "subproc", "n_timesteps": 100_000, "reward_scale": 1.0,
+RUN_DEFAULTS = {"n_envs": 2, "vec_env": "native", "n_timesteps": 100_000, "reward_scale": 1.0,
                 "eval_freq": 10_000, "n_eval_episodes": 10, "checkpoint_freq": 10_000,
                 "warm_start_episodes": 0, "warm_start_epochs": 20, "warm_start_tau": 20.0,
                 "warm_start_threshold": 0.0}  # fmt: skip
+# how the training environments are stepped: the native vector env (agents/vec_env.py), one
+# process per env (SubprocVecEnv) or all in this process, one after the other (DummyVecEnv)
+VEC_ENVS = ("native", "subproc", "dummy")
 # the saved settings' copies of world fields, which the run's world_config holds too
 WORLD_ECHOES: tuple[str, ...] = ("inflow", "kappa", "config")
 
@@ -39,7 +42,7 @@ class TrainSettings:
     algo: str = "maskable_ppo"
     timesteps: int | None = None
     n_envs: int | None = None
-    vec_env: str | None = None  # subproc | dummy (the file's ``vec_env``; default subproc)
+    vec_env: str | None = None  # one of VEC_ENVS (the file's ``vec_env``; default native)
     seed: int = 0
     hyperparams: str | None = None  # a YAML file; default: agents/hyperparams/<algo>.yml
     world: Config = field(default_factory=Config)
@@ -101,8 +104,8 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
 
 def _check_values(params: dict[str, Any], path: Path) -> None:
     """The environment keys' types and ranges."""
-    if params["vec_env"] not in ("subproc", "dummy"):
-        raise TrainError(f"vec_env must be 'subproc' or 'dummy', got {params['vec_env']!r}")
+    if params["vec_env"] not in VEC_ENVS:
+        raise TrainError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {params['vec_env']!r}")
     for name in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "checkpoint_freq",
                  "warm_start_epochs", "warm_start_episodes"):  # fmt: skip
         least = 0 if name == "warm_start_episodes" else 1  # 0 episodes: no warm start

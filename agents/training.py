@@ -38,7 +38,7 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 from tqdm import tqdm
 
 import baselines
@@ -59,9 +59,11 @@ from agents.settings import (
     TrainSettings,
     load_hyperparams,
 )
+from agents.vec_env import NativeVecEnv
 from agents.warmstart import warm_start
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
 from guide_env.config import ConfigError
+from guide_env.vector import SAME_STEP, GuidanceVectorEnv
 from guide_env.world import build_world
 
 __all__ = [
@@ -134,15 +136,7 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
         EnvFactory(settings, params["reward_scale"], rank=i, start_step=start)
         for i in range(params["n_envs"])
     ]
-    # SubprocVecEnv steps environments in parallel processes; on few cores, stepping several
-    # in one process (DummyVecEnv) and running independent runs side by side is faster.
-    if params["vec_env"] == "subproc" and len(factories) > 1:
-        venv: VecEnv = SubprocVecEnv(factories, start_method="spawn")
-    else:
-        venv = DummyVecEnv(factories)
-    eval_env = DummyVecEnv(
-        [EnvFactory(settings, params["reward_scale"], validation=params["n_eval_episodes"])]
-    )
+    venv, eval_env = _vec_envs(settings, params, factories)
     try:
         if checkpoint:
             # SB3's loader unpickles: fine for the run's own checkpoints, never for others'
@@ -152,6 +146,8 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
             model.map_hash = map_hash
         else:
             model = _new_model(settings, params, venv, factories[0], out, map_hash, progress_bar)
+        if params["vec_env"] == "native":  # the probe and the warm start's envs took one thread
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         checkpoints, evaluation = _callbacks(settings, params, eval_env, out, start)
         if not evaluation.evaluations_timesteps:  # the curve's first point: before any update
             evaluate_now(model, evaluation, eval_env, out)
@@ -168,6 +164,39 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
         eval_env.close()
     save_curves([out], out / "learning_curve.png")
     return out / "best_model.zip"
+
+
+def _vec_envs(
+    settings: TrainSettings, params: dict[str, Any], factories: list[EnvFactory]
+) -> tuple[VecEnv, VecEnv]:
+    """The training environments as the run's ``vec_env`` steps them, and the evaluation's.
+    The native vector env steps every env in one compiled call per decision, on numba's threads;
+    SubprocVecEnv steps them in parallel processes, DummyVecEnv one after the other. A native
+    evaluation spreads the validation episodes over as many envs as divide their number (up to
+    10), so that every evaluation runs each of them once."""
+    scale, n_eval = params["reward_scale"], params["n_eval_episodes"]
+    if params["vec_env"] == "native":
+        train_env = native_vec_env(settings, scale, [f.seeds() for f in factories])
+        k = max(d for d in range(1, min(10, n_eval) + 1) if n_eval % d == 0)
+        seeds = validation_seeds(n_eval)
+        return train_env, native_vec_env(settings, scale, [itertools.cycle(seeds[i::k])
+                                                           for i in range(k)])  # fmt: skip
+    if params["vec_env"] == "subproc" and len(factories) > 1:
+        train_env: VecEnv = SubprocVecEnv(factories, start_method="spawn")
+    else:
+        train_env = DummyVecEnv(factories)
+    return train_env, DummyVecEnv([EnvFactory(settings, scale, validation=n_eval)])
+
+
+def native_vec_env(
+    settings: TrainSettings, reward_scale: float, seeds: list[Iterator[int]]
+) -> VecEnv:
+    """The learning problem of :class:`EnvFactory`'s environments, one per seed stream, in one
+    native vector env (with SB3's episode statistics)."""
+    venv = GuidanceVectorEnv(len(seeds), settings.domain, choices_only=True,
+                             autoreset_mode=SAME_STEP, episode_seeds=seeds,
+                             **settings.world.to_dict())  # fmt: skip
+    return VecMonitor(NativeVecEnv(venv, reward_scale))
 
 
 def _open_run(settings: TrainSettings, out: Path) -> tuple[dict[str, Any], str]:

@@ -2,7 +2,8 @@
 
 Importing the package registers the Gymnasium ids ``GuideInit-DomainI-v0``,
 ``GuideInit-DomainII-v0``, ``GuideInit-DomainIII-v0`` and ``GuideInit-Custom-v0`` (pass
-``domain="path/to/map.json"``); ``guide_env.parallel_env(...)`` builds the PettingZoo env.
+``domain="path/to/map.json"``), each with the native vector env of :mod:`guide_env.vector` for
+``gym.make_vec``; ``guide_env.parallel_env(...)`` builds the PettingZoo env.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ ENV_IDS = {
     "GuideInit-Custom-v0": None,
 }
 _ENTRY = "guide_env.env:GuidanceInitiationEnv"
+_VECTOR_ENTRY = "guide_env.vector:make_vector_env"
 
 
 def register_envs() -> None:
@@ -31,7 +33,12 @@ def register_envs() -> None:
     for env_id, domain in ENV_IDS.items():
         if env_id in gym.registry:
             continue
-        gym.register(id=env_id, entry_point=_ENTRY, kwargs={"domain": domain})
+        gym.register(
+            id=env_id,
+            entry_point=_ENTRY,
+            vector_entry_point=_VECTOR_ENTRY,
+            kwargs={"domain": domain},
+        )
 
 
 def parallel_env(**kwargs: Any) -> Any:

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from guide_env.config import Config, ConfigError
 
-WORLD_ARGUMENTS = {"duration": "--duration", "inflow": "--inflow", "kappa": "--kappa"}
+WORLD_ARGUMENTS = {"duration": "--duration", "inflow": "--inflow", "inflow_max": "--inflow-max",
+                   "kappa": "--kappa"}  # fmt: skip
 """``Config`` fields that ``evaluate.py`` and ``train.py`` take as arguments."""
 
 

@@ -164,8 +164,8 @@ class GuidanceInitiationEnv(gym.Env):
         self._started = True
         info: dict[str, Any] = {"episode_seed": seed_of_episode}
         if self.choices_only:  # the last decision is handed over even if it offers no choice
-            skipped = self.world.advance_to_choice(until=self.world.n_decisions - 1)
-            info["skipped_decisions"] = len(skipped)
+            skipped, _ = self.world.advance_to_choice(until=self.world.n_decisions - 1)
+            info["skipped_decisions"] = skipped
         view = self.world.view(0)
         info["metrics"] = self.world.metrics()
         info["action_mask"] = view.action_mask.astype(np.int8)
@@ -182,7 +182,7 @@ class GuidanceInitiationEnv(gym.Env):
         reward, info = outcome.step_info(self.config.kappa)
         if self.choices_only:
             reward, info = choice_step_info(
-                reward, info, self.world.advance_to_choice(), self.config.kappa
+                reward, info, *self.world.advance_to_choice(), self.config.kappa
             )
         if self.world.done:
             info["metrics"] = self.world.metrics()
@@ -224,14 +224,14 @@ class GuidanceInitiationEnv(gym.Env):
 
 
 def choice_step_info(
-    reward: float, info: dict[str, Any], skipped: list[Outcome], kappa: float
+    reward: float, info: dict[str, Any], skipped: int, outcomes: list[Outcome], kappa: float
 ) -> tuple[float, dict[str, Any]]:
     """The reward and info of a choices-only step: the chosen decision's (``reward``, ``info``)
-    and those of the forced decisions after it, rewards summed in order, reward terms too."""
-    total, terms = reward, dict(info["reward_terms"])
-    for outcome in skipped:
-        r, i = outcome.step_info(kappa)
-        total += r
-        for key, value in i["reward_terms"].items():
+    with the ``skipped`` forced decisions after it, whose ``outcomes`` (those of nonzero
+    reward) are added in order, reward terms too."""
+    terms = dict(info["reward_terms"])
+    for outcome in outcomes:
+        reward += outcome.reward(kappa)
+        for key, value in outcome.reward_terms(kappa).items():
             terms[key] += value
-    return total, {**info, "reward_terms": terms, "skipped_decisions": len(skipped)}
+    return reward, {**info, "reward_terms": terms, "skipped_decisions": skipped}

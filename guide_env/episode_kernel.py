@@ -161,7 +161,8 @@ def advance_worlds(
 ) -> None:
     """:func:`advance_decisions` for every world of a typed list (one map and configuration),
     in parallel threads: worlds share nothing, so each runs exactly as it would alone."""
-    for w in nb.prange(len(worlds)):
+    for k in nb.prange(len(worlds)):
+        w = np.int64(k)  # the typed list's index type
         if max_decisions[w] > 0:
             ran[w], overflow[w] = advance_decisions(
                 g,

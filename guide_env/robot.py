@@ -32,7 +32,7 @@ class Service:
 
 @dataclass
 class Robot:
-    """The task-switch state machine, advanced one model step at a time."""
+    """The task-switch state machine, advanced a stretch of model steps at a time."""
 
     config: Config
     mode: RobotMode = RobotMode.AVAILABLE
@@ -71,31 +71,51 @@ class Robot:
         self.services[-1].outcome = "aborted"
         self._release()
 
-    def tick(self, step: int, target_present: bool) -> str | None:
-        """Account one model step; returns ``"guide"`` when guidance of the target must begin,
-        ``"completed"`` or ``"failed"`` when a service ends, else None."""
+    def advance(self, step: int, n_steps: int, leave_step: int) -> tuple[int, str | None, int]:
+        """Account model steps ``step + 1 .. step + n_steps``; the target is gone from model
+        step ``leave_step`` on (any larger number: it stays). Returns the deployed steps (the
+        first ones of the stretch: a robot is deployed until it is released), the service's end
+        in the stretch (``"completed"``, ``"failed"`` or None) and the step it ended at.
+
+        A switch fails at the first step the target is gone, also the step it would complete;
+        guidance then begins, its ``guide_steps`` with the target standing, and the service
+        completes at its last."""
         if self.mode == RobotMode.AVAILABLE:
-            self.idle(1)
-            return None
-        self.deployed_steps += 1
-        self.remaining_steps -= 1
+            self.idle(n_steps)
+            return 0, None, -1
+        last = step + n_steps
         if self.mode == RobotMode.SWITCHING:
-            if not target_present:
+            switched = step + self.remaining_steps  # the step the switch completes
+            gone = max(step + 1, leave_step)
+            if gone <= min(switched, last):
                 self.services[-1].outcome = "failed"
-                self._release()
-                return "failed"
-            if self.remaining_steps <= 0:  # the step initiate() returned
-                self.mode = RobotMode.GUIDING
-                self.remaining_steps = self.guide_steps
-                self.services[-1].outcome = "guiding"
-                self.services[-1].guide_step = step
-                return "guide"
-            return None
-        if self.remaining_steps <= 0:
-            self.services[-1].outcome = "completed"
-            self._release()
-            return "completed"
-        return None
+                return self._end(step, gone, last, "failed")
+            if switched > last:
+                return self._busy(n_steps)
+            self.deployed_steps += switched - step
+            self.mode = RobotMode.GUIDING
+            self.remaining_steps = self.guide_steps
+            self.services[-1].outcome = "guiding"
+            self.services[-1].guide_step = switched
+            deployed, event, at = self.advance(switched, last - switched, leave_step)
+            return switched - step + deployed, event, at
+        done = step + self.remaining_steps  # the step the guidance completes
+        if done > last:
+            return self._busy(n_steps)
+        self.services[-1].outcome = "completed"
+        return self._end(step, done, last, "completed")
+
+    def _busy(self, n_steps: int) -> tuple[int, None, int]:
+        self.deployed_steps += n_steps
+        self.remaining_steps -= n_steps
+        return n_steps, None, -1
+
+    def _end(self, step: int, at: int, last: int, event: str) -> tuple[int, str, int]:
+        """The service ends at step ``at``; the robot is available for the rest up to ``last``."""
+        self.deployed_steps += at - step
+        self._release()
+        self.idle(last - at)
+        return at - step, event, at
 
     def idle(self, n_steps: int) -> None:
         """Account ``n_steps`` during which the robot stays available (its own task runs)."""

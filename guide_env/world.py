@@ -7,6 +7,7 @@ steps); every robot acts at each decision, in index order.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,10 +75,14 @@ class Outcome:
         the robot's deployed time."""
         return {"saved_time": self.saved, "deployment_cost": -kappa * self.deployed}
 
+    def reward(self, kappa: float) -> float:
+        """The decision's reward: the sum of its :meth:`reward_terms`."""
+        return float(self.saved + -kappa * self.deployed)
+
     def step_info(self, kappa: float) -> tuple[float, dict]:
         """The reward of the decision and the info both environments report with it."""
         terms = self.reward_terms(kappa)
-        reward = float(terms["saved_time"] + terms["deployment_cost"])
+        reward = self.reward(kappa)
         return reward, {
             "invalid_action": self.invalid,
             "invalid_reason": self.reason,
@@ -109,8 +114,12 @@ class GuidanceWorld:
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
         # what every episode's kernel calls share, as kernel_args gives them
-        self._kernel_shared = tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
+        self.shared_args = tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         self._steps_per_decision = config.steps_per_decision
+        # [s] deployed time of k steps in a decision, added step by step as the robot deploys
+        self._dt_sums = list(
+            itertools.accumulate([config.dt] * self._steps_per_decision, initial=0.0)
+        )
 
     # --- episode lifecycle ---
     def reset(self, seed: int) -> None:
@@ -140,7 +149,7 @@ class GuidanceWorld:
         self.overflow += bool(assign_slots(self._present, self.slots))
         self._views: dict[int, RobotView] = {}
         self._targets = np.full(self.n_robots, -1, dtype=np.int64)  # each robot's, for kernels
-        self._run_args = (
+        self.run_args = (
             self._kernel_args[2], self._kernel_args[3], self.stand_at, self._present, self.slots,
             self.served, self._targets,
         )  # fmt: skip
@@ -173,21 +182,26 @@ class GuidanceWorld:
     def decide(self, actions: list[Action]) -> list[Outcome]:
         """Apply one action per robot (in index order), then advance one decision period."""
         step = self.begin(actions, 1)
-        return self.finish(*advance_decisions(*self._kernel_shared, *step))[0]
+        return self.finish(*advance_decisions(*self.shared_args, *step))[0]
 
-    def advance_to_choice(self, until: int | None = None) -> list[Outcome]:
+    def advance_to_choice(self, until: int | None = None) -> tuple[int, list[Outcome]]:
         """Keep course until the robot (the world's only one) can offer guidance, or until
-        decision ``until`` (default: the episode's end); the outcome of each decision run."""
+        decision ``until`` (default: the episode's end). Returns the decisions run and, in
+        order, the outcomes of those in which the robot was deployed or a service ended (in the
+        others nothing happened: their reward is zero)."""
         if self.n_robots != 1:
             raise ValueError(
                 f"only a one-robot world keeps course to a choice, not {self.n_robots}"
             )
         until = self.n_decisions if until is None else until
-        out: list[Outcome] = []
+        ran, out = 0, []
         while self.decision < until and not self.has_choice():
+            before = self.decision
             step = self.begin([_KEEP], until - self.decision)
-            out += (o[0] for o in self.finish(*advance_decisions(*self._kernel_shared, *step)))
-        return out
+            first, later = self.finish(*advance_decisions(*self.shared_args, *step))
+            ran += self.decision - before
+            out += [first[0], *later]
+        return ran, out
 
     def has_choice(self, robot: int = 0) -> bool:
         """Whether ``robot`` can offer guidance now: its action mask allows some pedestrian."""
@@ -220,24 +234,41 @@ class GuidanceWorld:
                 limit = min(limit, -(-end // spd))
         self._t0 = t0
         final = self.decision + limit == self.n_decisions
-        return self._run_args, t0, spd, limit, self.robots[0].guide_steps, seek, final
+        return self.run_args, t0, spd, limit, self.robots[0].guide_steps, seek, final
 
-    def finish(self, ran: int, overflow: int) -> list[list[Outcome]]:
-        """Account for the ``ran`` decisions the kernel ran since :meth:`begin` (the robots'
-        services step by step): each decision's outcomes, one per robot."""
+    def finish(self, ran: int, overflow: int) -> tuple[list[Outcome], list[Outcome]]:
+        """Account for the ``ran`` decisions the kernel ran since :meth:`begin`: the first
+        decision's outcomes (one per robot), then the outcomes of the later decisions in which
+        the robot (a run of several has one) was deployed or a service ended."""
         t0, spd = self._t0, self._steps_per_decision
         self.crowd.step_index = t0 + ran * spd
-        decisions = []
-        for d in range(ran):
-            outcomes = self._first if d == 0 else [Outcome() for _ in self.robots]
-            self._account(t0 + d * spd, spd, outcomes)
-            decisions.append(outcomes)
+        first, later = self._first, []
+        for robot, out in zip(self.robots, first, strict=True):
+            target = robot.target
+            deployed, event, at = robot.advance(t0, ran * spd, self._leave_step(target))
+            out.deployed = self._dt_sums[min(deployed, spd)]
+            for d in range(1, -(-deployed // spd)):  # later decisions with deployment
+                later.append(Outcome(deployed=self._dt_sums[min(deployed - d * spd, spd)]))
+            if event is not None:
+                ended = out if at <= t0 + spd else later[-1]  # the run's last decision
+                if event == "completed":
+                    self._complete(target, ended)
+                else:
+                    ended.failed += 1
         self.decision += ran
         self.overflow += overflow
         if self.done:
-            self._drain(decisions[-1])
+            self._drain([later[-1]] if later else first)
         self._views = {}  # views of earlier decisions expire
-        return decisions
+        return first, later
+
+    def _leave_step(self, pedestrian: int) -> int:
+        """The model step from which ``pedestrian`` is gone from the map (read off its exit
+        age; a number past any episode while it is still walking or not a target)."""
+        s = self.crowd.state
+        if pedestrian < 0 or s.exit_age[pedestrian] < 0:
+            return 2**62
+        return int(s.entry_step[pedestrian] + s.exit_age[pedestrian])
 
     def _apply(self, r: int, action: Action) -> Outcome:
         robot = self.robots[r]
@@ -260,29 +291,6 @@ class GuidanceWorld:
         self.stand_at[action.target] = robot.initiate(action.target, self.crowd.step_index)
         self.attempted[action.target] = True
         return Outcome()
-
-    def _account(self, t0: int, n_steps: int, outcomes: list[Outcome]) -> None:
-        """Account the robots through model steps ``t0 .. t0 + n_steps - 1`` the crowd has
-        taken (who left when is read off the exit ages)."""
-        s = self.crowd.state
-        for robot, out in zip(self.robots, outcomes, strict=True):
-            if robot.mode == RobotMode.AVAILABLE:  # stays so: only a decision changes that
-                robot.idle(n_steps)
-                continue
-            for k in range(t0, t0 + n_steps):
-                target = robot.target
-                if robot.mode == RobotMode.AVAILABLE:
-                    robot.tick(k + 1, False)
-                    continue
-                left = (
-                    s.exit_age[target] >= 0 and s.entry_step[target] + s.exit_age[target] <= k + 1
-                )
-                out.deployed += self.config.dt
-                event = robot.tick(k + 1, not left)
-                if event == "completed":
-                    self._complete(target, out)
-                elif event == "failed":
-                    out.failed += 1
 
     def _complete(self, pedestrian: int, out: Outcome) -> None:
         """The target now knows its route: its travel time is that of its remaining walk."""
@@ -310,7 +318,15 @@ class GuidanceWorld:
                 self._present,
             )  # fmt: skip
             self.crowd.step_index += 1
-            self._account(t0, 1, outcomes)
+            for robot, out in zip(self.robots, outcomes, strict=True):
+                target = robot.target
+                deployed, event, _ = robot.advance(t0, 1, self._leave_step(target))
+                if deployed:
+                    out.deployed += self.config.dt
+                if event == "completed":
+                    self._complete(target, out)
+                elif event == "failed":
+                    out.failed += 1
             for r, b in zip(self.robots, before, strict=True):
                 r.undeployed_steps = b  # the robot's own time after the episode is not counted
         self.overflow += bool(assign_slots(self._present, self.slots))

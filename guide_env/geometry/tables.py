@@ -75,7 +75,6 @@ class Geometry:
     def n_destinations(self) -> int:
         return int(self.dest_xy.shape[0])
 
-
     def row_at(self, x: float, y: float) -> int:
         """Walkable row of the cell containing (x, y), or -1 (also for a position that is not
         finite)."""

@@ -1,0 +1,286 @@
+"""The native vector environment: N worlds of one map stepped together.
+
+``gym.make_vec("GuideInit-DomainII-v0", num_envs=16)`` builds it (the registry's
+``vector_entry_point``). Every world is the one :class:`~guide_env.env.GuidanceInitiationEnv`
+runs, and each decision advances all of them in one compiled call that spreads the worlds over
+numba's threads; worlds share nothing, so env ``i`` seeded ``s`` runs exactly the episodes a
+single env seeded ``s`` runs, whatever N and the thread count.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from typing import Any, ClassVar
+
+import numba as nb
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from guide_env.config import ConfigError
+from guide_env.encoding import ObservationCodec
+from guide_env.env import choice_step_info
+from guide_env.episode_kernel import advance_worlds
+from guide_env.view import RobotView
+from guide_env.viz.render import Renderer
+from guide_env.world import _KEEP, DEFAULT_SLOTS, GuidanceWorld, Outcome, build_world, episode_seed
+
+try:  # Gymnasium 1.1 and later name the modes; 1.0 knows next-step autoreset only
+    from gymnasium.vector import AutoresetMode
+
+    NEXT_STEP, SAME_STEP = AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP
+except ImportError:  # pragma: no cover - Gymnasium 1.0
+    NEXT_STEP, SAME_STEP = "NextStep", "SameStep"
+AUTORESET_MODES = {"NextStep": NEXT_STEP, "SameStep": SAME_STEP}  # as Gymnasium names them
+
+
+class GuidanceVectorEnv(VectorEnv):
+    """``num_envs`` copies of the guidance environment (same map and config), as one
+    :class:`gymnasium.vector.VectorEnv`.
+
+    Observations, actions, rewards and episode ends are those of
+    :class:`~guide_env.env.GuidanceInitiationEnv`, batched. Autoreset follows Gymnasium's
+    next-step mode by default (the step after an episode ends resets that env: reward 0, not
+    terminated, its info the reset's); ``autoreset_mode=AutoresetMode.SAME_STEP`` (or
+    ``"SameStep"``) resets at once and puts
+    the last observation and info in ``info["final_obs"]`` and ``info["final_info"]``.
+
+    ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list gives each its own), as
+    Gymnasium's ``SyncVectorEnv`` does; ``options={"episode_seed": e}`` runs episode ``e`` in
+    every env, or ``e[i]`` in env ``i`` for a list. ``episode_seeds`` (one iterator per env)
+    chooses every episode, autoresets included, as the training streams do. Info values are
+    arrays over the envs, each with its ``"_key"`` mask: ``action_mask`` (``int8``),
+    ``invalid_action``, ``reward_terms``, ``skipped_decisions`` (``choices_only``), and
+    ``episode_seed`` at a reset and ``metrics`` at an episode's end. ``action_masks()`` is the
+    batched mask as bools.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 4,
+        "autoreset_mode": NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        domain: str | None = "II",
+        render_mode: str | None = None,
+        n_slots: int = DEFAULT_SLOTS,
+        choices_only: bool = False,
+        autoreset_mode: Any = NEXT_STEP,
+        episode_seeds: Sequence[Iterator[int]] | None = None,
+        **config: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        autoreset_mode = getattr(autoreset_mode, "value", autoreset_mode)
+        if autoreset_mode not in AUTORESET_MODES:
+            raise ValueError(
+                f"autoreset_mode must be one of {', '.join(AUTORESET_MODES)}, "
+                f"got {autoreset_mode!r}"
+            )
+        if episode_seeds is not None and len(episode_seeds) != num_envs:
+            raise ValueError(f"episode_seeds needs one iterator per env ({num_envs}), got "
+                             f"{len(episode_seeds)}")  # fmt: skip
+        if domain is None:
+            raise ConfigError(
+                "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
+                "gym.make_vec('GuideInit-Custom-v0', num_envs=8, domain='my_map.json')"
+            )
+        first = build_world(domain, n_robots=1, n_slots=n_slots, **config)
+        self.worlds = [first] + [
+            GuidanceWorld(first.spec, first.geometry, first.config, 1, n_slots)
+            for _ in range(num_envs - 1)
+        ]
+        self.domain, self.config = domain, first.config
+        self.choices_only = bool(choices_only)
+        self.same_step = autoreset_mode == "SameStep"
+        self.metadata = {**self.metadata, "autoreset_mode": AUTORESET_MODES[autoreset_mode]}
+        self.episode_seeds = list(episode_seeds) if episode_seeds is not None else None
+        self.codec = ObservationCodec(first.geometry, first.config, n_slots)
+        self.num_envs = num_envs
+        self.single_observation_space = self.codec.observation_space
+        self.single_action_space = self.codec.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.render_mode = render_mode
+        self._renderers: list[Renderer] | None = None
+        self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        self._args = nb.typed.List()  # each world's kernel arguments, renewed at its reset
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._started = False
+
+    # --- Gymnasium's API ---
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        seeds = self._seeds(seed)
+        options = dict(options or {})
+        chosen = options.pop("episode_seed", None)
+        if chosen is not None and isinstance(chosen, list | tuple | np.ndarray):
+            if len(chosen) != self.num_envs:
+                raise ValueError(f"options['episode_seed'] needs {self.num_envs} seeds, got "
+                                 f"{len(chosen)}")  # fmt: skip
+            per_env = list(chosen)
+        else:
+            per_env = [chosen] * self.num_envs
+        obs = np.zeros(self.observation_space.shape, dtype=np.float32)
+        infos: dict[str, Any] = {}
+        for i in range(self.num_envs):
+            if seeds[i] is not None:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+            opts = {**options, "episode_seed": per_env[i]} if per_env[i] is not None else options
+            obs[i] = self._reset_world(i, opts, infos)
+        self._autoreset[:] = False
+        self._started = True
+        return obs, infos
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,):
+            raise ValueError(f"expected {self.num_envs} actions, got shape {actions.shape}")
+        n = self.num_envs
+        obs = np.zeros(self.observation_space.shape, dtype=np.float32)
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        infos: dict[str, Any] = {}
+        stepping = [i for i in range(n) if not self._autoreset[i]]
+        for i in range(n):
+            if self._autoreset[i]:  # next-step autoreset: this step is the reset
+                obs[i] = self._reset_world(i, None, infos)
+        first = self._run(stepping, {i: int(actions[i]) for i in stepping})
+        skipped = {i: 0 for i in stepping}
+        outcomes: dict[int, list[Outcome]] = {i: [] for i in stepping}
+        if self.choices_only:  # every env keeps course to its next choice, together
+            pending = stepping
+            while pending := [
+                i for i in pending if not self.worlds[i].done and not self.worlds[i].has_choice()
+            ]:
+                for i, (ran, outs) in self._run(pending, None).items():
+                    skipped[i] += ran
+                    outcomes[i] += outs
+        for i in stepping:
+            world = self.worlds[i]
+            reward, info = first[i][1][0].step_info(self.config.kappa)
+            if self.choices_only:
+                reward, info = choice_step_info(
+                    reward, info, skipped[i], outcomes[i], self.config.kappa
+                )
+            rewards[i], terminated[i] = reward, world.done
+            view = world.view(0)
+            if world.done:
+                info["metrics"] = world.metrics()
+            info["action_mask"] = view.action_mask.astype(np.int8)
+            obs[i] = self.codec.encode(view)
+            if world.done and self.same_step:  # Gymnasium's same-step autoreset
+                self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": info}, i)
+                obs[i] = self._reset_world(i, None, infos)
+            else:
+                self._add_info(infos, info, i)
+        self._autoreset = terminated & (not self.same_step)
+        return obs, rewards, terminated, np.zeros(n, dtype=bool), infos
+
+    def action_masks(self) -> np.ndarray:
+        """(num_envs, n_slots + 2) bool: each env's valid actions now (a copy)."""
+        if not self._started:
+            raise RuntimeError("call reset() before reading the action masks")
+        return np.stack([w.view(0).action_mask for w in self.worlds])
+
+    def views(self) -> list[RobotView]:
+        """Each env's robot view, as the single env's ``view()`` gives it."""
+        if not self._started:
+            raise RuntimeError("call reset() before reading the robots' views")
+        return [w.view(0) for w in self.worlds]
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            return None
+        if not self._started:
+            raise RuntimeError("call reset() before render()")
+        if self._renderers is None:
+            self._renderers = [Renderer(w) for w in self.worlds]
+        return tuple(r.frame(w.view(0), w) for r, w in zip(self._renderers, self.worlds,
+                                                           strict=True))  # fmt: skip
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for renderer in self._renderers or []:
+            renderer.close()
+        self._renderers = None
+
+    # --- internals ---
+    def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"expected {self.num_envs} seeds, got {len(seeds)}")
+        return seeds
+
+    def _reset_world(self, i: int, options: dict | None, infos: dict[str, Any]) -> np.ndarray:
+        """Start env ``i``'s next episode (as the single env's reset does); its observation."""
+        if self.episode_seeds is not None and not (options and "episode_seed" in options):
+            options = {**(options or {}), "episode_seed": next(self.episode_seeds[i])}
+        seed = episode_seed(self._rngs[i], options)
+        world = self.worlds[i]
+        world.reset(seed)
+        if len(self._args) <= i:
+            self._args.append(world.run_args)
+        else:
+            self._args[i] = world.run_args
+        info: dict[str, Any] = {"episode_seed": seed}
+        if self.choices_only:
+            info["skipped_decisions"] = world.advance_to_choice(until=world.n_decisions - 1)[0]
+        view = world.view(0)
+        info["metrics"] = world.metrics()
+        info["action_mask"] = view.action_mask.astype(np.int8)
+        self._add_info(infos, info, i)
+        return self.codec.encode(view)
+
+    def _run(
+        self, envs: list[int], actions: dict[int, int] | None
+    ) -> dict[int, tuple[int, list[Outcome]]]:
+        """One kernel call for ``envs``: each takes its action (``None``: keep course to a
+        choice) and runs. Per env, the decisions run and the outcomes of the first and of the
+        later ones with something in them (:meth:`GuidanceWorld.finish`)."""
+        n = self.num_envs
+        t0 = np.zeros(n, dtype=np.int64)
+        limit = np.zeros(n, dtype=np.int64)
+        seek = np.zeros(n, dtype=bool)
+        final = np.zeros(n, dtype=bool)
+        for i in envs:
+            world = self.worlds[i]
+            if actions is None:
+                step = world.begin([_KEEP], world.n_decisions - world.decision)
+            else:
+                step = world.begin([self.codec.decode(actions[i], world.view(0))], 1)
+            t0[i], _, limit[i], _, seek[i], final[i] = step[1], step[2], step[3], step[4], \
+                step[5], step[6]  # fmt: skip
+        ran = np.zeros(n, dtype=np.int64)
+        overflow = np.zeros(n, dtype=np.int64)
+        world = self.worlds[0]
+        advance_worlds(*world.shared_args, self._args, t0, world._steps_per_decision, limit,
+                       world.robots[0].guide_steps, seek, final, ran, overflow)  # fmt: skip
+        out = {}
+        for i in envs:
+            first, later = self.worlds[i].finish(int(ran[i]), int(overflow[i]))
+            out[i] = int(ran[i]), [first[0], *later]
+        return out
+
+
+def make_vector_env(num_envs: int = 1, **kwargs: Any) -> GuidanceVectorEnv:
+    """The registry's ``vector_entry_point``."""
+    kwargs.pop("vectorization_mode", None)
+    return GuidanceVectorEnv(num_envs=num_envs, **kwargs)
