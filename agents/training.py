@@ -206,7 +206,9 @@ def _open_run(settings: TrainSettings, out: Path) -> tuple[dict[str, Any], str]:
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
         raise TrainError(f"argument --seed: must be an integer in [0, 2**32 - 1], got {seed!r}")
     params = load_hyperparams(settings)
-    th.set_num_threads(1)  # small networks: more threads cost more than they give
+    # Small networks: with an environment per process, more threads cost more than they give;
+    # the native vector env and the updates take turns, and each has every core.
+    th.set_num_threads(numba.config.NUMBA_NUM_THREADS if params["vec_env"] == "native" else 1)
     try:
         saved = run_config(settings, params)
     except ConfigError as exc:

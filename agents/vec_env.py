@@ -34,10 +34,10 @@ class NativeVecEnv(VecEnv):
             )
         if not reward_scale > 0:
             raise ValueError(f"reward_scale must be > 0, got {reward_scale!r}")
-        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self.venv = venv
         self.reward_scale = float(reward_scale)
-        self.render_mode = venv.render_mode
+        self.render_mode = venv.render_mode  # before VecEnv's constructor asks for it
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
 
@@ -45,7 +45,7 @@ class NativeVecEnv(VecEnv):
         seeds = self._seeds if any(s is not None for s in self._seeds) else None
         obs, info = self.venv.reset(seed=seeds)
         self._reset_seeds()
-        self.reset_infos = _per_env(info, self.num_envs)
+        self.reset_infos = [env_info(info, i) for i in range(self.num_envs)]
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -57,11 +57,11 @@ class NativeVecEnv(VecEnv):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         self._actions = None
         dones = terminated | truncated
-        infos = _per_env(info, self.num_envs)
-        finals = _per_env(info["final_info"], self.num_envs) if dones.any() else []
+        # what SB3 reads of a step's info is the end of an episode: the rest is left out
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
             infos[i] = {
-                **finals[i],
+                **env_info(info["final_info"], i),
                 "terminal_observation": info["final_obs"][i],
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
             }
@@ -117,14 +117,11 @@ class NativeVecEnv(VecEnv):
         return indices
 
 
-def _per_env(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
-    """Gymnasium's batched info (arrays with ``_key`` masks) as one dict per env."""
-    out: list[dict[str, Any]] = [{} for _ in range(n)]
+def env_info(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Env ``i``'s info out of Gymnasium's batched one (arrays with ``_key`` masks)."""
+    out = {}
     for key, value in info.items():
-        if key.startswith("_") or key in ("final_obs", "final_info"):
+        if key.startswith("_") or not info.get(f"_{key}", np.ones(i + 1, dtype=bool))[i]:
             continue
-        have = info.get(f"_{key}", np.ones(n, dtype=bool))
-        nested = _per_env(value, n) if isinstance(value, dict) else None
-        for i in np.flatnonzero(have):
-            out[i][key] = nested[i] if nested is not None else value[i]
+        out[key] = env_info(value, i) if isinstance(value, dict) else value[i]
     return out

@@ -1,11 +1,12 @@
-"""Training speed: MaskablePPO timesteps (decisions with a choice) per second, updates included.
+"""Training speed: MaskablePPO timesteps (decisions with a choice) per second, updates and
+periodic evaluations included.
 
-The shipped hyperparameters on domain II at inflow 0.05, for a few vectorisation choices
-measured in the same run: SubprocVecEnv (one process per environment) and DummyVecEnv (all in
-this process). On a machine with few cores the second is faster, which is why the shipped
-models were trained with ``--vec-env dummy``, one run per core. The warm start, paid once
-before the first timestep, is timed on its own (``warm_start_s``) and left out of the rest.
-The last line is one JSON object.
+The shipped hyperparameters on domain II at inflow 0.05 with their native vector env
+(``train_steps_per_s_native``: 32 environments in one compiled call per decision), then, in the
+same run, SubprocVecEnv (one process per environment) and DummyVecEnv (all in this process, one
+after the other) with the same rollout size (``n_steps`` x ``n_envs`` = 8192) and everything else
+shipped. The warm start, paid once before the first timestep, is timed on its own
+(``warm_start_s``) and left out of the rest. The last line is one JSON object.
 
     python benchmarks/bench_train.py [--timesteps 8192]
 """
@@ -28,7 +29,7 @@ from agents.policy import MaskableSlotActorCriticPolicy
 from agents.training import HYPERPARAMS_DIR, EnvFactory, TrainSettings, load_hyperparams, train
 from agents.warmstart import warm_start
 
-CASES = (("subproc", 2), ("subproc", 4), ("dummy", 4))
+CASES = (("native", None), ("subproc", 2), ("subproc", 4), ("dummy", 4))  # None: shipped
 
 
 def timesteps_per_second(settings: TrainSettings, timesteps: int) -> float:
@@ -57,12 +58,16 @@ def warm_start_seconds(settings: TrainSettings) -> float:
     return time.perf_counter() - start
 
 
-def without_warm_start(folder: Path) -> str:
-    """The shipped MaskablePPO file with the warm start off: the timesteps alone are timed."""
+def without_warm_start(folder: Path, n_envs: int | None) -> str:
+    """The shipped MaskablePPO file with the warm start off (the timesteps alone are timed)
+    and, for ``n_envs`` environments, ``n_steps`` keeping the shipped rollout size."""
     table = yaml.safe_load((HYPERPARAMS_DIR / "maskable_ppo.yml").read_text())
     for entry in table.values():
         entry["warm_start_episodes"] = 0
-    path = folder / "no_warm_start.yml"
+        if n_envs is not None:
+            entry["n_steps"] = entry["n_steps"] * entry["n_envs"] // n_envs
+            entry["n_envs"] = n_envs
+    path = folder / f"no_warm_start_{n_envs}.yml"
     path.write_text(yaml.safe_dump(table))
     return str(path)
 
@@ -75,13 +80,13 @@ def main() -> None:
     warnings.simplefilter("ignore", UserWarning)
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
-        hyperparams = without_warm_start(Path(tmp))
         for vec_env, n_envs in CASES:
-            settings = TrainSettings(domain=args.domain, vec_env=vec_env, n_envs=n_envs,
-                                     hyperparams=hyperparams)  # fmt: skip
+            settings = TrainSettings(domain=args.domain, vec_env=vec_env,
+                                     hyperparams=without_warm_start(Path(tmp), n_envs))  # fmt: skip
             rate = timesteps_per_second(settings, args.timesteps)
-            figures[f"train_steps_per_s_{vec_env}_{n_envs}"] = round(rate, 1)
-            print(f"{vec_env:8s} n_envs={n_envs}: {rate:8.1f} timesteps/s", flush=True)
+            name = f"{vec_env}_{n_envs}" if n_envs else vec_env
+            figures[f"train_steps_per_s_{name}"] = round(rate, 1)
+            print(f"{name:10s}: {rate:8.1f} timesteps/s", flush=True)
     seconds = warm_start_seconds(TrainSettings(domain=args.domain))
     figures["warm_start_s"] = round(seconds, 1)
     print(f"warm start: {seconds:.1f} s", flush=True)

@@ -178,12 +178,14 @@ class GuidanceInitiationEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self.world.done:
             raise RuntimeError("the episode has ended: call reset()")
-        outcome = self.world.decide([self.codec.decode(action, self.world.view(0))])[0]
-        reward, info = outcome.step_info(self.config.kappa)
+        chosen = self.codec.decode(action, self.world.view(0))
         if self.choices_only:
+            outcome, skipped, outcomes = self.world.choose(chosen)
             reward, info = choice_step_info(
-                reward, info, *self.world.advance_to_choice(), self.config.kappa
+                *outcome.step_info(self.config.kappa), skipped, outcomes, self.config.kappa
             )
+        else:
+            reward, info = self.world.decide([chosen])[0].step_info(self.config.kappa)
         if self.world.done:
             info["metrics"] = self.world.metrics()
         if self.render_mode == "human":
@@ -229,9 +231,10 @@ def choice_step_info(
     """The reward and info of a choices-only step: the chosen decision's (``reward``, ``info``)
     with the ``skipped`` forced decisions after it, whose ``outcomes`` (those of nonzero
     reward) are added in order, reward terms too."""
-    terms = dict(info["reward_terms"])
-    for outcome in outcomes:
+    saved, cost = info["reward_terms"]["saved_time"], info["reward_terms"]["deployment_cost"]
+    for outcome in outcomes:  # the terms as Outcome.reward_terms gives them
         reward += outcome.reward(kappa)
-        for key, value in outcome.reward_terms(kappa).items():
-            terms[key] += value
+        saved += outcome.saved
+        cost += -kappa * outcome.deployed
+    terms = {"saved_time": saved, "deployment_cost": cost}
     return reward, {**info, "reward_terms": terms, "skipped_decisions": skipped}

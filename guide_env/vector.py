@@ -132,15 +132,15 @@ class GuidanceVectorEnv(VectorEnv):
         else:
             per_env = [chosen] * self.num_envs
         obs = np.zeros(self.observation_space.shape, dtype=np.float32)
-        infos: dict[str, Any] = {}
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in range(self.num_envs):
             if seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
             opts = {**options, "episode_seed": per_env[i]} if per_env[i] is not None else options
-            obs[i] = self._reset_world(i, opts, infos)
+            obs[i] = self._reset_world(i, opts, infos[i])
         self._autoreset[:] = False
         self._started = True
-        return obs, infos
+        return obs, gather_infos(infos)
 
     def step(
         self, actions: np.ndarray
@@ -154,15 +154,16 @@ class GuidanceVectorEnv(VectorEnv):
         obs = np.zeros(self.observation_space.shape, dtype=np.float32)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
-        infos: dict[str, Any] = {}
+        infos: list[dict[str, Any]] = [{} for _ in range(n)]
         stepping = [i for i in range(n) if not self._autoreset[i]]
         for i in range(n):
             if self._autoreset[i]:  # next-step autoreset: this step is the reset
-                obs[i] = self._reset_world(i, None, infos)
+                obs[i] = self._reset_world(i, None, infos[i])
+        # choices only: each env runs on from its action, keeping course to its next choice
         first = self._run(stepping, {i: int(actions[i]) for i in stepping})
-        skipped = {i: 0 for i in stepping}
-        outcomes: dict[int, list[Outcome]] = {i: [] for i in stepping}
-        if self.choices_only:  # every env keeps course to its next choice, together
+        skipped = {i: first[i][0] - 1 for i in stepping}
+        outcomes = {i: first[i][1][1:] for i in stepping}
+        if self.choices_only:
             pending = stepping
             while pending := [
                 i for i in pending if not self.worlds[i].done and not self.worlds[i].has_choice()
@@ -184,12 +185,12 @@ class GuidanceVectorEnv(VectorEnv):
             info["action_mask"] = view.action_mask.astype(np.int8)
             obs[i] = self.codec.encode(view)
             if world.done and self.same_step:  # Gymnasium's same-step autoreset
-                self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": info}, i)
-                obs[i] = self._reset_world(i, None, infos)
+                infos[i] = {"final_obs": obs[i].copy(), "final_info": info}
+                obs[i] = self._reset_world(i, None, infos[i])
             else:
-                self._add_info(infos, info, i)
+                infos[i] = info
         self._autoreset = terminated & (not self.same_step)
-        return obs, rewards, terminated, np.zeros(n, dtype=bool), infos
+        return obs, rewards, terminated, np.zeros(n, dtype=bool), gather_infos(infos)
 
     def action_masks(self) -> np.ndarray:
         """(num_envs, n_slots + 2) bool: each env's valid actions now (a copy)."""
@@ -230,7 +231,8 @@ class GuidanceVectorEnv(VectorEnv):
         return seeds
 
     def _reset_world(self, i: int, options: dict | None, infos: dict[str, Any]) -> np.ndarray:
-        """Start env ``i``'s next episode (as the single env's reset does); its observation."""
+        """Start env ``i``'s next episode (as the single env's reset does); its observation.
+        The reset's info is added to ``infos``."""
         if self.episode_seeds is not None and not (options and "episode_seed" in options):
             options = {**(options or {}), "episode_seed": next(self.episode_seeds[i])}
         seed = episode_seed(self._rngs[i], options)
@@ -246,7 +248,7 @@ class GuidanceVectorEnv(VectorEnv):
         view = world.view(0)
         info["metrics"] = world.metrics()
         info["action_mask"] = view.action_mask.astype(np.int8)
-        self._add_info(infos, info, i)
+        infos.update(info)
         return self.codec.encode(view)
 
     def _run(
@@ -260,24 +262,48 @@ class GuidanceVectorEnv(VectorEnv):
         limit = np.zeros(n, dtype=np.int64)
         seek = np.zeros(n, dtype=bool)
         final = np.zeros(n, dtype=bool)
+        spd = stand = 0
         for i in envs:
             world = self.worlds[i]
-            if actions is None:
-                step = world.begin([_KEEP], world.n_decisions - world.decision)
-            else:
-                step = world.begin([self.codec.decode(actions[i], world.view(0))], 1)
-            t0[i], _, limit[i], _, seek[i], final[i] = step[1], step[2], step[3], step[4], \
-                step[5], step[6]  # fmt: skip
+            most = world.n_decisions - world.decision if self.choices_only else 1
+            action = _KEEP if actions is None else self.codec.decode(actions[i], world.view(0))
+            _, t0[i], spd, limit[i], stand, seek[i], final[i] = world.begin([action], most)
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)
-        world = self.worlds[0]
-        advance_worlds(*world.shared_args, self._args, t0, world._steps_per_decision, limit,
-                       world.robots[0].guide_steps, seek, final, ran, overflow)  # fmt: skip
+        shared = self.worlds[0].shared_args  # one map and config: the same for every world
+        advance_worlds(*shared, self._args, t0, spd, limit, stand, seek, final, ran, overflow)
         out = {}
         for i in envs:
             first, later = self.worlds[i].finish(int(ran[i]), int(overflow[i]))
             out[i] = int(ran[i]), [first[0], *later]
         return out
+
+
+def gather_infos(infos: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-env info dicts as Gymnasium's vector envs batch them (``VectorEnv._add_info``): per
+    key an array over the envs (its dtype the first value's; objects for other values, and for
+    ``final_obs``), a bool ``_key`` array marking the envs that have it, nested dicts likewise."""
+    n = len(infos)
+    out: dict[str, Any] = {}
+    keys = dict.fromkeys(k for info in infos for k in info)
+    for key in keys:
+        have = np.array([key in info for info in infos])
+        values = [info[key] for info in infos if key in info]
+        v0 = values[0]
+        if isinstance(v0, dict) and key != "final_obs":
+            out[key] = gather_infos([info.get(key, {}) for info in infos])
+        elif key != "final_obs" and (type(v0) in (int, float, bool) or isinstance(v0, np.number)):
+            out[key] = np.zeros(n, dtype=type(v0))
+            out[key][have] = values
+        elif key != "final_obs" and isinstance(v0, np.ndarray):
+            out[key] = np.zeros((n, *v0.shape), dtype=v0.dtype)
+            out[key][have] = values
+        else:
+            out[key] = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(have):
+                out[key][i] = infos[i][key]
+        out[f"_{key}"] = have
+    return out
 
 
 def make_vector_env(num_envs: int = 1, **kwargs: Any) -> GuidanceVectorEnv:

@@ -18,7 +18,7 @@ from guide_env.crowd.kernels import (
     WAITING,
     empty_state,
     kernel_params,
-    run_to_exit,
+    walk_to_exit,
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
 from guide_env.episode_kernel import advance_decisions, advance_observed, kernel_args, nameable
@@ -184,15 +184,24 @@ class GuidanceWorld:
         step = self.begin(actions, 1)
         return self.finish(*advance_decisions(*self.shared_args, *step))[0]
 
+    def choose(self, action: Action) -> tuple[Outcome, int, list[Outcome]]:
+        """Take ``action`` (the world's only robot's), then keep course until it can offer
+        guidance again or the episode ends. Returns the action's outcome, the number of
+        decisions kept course through after it and, in order, the outcomes of those in which
+        the robot was deployed or a service ended."""
+        self._one_robot()
+        before = self.decision
+        step = self.begin([action], self.n_decisions - self.decision)  # may run on, keeping course
+        first, later = self.finish(*advance_decisions(*self.shared_args, *step))
+        _, more = self.advance_to_choice()
+        return first[0], self.decision - before - 1, later + more
+
     def advance_to_choice(self, until: int | None = None) -> tuple[int, list[Outcome]]:
         """Keep course until the robot (the world's only one) can offer guidance, or until
         decision ``until`` (default: the episode's end). Returns the decisions run and, in
         order, the outcomes of those in which the robot was deployed or a service ended (in the
         others nothing happened: their reward is zero)."""
-        if self.n_robots != 1:
-            raise ValueError(
-                f"only a one-robot world keeps course to a choice, not {self.n_robots}"
-            )
+        self._one_robot()
         until = self.n_decisions if until is None else until
         ran, out = 0, []
         while self.decision < until and not self.has_choice():
@@ -202,6 +211,11 @@ class GuidanceWorld:
             ran += self.decision - before
             out += [first[0], *later]
         return ran, out
+
+    def _one_robot(self) -> None:
+        if self.n_robots != 1:
+            raise ValueError(f"only a world of one robot keeps course to a choice, not "
+                             f"{self.n_robots}")  # fmt: skip
 
     def has_choice(self, robot: int = 0) -> bool:
         """Whether ``robot`` can offer guidance now: its action mask allows some pedestrian."""
@@ -299,7 +313,7 @@ class GuidanceWorld:
         walker = empty_state(1)
         for src, dst in zip(s, walker, strict=True):
             dst[0] = src[pedestrian]
-        run_to_exit(self._g, self._p, walker)
+        walk_to_exit(self._g, self._p, walker, 0)
         self.actual_time[pedestrian] = walker.exit_age[0] * self.config.dt
         self.actual_censored[pedestrian] = walker.mode[0] == GAVE_UP
         saved = self.twin_time[pedestrian] - self.actual_time[pedestrian]

@@ -146,30 +146,41 @@ def test_the_choices_only_env_passes_the_gymnasium_checker(files) -> None:
         gym_check_env(ChoicesOnly(env, reward_scale=0.01), skip_render_check=True)
 
 
-def test_choices_only_sums_the_rewards_of_the_forced_decisions(files) -> None:
-    """Skipping forced decisions changes nothing but who presses 'keep': the same actions at
-    the choices give the same total reward and the same episode on the bare env."""
-    make = lambda: gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1, **WORLD)  # noqa: E731
-    wrapped, bare = ChoicesOnly(make()), make()
+@pytest.mark.parametrize("kappa", [0.0, 0.4])
+def test_choices_only_is_the_bare_env_with_keep_at_forced_decisions(files, kappa) -> None:
+    """Skipping forced decisions changes nothing but who presses 'keep': the bare env given
+    the same actions at the choices, and keep elsewhere, shows the same observation at every
+    choice, and the rewards between two choices add up (in order) to the step's reward."""
+    make = lambda: gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1,  # noqa: E731
+                            kappa=kappa, **WORLD)  # fmt: skip
+    wrapped, bare = ChoicesOnly(make(), reward_scale=0.5), make()
     rng = np.random.default_rng(1)
-    wrapped.reset(options={"episode_seed": 2})
-    bare.reset(options={"episode_seed": 2})
-    choices, total, done = [], 0.0, False
+    obs, _ = wrapped.reset(options={"episode_seed": 2})
+    bare_obs, _ = bare.reset(options={"episode_seed": 2})
+    choices, done = [], False
     while not done:
         mask = wrapped.action_masks()
         assert mask[1:-1].any() or wrapped.unwrapped.world.decision == 0 or not mask[-1]
         action = int(rng.choice(np.flatnonzero(mask)))
-        choices.append((wrapped.unwrapped.world.decision, action))
-        _, reward, done, _, info = wrapped.step(action)
-        total += reward
-    plan = dict(choices)
-    bare_total, bare_done = 0.0, False
+        choices.append((wrapped.unwrapped.world.decision, action, obs))
+        obs, reward, done, _, info = wrapped.step(action)
+        choices[-1] += (reward, info["skipped_decisions"])
+    bare_done, k, total = False, -1, 0.0
     while not bare_done:
-        action = plan.get(bare.unwrapped.world.decision, 0)
-        _, reward, bare_done, _, bare_info = bare.step(action)
-        bare_total += reward
-    assert len(choices) < bare.unwrapped.world.n_decisions / 2
-    assert total == pytest.approx(bare_total, abs=1e-9)
+        decision = bare.unwrapped.world.decision
+        if k + 1 < len(choices) and choices[k + 1][0] == decision:
+            k += 1
+            np.testing.assert_array_equal(bare_obs, choices[k][2])
+            total, action = 0.0, choices[k][1]
+        else:
+            action = 0
+        bare_obs, reward, bare_done, _, bare_info = bare.step(action)
+        total += reward
+        ends = bare_done or (k + 1 < len(choices) and choices[k + 1][0] == decision + 1)
+        if k >= 0 and ends:
+            assert total * 0.5 == choices[k][3]  # exactly: the same sum in the same order
+            assert decision - choices[k][0] == choices[k][4]
+    assert k == len(choices) - 1 and len(choices) < bare.unwrapped.world.n_decisions / 2
     assert info["metrics"] == bare_info["metrics"]
 
 

@@ -22,6 +22,7 @@ from scenarios import TWO_ROOMS
 
 import guide_env
 from guide_env.maps import map_from_dict, save_map
+from guide_env.vector import AUTORESET_MODES, GuidanceVectorEnv
 
 ENV_IDS = sorted(env_id for env_id in gym.registry if env_id.startswith("GuideInit"))
 QUICK = {"duration": 60.0, "inflow": 0.2}  # 40 decisions, a dozen visitors
@@ -222,3 +223,25 @@ def test_map_file_is_the_fixture(map_file):
     assert Path(map_file).is_file()
     env = _make("GuideInit-Custom-v0", map_file).unwrapped
     assert env.world.geometry.n_destinations == len(TWO_ROOMS["destinations"])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_make_vec_builds_the_native_vector_env(env_id: str, map_file: str) -> None:
+    """Every id has its vector_entry_point: gym.make_vec gives the native vector env, with
+    the single env's spaces batched."""
+    extra = {"domain": map_file} if gym.spec(env_id).kwargs.get("domain") is None else {}
+    env = gym.make_vec(env_id, num_envs=2, **QUICK, **extra)
+    assert isinstance(env, GuidanceVectorEnv)
+    single = gym.make(env_id, **QUICK, **extra)
+    assert env.single_observation_space == single.observation_space
+    assert env.single_action_space == single.action_space
+    assert env.observation_space.shape == (2, *single.observation_space.shape)
+    assert env.metadata["autoreset_mode"] == AUTORESET_MODES["NextStep"]
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert info["action_mask"].dtype == np.int8 and info["_action_mask"].all()
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs)
+    assert reward.shape == terminated.shape == truncated.shape == (2,)
+    assert terminated.dtype == truncated.dtype == np.bool_
+    env.close()

@@ -9,6 +9,7 @@ import pytest
 
 from guide_env.config import Config, ConfigError
 from guide_env.crowd.rng import TAG_AGENT, TAG_PEDESTRIAN, derive_key, seed_to_u64, uniform
+from guide_env.world import build_world
 
 
 def _key(seed, tag, index):
@@ -78,3 +79,24 @@ def test_replace_refuses_unknown_fields():
     with pytest.raises(ConfigError, match="unknown config field"):
         Config().replace(inflw=0.1)
     assert Config().replace(inflow=0.1).inflow == 0.1
+
+
+def test_a_mix_of_inflows_draws_each_episode_rate_from_its_seed() -> None:
+    mixed = Config(inflow=0.025, inflow_max=0.1)
+    rates = [mixed.episode_inflow(s) for s in range(200)]
+    assert all(0.025 <= r <= 0.1 for r in rates) and len(set(rates)) == 200
+    assert rates == [mixed.episode_inflow(s) for s in range(200)]  # the seed alone decides
+    assert min(rates) < 0.035 and max(rates) > 0.09
+    assert Config(inflow=0.05).episode_inflow(3) == 0.05
+    with pytest.raises(
+        ConfigError, match="'inflow_max' \\(0.01\\) must be 0 \\(off\\) or at least"
+    ):
+        Config(inflow=0.05, inflow_max=0.01)
+    # episode s of the mix is episode s at its own rate
+    world = build_world("II", inflow=0.025, inflow_max=0.1, duration=200.0)
+    world.reset(7)
+    fixed = build_world("II", inflow=world.inflow, duration=200.0)
+    fixed.reset(7)
+    assert world.inflow == rates[7]
+    np.testing.assert_array_equal(world.crowd.arrivals.time, fixed.crowd.arrivals.time)
+    np.testing.assert_array_equal(world.twin_time, fixed.twin_time)

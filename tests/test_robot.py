@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from guide_env.config import Config
 from guide_env.robot import Robot, RobotMode
@@ -12,8 +16,15 @@ SWITCH = round(CFG.switch_cost / CFG.dt)
 GUIDE = round(CFG.guide_cost / CFG.dt)
 
 
+def _tick(robot: Robot, step: int, present: bool) -> str | None:
+    """Model step ``step`` alone; ``"guide"`` when guidance began at it."""
+    guiding = robot.mode == RobotMode.GUIDING
+    _, event, _ = robot.advance(step - 1, 1, 2**62 if present else step)
+    return "guide" if not guiding and robot.mode == RobotMode.GUIDING else event
+
+
 def _run(robot: Robot, steps: int, present: bool = True) -> list[str | None]:
-    return [robot.tick(t, present) for t in range(steps)]
+    return [_tick(robot, t, present) for t in range(steps)]
 
 
 def test_robot__available_counts_undeployed_time():
@@ -41,7 +52,7 @@ def test_robot__failed_switch_returns_to_available():
     r = Robot(CFG)
     r.initiate(3, step=0)
     _run(r, 5)
-    assert r.tick(5, target_present=False) == "failed"
+    assert _tick(r, 5, present=False) == "failed"
     assert r.mode == RobotMode.AVAILABLE and r.target == -1
     assert r.services[-1].outcome == "failed"
     assert r.attempted_switches == 1 and r.deployed_steps == 6
@@ -74,3 +85,56 @@ def test_robot__costs_follow_the_config():
     r.initiate(0, step=0)
     events = _run(r, 20 + 10)
     assert events.index("guide") == 19 and events.index("completed") == 29
+
+
+def test_a_switch_fails_even_at_the_step_it_would_complete() -> None:
+    r = Robot(CFG)
+    r.initiate(2, step=10)
+    deployed, event, at = r.advance(10, 100, leave_step=10 + SWITCH)
+    assert (deployed, event, at) == (SWITCH, "failed", 10 + SWITCH)
+    assert r.undeployed_steps == 100 - SWITCH and r.services[-1].guide_step == -1
+
+
+def test_guidance_is_not_failed_by_the_target_leaving() -> None:
+    r = Robot(CFG)
+    r.initiate(2, step=0)
+    deployed, event, at = r.advance(0, 200, leave_step=SWITCH + 1)
+    assert (deployed, event, at) == (SWITCH + GUIDE, "completed", SWITCH + GUIDE)
+    assert r.services[-1].guide_step == SWITCH and r.undeployed_steps == 200 - SWITCH - GUIDE
+
+
+def _state(r: Robot) -> tuple:
+    return (r.mode, r.target, r.remaining_steps, r.undeployed_steps, r.deployed_steps,
+            [dataclasses.astuple(s) for s in r.services])  # fmt: skip
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    start=st.integers(0, 3),  # steps after the initiation at step 0 before the stretch
+    cuts=st.lists(st.integers(1, 30), min_size=1, max_size=6),
+    leave=st.integers(1, 120),
+    switch=st.integers(1, 40),
+    guide=st.integers(1, 40),
+)
+def test_a_stretch_accounts_as_its_steps_one_by_one(start, cuts, leave, switch, guide) -> None:
+    """Advancing in stretches of any lengths gives what advancing one step at a time does:
+    the same state, deployed steps, and service end at the same step."""
+    cfg = Config(switch_cost=switch * CFG.dt, guide_cost=guide * CFG.dt)
+    whole, single = Robot(cfg), Robot(cfg)
+    for r in (whole, single):
+        r.initiate(4, step=0)
+        r.advance(0, start, leave)
+    step = start
+    for n in cuts:
+        deployed, event, at = whole.advance(step, n, leave)
+        ends = []
+        total = 0
+        for k in range(step, step + n):
+            d, e, a = single.advance(k, 1, leave)
+            total += d
+            if e is not None:
+                ends.append((e, a))
+        assert deployed == total
+        assert ([(event, at)] if event else []) == ends
+        assert _state(whole) == _state(single)
+        step += n

@@ -9,13 +9,13 @@
 #                      threshold [s]: see agents/warmstart.py
 # A timestep is one decision where the robot has a choice (agents/wrappers.py: ChoicesOnly).
 default: &default
-  n_envs: 4
-  vec_env: subproc
+  n_envs: 32
+  vec_env: native
   n_timesteps: 250000
   policy: SlotPolicy
   policy_kwargs: {hidden: 64}
   learning_rate: 1.0e-4
-  n_steps: 2048
+  n_steps: 256
   batch_size: 512
   n_epochs: 5
   gamma: 0.99

@@ -277,6 +277,13 @@ def advance_recording(
         walk(G, P, S, i, t0, out.shape[1], out)
 
 
+@nb.njit(cache=True)
+def walk_to_exit(G: KernelGeometry, P: KernelParams, S: PedState, i: int) -> None:
+    """:func:`run_to_exit` for row ``i`` alone, in the calling thread (cheaper for one row)."""
+    if S.mode[i] != WAITING:
+        walk(G, P, S, i, 0, -1, np.zeros((0, 0, 2)))
+
+
 @nb.njit(cache=True, parallel=True)
 def run_to_exit(G: KernelGeometry, P: KernelParams, S: PedState) -> None:
     """Advance every searching, guided or route-following pedestrian until it leaves."""
