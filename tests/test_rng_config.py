@@ -88,9 +88,7 @@ def test_a_mix_of_inflows_draws_each_episode_rate_from_its_seed() -> None:
     assert rates == [mixed.episode_inflow(s) for s in range(200)]  # the seed alone decides
     assert min(rates) < 0.035 and max(rates) > 0.09
     assert Config(inflow=0.05).episode_inflow(3) == 0.05
-    with pytest.raises(
-        ConfigError, match="'inflow_max' \\(0.01\\) must be 0 \\(off\\) or at least"
-    ):
+    with pytest.raises(ConfigError, match=r"'inflow_max' \(0.01\) must be 0 \(off\)"):
         Config(inflow=0.05, inflow_max=0.01)
     # episode s of the mix is episode s at its own rate
     world = build_world("II", inflow=0.025, inflow_max=0.1, duration=200.0)
