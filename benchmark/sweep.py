@@ -265,7 +265,8 @@ def prepare_out(config: SweepConfig, out: Path) -> list[dict[str, Any]]:
 def config_differences(saved: Any, wanted: dict[str, Any]) -> list[str]:
     """The fields in which a saved ``config.json`` differs from ``wanted`` (a fresh
     :meth:`SweepConfig.to_dict`). The copies of world fields are left out: world_config says
-    the same, whichever fields an earlier sweep listed as ``overrides``."""
+    the same, whichever fields an earlier sweep listed as ``overrides``; a field its
+    world_config lacks (added to ``Config`` since) ran at its default."""
     if not isinstance(saved, dict):
         return ["(not a JSON object)"]
     keys = (set(saved) | set(wanted)) - set(WORLD_ECHOES) - {"world_config"}
@@ -273,8 +274,11 @@ def config_differences(saved: Any, wanted: dict[str, Any]) -> list[str]:
     ours, theirs = wanted["world_config"], saved.get("world_config")
     if not isinstance(theirs, dict):
         return sorted([*diff, "world_config"])
+    defaults = Config().to_dict()
     fields = set(ours) | set(theirs)
-    return diff + sorted(f"world_config.{f}" for f in fields if theirs.get(f) != ours.get(f))
+    return diff + sorted(
+        f"world_config.{f}" for f in fields if theirs.get(f, defaults.get(f)) != ours.get(f)
+    )
 
 
 def write_atomic(path: Path, text: str) -> None:

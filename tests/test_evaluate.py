@@ -120,6 +120,7 @@ def test_resume_reads_the_config_json_of_earlier_sweeps(
     config = json.loads((out / "config.json").read_text())
     assert config["overrides"] == {}
     config["overrides"] = {"observation_model": "model"}
+    del config["world_config"]["inflow_max"]  # a field added later: they ran at its default
     (out / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
     proc = run_cli(*BASE_ARGS, "--no-plots", "--out", out)
     assert proc.returncode == 0, proc.stderr
