@@ -15,8 +15,8 @@ from gymnasium import spaces
 from guide_env.config import Config
 from guide_env.geometry import Geometry
 from guide_env.robot import RobotMode
-from guide_env.view import RobotView
-from guide_env.world import ABORT, INITIATE, KEEP, Action
+from guide_env.view import RobotView, snapshot_rows
+from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
 ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
 SLOT_FEATURES = (
@@ -73,6 +73,16 @@ class ObservationCodec:
             self.slot_size, obs,
         )  # fmt: skip
         return obs
+
+    def encode_worlds(self, worlds: list[GuidanceWorld], args: list, obs: np.ndarray,
+                      masks: np.ndarray) -> None:  # fmt: skip
+        """The observations and action masks of robot 0's views of ``worlds`` into ``obs`` and
+        ``masks``, in one compiled call and without building the views: each is
+        ``encode(world.view(0))`` and its mask. ``args`` is a typed list holding each world's
+        ``view_args``."""
+        state = np.array([(int(w.robots[0].mode), w.remaining_time(0), w.decision,
+                           w.robots[0].target) for w in worlds])  # fmt: skip
+        _encode_worlds(args, state, self._consts, self.slot_size, obs, masks)
 
     def decode(self, action: int, view: RobotView) -> Action:
         """The world action that Discrete ``action`` means in ``view``."""
@@ -146,3 +156,33 @@ def _encode(
         obs[o + 8] = pid == target
         for j in range(belief.shape[1]):
             obs[o + n_feat + j] = belief[r, j]
+
+
+@nb.njit(cache=True, parallel=True)
+def _encode_worlds(
+    worlds: list,
+    state: np.ndarray,
+    c: np.ndarray,
+    slot_size: int,
+    obs: np.ndarray,
+    masks: np.ndarray,
+) -> None:
+    """:func:`~guide_env.view.snapshot` then :func:`_encode` for each world's robot 0
+    (``state``: its mode, remaining time, decision and target), spread over threads."""
+    for k in nb.prange(len(worlds)):
+        w = np.int64(k)
+        present, window, velocity, belief, heading, age, served, attempted, targets, slots = worlds[
+            w
+        ]
+        mode = int(state[w, 0])
+        ids, rows, flags, _, mask = snapshot_rows(
+            present, window, velocity, belief, heading, age, served, attempted, targets, slots,
+            0, mode == AVAILABLE, mode == SWITCHING, c[6],
+        )  # fmt: skip
+        b = 5 + belief.shape[1]
+        obs[w, :] = 0.0
+        _encode(
+            mode, state[w, 1], int(state[w, 2]), int(state[w, 3]), slots, ids, rows[:, 0:2],
+            rows[:, 2:4], rows[:, 4], flags[:, 0], flags[:, 1], rows[:, 5:b], c, slot_size, obs[w],
+        )  # fmt: skip
+        masks[w, :] = mask

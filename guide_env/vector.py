@@ -114,6 +114,8 @@ class GuidanceVectorEnv(VectorEnv):
         self._renderers: list[Renderer] | None = None
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self._args = nb.typed.List()  # each world's kernel arguments, renewed at its reset
+        self._view_args = nb.typed.List()  # and what its views are built from
+        self._masks = np.zeros((num_envs, self.codec.action_space.n), dtype=bool)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._started = False
 
@@ -131,16 +133,15 @@ class GuidanceVectorEnv(VectorEnv):
             per_env = list(chosen)
         else:
             per_env = [chosen] * self.num_envs
-        obs = np.zeros(self.observation_space.shape, dtype=np.float32)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in range(self.num_envs):
             if seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
             opts = {**options, "episode_seed": per_env[i]} if per_env[i] is not None else options
-            obs[i] = self._reset_world(i, opts, infos[i])
+            self._reset_world(i, opts, infos[i])
         self._autoreset[:] = False
         self._started = True
-        return obs, gather_infos(infos)
+        return self._observe(infos), gather_infos(infos)
 
     def step(
         self, actions: np.ndarray
@@ -151,14 +152,13 @@ class GuidanceVectorEnv(VectorEnv):
         if actions.shape != (self.num_envs,):
             raise ValueError(f"expected {self.num_envs} actions, got shape {actions.shape}")
         n = self.num_envs
-        obs = np.zeros(self.observation_space.shape, dtype=np.float32)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         infos: list[dict[str, Any]] = [{} for _ in range(n)]
         stepping = [i for i in range(n) if not self._autoreset[i]]
         for i in range(n):
             if self._autoreset[i]:  # next-step autoreset: this step is the reset
-                obs[i] = self._reset_world(i, None, infos[i])
+                self._reset_world(i, None, infos[i])
         # choices only: each env runs on from its action, keeping course to its next choice
         first = self._run(stepping, {i: int(actions[i]) for i in stepping})
         skipped = {i: first[i][0] - 1 for i in stepping}
@@ -179,24 +179,23 @@ class GuidanceVectorEnv(VectorEnv):
                     reward, info, skipped[i], outcomes[i], self.config.kappa
                 )
             rewards[i], terminated[i] = reward, world.done
-            view = world.view(0)
             if world.done:
                 info["metrics"] = world.metrics()
-            info["action_mask"] = view.action_mask.astype(np.int8)
-            obs[i] = self.codec.encode(view)
+            infos[i] = info
             if world.done and self.same_step:  # Gymnasium's same-step autoreset
-                infos[i] = {"final_obs": obs[i].copy(), "final_info": info}
-                obs[i] = self._reset_world(i, None, infos[i])
-            else:
-                infos[i] = info
+                view = world.view(0)
+                info["action_mask"] = view.action_mask.astype(np.int8)
+                infos[i] = {"final_obs": self.codec.encode(view), "final_info": info}
+                self._reset_world(i, None, infos[i])
         self._autoreset = terminated & (not self.same_step)
+        obs = self._observe(infos)
         return obs, rewards, terminated, np.zeros(n, dtype=bool), gather_infos(infos)
 
     def action_masks(self) -> np.ndarray:
         """(num_envs, n_slots + 2) bool: each env's valid actions now (a copy)."""
         if not self._started:
             raise RuntimeError("call reset() before reading the action masks")
-        return np.stack([w.view(0).action_mask for w in self.worlds])
+        return self._masks.copy()
 
     def views(self) -> list[RobotView]:
         """Each env's robot view, as the single env's ``view()`` gives it."""
@@ -230,26 +229,34 @@ class GuidanceVectorEnv(VectorEnv):
             raise ValueError(f"expected {self.num_envs} seeds, got {len(seeds)}")
         return seeds
 
-    def _reset_world(self, i: int, options: dict | None, infos: dict[str, Any]) -> np.ndarray:
-        """Start env ``i``'s next episode (as the single env's reset does); its observation.
-        The reset's info is added to ``infos``."""
+    def _reset_world(self, i: int, options: dict | None, infos: dict[str, Any]) -> None:
+        """Start env ``i``'s next episode (as the single env's reset does); its info but the
+        action mask (:meth:`_observe` adds it) is added to ``infos``."""
         if self.episode_seeds is not None and not (options and "episode_seed" in options):
             options = {**(options or {}), "episode_seed": next(self.episode_seeds[i])}
         seed = episode_seed(self._rngs[i], options)
         world = self.worlds[i]
         world.reset(seed)
-        if len(self._args) <= i:
-            self._args.append(world.run_args)
-        else:
-            self._args[i] = world.run_args
+        for typed, args in ((self._args, world.run_args), (self._view_args, world.view_args)):
+            if len(typed) <= i:
+                typed.append(args)
+            else:
+                typed[i] = args
         info: dict[str, Any] = {"episode_seed": seed}
         if self.choices_only:
             info["skipped_decisions"] = world.advance_to_choice(until=world.n_decisions - 1)[0]
-        view = world.view(0)
         info["metrics"] = world.metrics()
-        info["action_mask"] = view.action_mask.astype(np.int8)
         infos.update(info)
-        return self.codec.encode(view)
+
+    def _observe(self, infos: list[dict[str, Any]]) -> np.ndarray:
+        """Every env's observation now, in one call; their masks go to ``infos`` as the
+        single env's ``action_mask`` (int8) and are kept for :meth:`action_masks`."""
+        obs = np.empty(self.observation_space.shape, dtype=np.float32)
+        self.codec.encode_worlds(self.worlds, self._view_args, obs, self._masks)
+        as_int8 = self._masks.astype(np.int8)
+        for info, mask in zip(infos, as_int8, strict=True):
+            info["action_mask"] = mask
+        return obs
 
     def _run(
         self, envs: list[int], actions: dict[int, int] | None

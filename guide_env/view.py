@@ -112,8 +112,8 @@ def snapshot(
     served: np.ndarray,
     attempted: np.ndarray,
     targets: np.ndarray,
-    robot: int,
     slots: np.ndarray,
+    robot: int,
     available: bool,
     switching: bool,
     dt: float,
@@ -121,9 +121,9 @@ def snapshot(
     """The present pedestrians' rows, the slots and the action mask of ``robot``, from
     per-pedestrian arrays (indexed by id) and every robot's target (-1: none), in one
     compiled call."""
-    ids, rows, flags, slots, mask = _snapshot(
-        present, window, velocity, belief, heading, age, served, attempted, targets, robot,
-        slots, available, switching, dt,
+    ids, rows, flags, slots, mask = snapshot_rows(
+        present, window, velocity, belief, heading, age, served, attempted, targets, slots,
+        robot, available, switching, dt,
     )  # fmt: skip
     # what the actions of this decision mean, for everyone who reads its view: never edited
     slots.flags.writeable = False
@@ -137,8 +137,8 @@ def snapshot(
 
 
 @nb.njit(cache=True)
-def _snapshot(
-    present, window, velocity, belief, heading, age, served, attempted, targets, robot, slots,
+def snapshot_rows(
+    present, window, velocity, belief, heading, age, served, attempted, targets, slots, robot,
     available, switching, dt,
 ):  # fmt: skip
     """Rows: x, y, vx, vy, time in map, belief, heading; flags: served, attempted, another

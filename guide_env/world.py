@@ -149,6 +149,12 @@ class GuidanceWorld:
         self.overflow += bool(assign_slots(self._present, self.slots))
         self._views: dict[int, RobotView] = {}
         self._targets = np.full(self.n_robots, -1, dtype=np.int64)  # each robot's, for kernels
+        p = self.perception.state  # read by views, never written there
+        # what every view is built from (guide_env.view.snapshot), by batched observation too
+        self.view_args = (
+            self._present, p.window, p.velocity, p.belief, p.heading, self.crowd.state.age,
+            self.served, self.attempted, self._targets, self.slots,
+        )  # fmt: skip
         self.run_args = (
             self._kernel_args[2], self._kernel_args[3], self.stand_at, self._present, self.slots,
             self.served, self._targets,
@@ -273,6 +279,8 @@ class GuidanceWorld:
         self.overflow += overflow
         if self.done:
             self._drain([later[-1]] if later else first)
+        for k, robot in enumerate(self.robots):
+            self._targets[k] = robot.target
         self._views = {}  # views of earlier decisions expire
         return first, later
 
@@ -357,17 +365,18 @@ class GuidanceWorld:
 
     def _build_view(self, robot: int) -> RobotView:
         me = self.robots[robot]
-        p = self.perception.state  # read here, copied into the view, never written
         peds, slots, mask = snapshot(
-            self._present, p.window, p.velocity, p.belief, p.heading, self.crowd.state.age,
-            self.served, self.attempted, np.array([r.target for r in self.robots]), robot,
-            self.slots, me.mode == RobotMode.AVAILABLE, me.mode == RobotMode.SWITCHING,
-            self.config.dt,
+            *self.view_args, robot, me.mode == RobotMode.AVAILABLE,
+            me.mode == RobotMode.SWITCHING, self.config.dt,
         )  # fmt: skip
         return RobotView(
-            self.time, self.decision, robot, me.mode, me.target,
-            me.remaining_steps * self.config.dt, peds, slots, mask,
+            self.time, self.decision, robot, me.mode, me.target, self.remaining_time(robot),
+            peds, slots, mask,
         )  # fmt: skip
+
+    def remaining_time(self, robot: int) -> float:
+        """[s] left in ``robot``'s current switch or guidance (its view's ``remaining_time``)."""
+        return self.robots[robot].remaining_steps * self.config.dt
 
     def metrics(self) -> dict[str, float]:
         """The episode's report (docs/MODEL.md section 6), for robots together; final once done."""
