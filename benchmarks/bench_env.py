@@ -1,12 +1,13 @@
 """Environment speed: decision steps per second with a keep-course agent.
 
-``GuidanceInitiationEnv`` on domain III at inflow 0.05 (the issue's reference case), resets
-included; also through ``gym.make`` (Gymnasium's checker and order-enforcing wrappers) for
-comparison, and with the ``paper`` observation model (the default is ``model``) to show what
-scoring every tracked step costs. Compilation happens in a warm-up episode first. The last line
-is one JSON object.
+``GuidanceInitiationEnv`` on domain III at inflow 0.05 (the reference case), resets included;
+also through ``gym.make`` (Gymnasium's checker and order-enforcing wrappers) for comparison,
+with the ``paper`` observation model (the default is ``model``) to show what scoring every
+tracked step costs, and the native vector env (``vector_env_steps_per_s``: decisions summed over
+its ``--num-envs`` worlds, autoresets included, the same episodes per world). Compilation
+happens in a warm-up episode first. The last line is one JSON object.
 
-    python benchmarks/bench_env.py [--episodes 10]
+    python benchmarks/bench_env.py [--episodes 10] [--num-envs 32]
 """
 
 from __future__ import annotations
@@ -16,9 +17,11 @@ import json
 import time
 
 import gymnasium as gym
+import numpy as np
 
 import guide_env  # noqa: F401 - registers the ids
 from guide_env.env import GuidanceInitiationEnv
+from guide_env.vector import GuidanceVectorEnv
 
 
 def steps_per_second(env: gym.Env, episodes: int, first_seed: int) -> float:
@@ -34,11 +37,30 @@ def steps_per_second(env: gym.Env, episodes: int, first_seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def vector_steps_per_second(env: GuidanceVectorEnv, episodes: int, first_seed: int) -> float:
+    """Decisions per second summed over the worlds: each runs ``episodes`` episodes (the steps
+    that autoreset a world are timed, not counted)."""
+    keep = np.zeros(env.num_envs, dtype=np.int64)
+    decisions = 0
+    start = time.perf_counter()
+    env.reset(seed=first_seed)
+    for episode in range(episodes):
+        done = np.zeros(env.num_envs, dtype=bool)
+        while not done.all():
+            _, _, terminated, truncated, _ = env.step(keep)
+            decisions += env.num_envs
+            done = terminated | truncated
+        if episode < episodes - 1:
+            env.step(keep)  # the next-step autoreset of every world
+    return decisions / (time.perf_counter() - start)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", default="III")
     parser.add_argument("--inflow", type=float, default=0.05)
     parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--num-envs", type=int, default=32)
     args = parser.parse_args()
     raw = GuidanceInitiationEnv(domain=args.domain, inflow=args.inflow)
     steps_per_second(raw, 1, first_seed=10_000)  # warm-up: compile or load the kernels
@@ -48,15 +70,23 @@ def main() -> None:
     paper = GuidanceInitiationEnv(domain=args.domain, inflow=args.inflow, observation_model="paper")
     steps_per_second(paper, 1, first_seed=10_000)
     paper_rate = steps_per_second(paper, args.episodes, first_seed=0)
+    vector = GuidanceVectorEnv(args.num_envs, args.domain, inflow=args.inflow)
+    vector_steps_per_second(vector, 1, first_seed=10_000)
+    vector_rate = vector_steps_per_second(vector, max(1, args.episodes // 5), first_seed=0)
     print(f"GuidanceInitiationEnv: {rate:,.0f} decision steps/s (resets included)")
     print(f"through gym.make wrappers: {wrapped_rate:,.0f} decision steps/s")
     print(f"with the paper's observation model: {paper_rate:,.0f} decision steps/s")
+    print(f"native vector env, {args.num_envs} worlds: {vector_rate:,.0f} decision steps/s "
+          f"({vector_rate / rate:.2f} x)")  # fmt: skip
     print(json.dumps({
         "domain": args.domain,
         "inflow": args.inflow,
         "env_steps_per_s": round(rate),
         "env_steps_per_s_gym_make": round(wrapped_rate),
         "env_steps_per_s_paper_observations": round(paper_rate),
+        "num_envs": args.num_envs,
+        "vector_env_steps_per_s": round(vector_rate),
+        "vector_over_env": round(vector_rate / rate, 2),
     }))  # fmt: skip
 
 

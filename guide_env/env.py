@@ -112,11 +112,19 @@ class GuidanceInitiationEnv(gym.Env):
     | `domain` | set by the id | `"I"`, `"II"`, `"III"`, a map file or a `MapSpec` (`-Custom-v0`) |
     | `render_mode` | `None` | `"rgb_array"` or `"human"` |
     | `n_slots` | 24 | pedestrian slots of the observation and the action |
+    | `choices_only` | `False` | a step keeps course on through the decisions that offer no choice |
     | `**config` | `Config()` | any field of `guide_env.config.Config` (docs/MODEL.md section 9) |
 
     e.g. `inflow=0.1`, `kappa=0.5`, `switch_cost=30.0`, `observation_model="paper"`.
 
-    `gym.make("GuideInit-Custom-v0", domain="my_map.json")` runs a map file of your own.
+    `gym.make("GuideInit-Custom-v0", domain="my_map.json")` runs a map file of your own, and
+    `gym.make_vec(id, num_envs=N)` the native vector env (`guide_env.vector`).
+
+    With `choices_only=True` a step runs the chosen decision, then keeps course through every
+    decision at which the robot is busy or no slot holds a pedestrian it may offer guidance,
+    until one does or the episode ends (a reset likewise, handing over the last decision even
+    without a choice). The reward is the sum of those decisions' rewards, in order;
+    `info["skipped_decisions"]` counts them. This is what learned initiators are trained on.
 
     ## Version History
 

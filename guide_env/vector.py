@@ -24,7 +24,7 @@ from guide_env.env import choice_step_info
 from guide_env.episode_kernel import advance_worlds
 from guide_env.view import RobotView
 from guide_env.viz.render import Renderer
-from guide_env.world import _KEEP, DEFAULT_SLOTS, GuidanceWorld, Outcome, build_world, episode_seed
+from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome, build_world, episode_seed
 
 try:  # Gymnasium 1.1 and later name the modes; 1.0 knows next-step autoreset only
     from gymnasium.vector import AutoresetMode
@@ -273,7 +273,9 @@ class GuidanceVectorEnv(VectorEnv):
         for i in envs:
             world = self.worlds[i]
             most = world.n_decisions - world.decision if self.choices_only else 1
-            action = _KEEP if actions is None else self.codec.decode(actions[i], world.view(0))
+            action = (
+                Action.keep() if actions is None else self.codec.decode(actions[i], world.view(0))
+            )
             _, t0[i], spd, limit[i], stand, seek[i], final[i] = world.begin([action], most)
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)

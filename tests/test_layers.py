@@ -16,12 +16,12 @@ Layers inside guide_env, from the bottom (a module imports only its own layer or
     geometry    guide_env.geometry.*
     crowd       guide_env.crowd.*
     perception  guide_env.perception.*
-    robot       guide_env.robot
+    robot       guide_env.robot, .actions
     view        guide_env.view (what the world shows an agent; the world builds it)
     world       guide_env.world, .episode_kernel
     encoding    guide_env.encoding
-    env         guide_env (the package: registers the ids), .env, .parallel, .viz.* (drawing
-                and rendering)
+    env         guide_env (the package: registers the ids), .env, .parallel, .vector, .viz.*
+                (drawing and rendering)
     cli         guide_env.cli, .travel_times, .belief_quality (command lines and statistics)
 
 A guide_env module in none of these layers fails the test: place it in the table.
@@ -48,11 +48,14 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("geometry", ("guide_env.geometry",)),
     ("crowd", ("guide_env.crowd",)),
     ("perception", ("guide_env.perception",)),
-    ("robot", ("guide_env.robot",)),
+    ("robot", ("guide_env.robot", "guide_env.actions")),
     ("view", ("guide_env.view",)),
     ("world", ("guide_env.world", "guide_env.episode_kernel")),
     ("encoding", ("guide_env.encoding",)),
-    ("env", ("guide_env", "guide_env.env", "guide_env.parallel", "guide_env.viz")),
+    (
+        "env",
+        ("guide_env", "guide_env.env", "guide_env.parallel", "guide_env.vector", "guide_env.viz"),
+    ),
     ("cli", ("guide_env.cli", "guide_env.travel_times", "guide_env.belief_quality")),
 )
 

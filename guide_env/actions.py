@@ -1,0 +1,61 @@
+"""What a robot does at a decision, and how the decision went for it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+KEEP, INITIATE, ABORT = "keep", "initiate", "abort"
+
+
+@dataclass(frozen=True)
+class Action:
+    """What a robot does at a decision: keep course, initiate guidance to a pedestrian, or abort."""
+
+    kind: str = KEEP
+    target: int = -1  # pedestrian id (arrival index) for INITIATE
+
+    @staticmethod
+    def keep() -> Action:
+        return _KEEP
+
+    @staticmethod
+    def initiate(pedestrian: int) -> Action:
+        return Action(INITIATE, int(pedestrian))
+
+    @staticmethod
+    def abort() -> Action:
+        return Action(ABORT)
+
+
+_KEEP = Action(KEEP)
+
+
+@dataclass
+class Outcome:
+    """How a decision went for one robot."""
+
+    invalid: bool = False  # the action was not possible here and was ignored
+    reason: str = ""
+    saved: float = 0.0  # [s] pedestrian time saved by services completed in this decision
+    deployed: float = 0.0  # [s] robot time spent switching or guiding in this decision
+    completed: int = 0
+    failed: int = 0
+
+    def reward_terms(self, kappa: float) -> dict[str, float]:
+        """The decision's reward in its two terms: saved pedestrian time, minus ``kappa`` times
+        the robot's deployed time."""
+        return {"saved_time": self.saved, "deployment_cost": -kappa * self.deployed}
+
+    def reward(self, kappa: float) -> float:
+        """The decision's reward: the sum of its :meth:`reward_terms`."""
+        return float(self.saved + -kappa * self.deployed)
+
+    def step_info(self, kappa: float) -> tuple[float, dict]:
+        """The reward of the decision and the info both environments report with it."""
+        terms = self.reward_terms(kappa)
+        reward = self.reward(kappa)
+        return reward, {
+            "invalid_action": self.invalid,
+            "invalid_reason": self.reason,
+            "reward_terms": terms,
+        }
