@@ -158,7 +158,7 @@ def _encode(
             obs[o + n_feat + j] = belief[r, j]
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _encode_worlds(
     worlds: list,
     state: np.ndarray,
@@ -168,9 +168,9 @@ def _encode_worlds(
     masks: np.ndarray,
 ) -> None:
     """:func:`~guide_env.view.snapshot` then :func:`_encode` for each world's robot 0
-    (``state``: its mode, remaining time, decision and target), spread over threads."""
-    for k in nb.prange(len(worlds)):
-        w = np.int64(k)
+    (``state``: its mode, remaining time, decision and target). In this thread: a few
+    microseconds a world, less than waking others would cost."""
+    for w in range(len(worlds)):
         present, window, velocity, belief, heading, age, served, attempted, targets, slots = worlds[
             w
         ]
