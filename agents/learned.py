@@ -83,7 +83,7 @@ class LearnedAgent(Agent):
                 action, _ = self.policy.predict(obs, deterministic=True, action_masks=mask.copy())
             else:
                 action, _ = self.policy.predict(obs, deterministic=True)
-        return self.codec.decode(int(action), view)
+        return self.codec.decode(int(action), view.slots)
 
     def __repr__(self) -> str:
         return f"LearnedAgent(model={str(self.path)!r})"

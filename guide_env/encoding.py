@@ -84,15 +84,16 @@ class ObservationCodec:
                            w.robots[0].target) for w in worlds])  # fmt: skip
         _encode_worlds(args, state, self._consts, self.slot_size, obs, masks)
 
-    def decode(self, action: int, view: RobotView) -> Action:
-        """The world action that Discrete ``action`` means in ``view``."""
+    def decode(self, action: int, slots: np.ndarray) -> Action:
+        """The world action that Discrete ``action`` means at a decision whose observation
+        slots are ``slots`` (its view's ``slots``)."""
         a = int(action)
         if a == 0:
             return Action.keep()
         if a == self.n_slots + 1:
             return Action.abort()
         if 1 <= a <= self.n_slots:
-            pid = view.slots[a - 1]
+            pid = slots[a - 1]
             return Action.initiate(pid) if pid >= 0 else Action(INITIATE, -1)
         raise ValueError(f"action {action!r} is outside Discrete({self.n_slots + 2})")
 

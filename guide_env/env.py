@@ -186,7 +186,7 @@ class GuidanceInitiationEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self.world.done:
             raise RuntimeError("the episode has ended: call reset()")
-        chosen = self.codec.decode(action, self.world.view(0))
+        chosen = self.codec.decode(action, self.world.view(0).slots)
         if self.choices_only:
             outcome, skipped, outcomes = self.world.choose(chosen)
             reward, info = choice_step_info(

@@ -132,7 +132,7 @@ class GuidanceParallelEnv(ParallelEnv):
         if unknown:
             raise ValueError(f"no such agents: {unknown}; the agents are {self.possible_agents}")
         decoded = [
-            self.codec.decode(actions.get(a, 0), self.world.view(i))
+            self.codec.decode(actions.get(a, 0), self.world.view(i).slots)
             for i, a in enumerate(self.possible_agents)
         ]
         outcomes = self.world.decide(decoded)

@@ -273,10 +273,8 @@ class GuidanceVectorEnv(VectorEnv):
         for i in envs:
             world = self.worlds[i]
             most = world.n_decisions - world.decision if self.choices_only else 1
-            if actions is None or actions[i] == 0:  # keep: no view needed to say so
-                action = Action.keep()
-            else:
-                action = self.codec.decode(actions[i], world.view(0))
+            keep = actions is None
+            action = Action.keep() if keep else self.codec.decode(actions[i], world.slots)
             _, t0[i], spd, limit[i], stand, seek[i], final[i] = world.begin([action], most)
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)

@@ -279,7 +279,7 @@ def test_action_of__gymnasium_episode_equals_world_episode(maps, name):
         view = env.unwrapped.view()
         action = agent.act(view)
         discrete = env.unwrapped.codec.action_of(action, view)
-        assert env.unwrapped.codec.decode(discrete, view) == action
+        assert env.unwrapped.codec.decode(discrete, view.slots) == action
         *_, done, _, info = env.step(discrete)
         assert not info["invalid_action"]
         through_env.append(action)
