@@ -8,7 +8,7 @@ after the other) with the same rollout size (``n_steps`` x ``n_envs`` = 8192) an
 shipped. The warm start, paid once before the first timestep, is timed on its own
 (``warm_start_s``) and left out of the rest. The last line is one JSON object.
 
-    python benchmarks/bench_train.py [--timesteps 8192]
+    python benchmarks/bench_train.py [--timesteps 16384]
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def without_warm_start(folder: Path, n_envs: int | None) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", default="II")
-    parser.add_argument("--timesteps", type=int, default=8192)
+    parser.add_argument("--timesteps", type=int, default=16384)
     args = parser.parse_args()
     warnings.simplefilter("ignore", UserWarning)
     figures = {}

@@ -216,6 +216,11 @@ def test_train_cli_reports_bad_settings_with_exit_2(tmp_path: Path) -> None:
     with pytest.raises(TrainError, match=r"domain 'x\.json' cannot be used"):
         train(TrainSettings(domain="x.json"), tmp_path / "y", progress_bar=False)
     assert not (tmp_path / "y").exists()  # nothing written for a run that cannot start
+    argv = ["--inflow", "0.1", "--inflow-max", "0.05", "--out", str(tmp_path / "z")]
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *argv], capture_output=True,
+                          text=True, cwd=ROOT, timeout=120)  # fmt: skip
+    assert proc.returncode == 2
+    assert "argument --inflow-max: config field 'inflow_max' (0.05) must be 0" in proc.stderr
 
 
 def test_the_saved_configuration_keeps_its_layout_and_reads_earlier_runs(trained: Path) -> None:
