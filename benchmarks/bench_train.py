@@ -8,7 +8,7 @@ after the other) with the same rollout size (``n_steps`` x ``n_envs`` = 8192) an
 shipped. The warm start, paid once before the first timestep, is timed on its own
 (``warm_start_s``) and left out of the rest. The last line is one JSON object.
 
-    python benchmarks/bench_train.py [--timesteps 16384]
+    python benchmarks/bench_train.py [--timesteps 32768]
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ CASES = (("native", None), ("subproc", 2), ("subproc", 4), ("dummy", 4))  # None
 
 def timesteps_per_second(settings: TrainSettings, timesteps: int) -> float:
     """Two legs in one run folder: the first pays start-up and compilation, the second (a
-    resume to twice the steps) is timed."""
+    resume to twice the steps) is timed. With the default 32,768 timesteps the timed leg holds
+    the periodic evaluations (every 20,000) and the closing one."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         train(dataclasses.replace(settings, timesteps=timesteps), out, progress_bar=False)
@@ -75,7 +76,7 @@ def without_warm_start(folder: Path, n_envs: int | None) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", default="II")
-    parser.add_argument("--timesteps", type=int, default=16384)
+    parser.add_argument("--timesteps", type=int, default=32768)
     args = parser.parse_args()
     warnings.simplefilter("ignore", UserWarning)
     figures = {}
