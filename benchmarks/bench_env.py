@@ -71,7 +71,7 @@ def main() -> None:
     steps_per_second(paper, 1, first_seed=10_000)
     paper_rate = steps_per_second(paper, args.episodes, first_seed=0)
     vector = GuidanceVectorEnv(args.num_envs, args.domain, inflow=args.inflow)
-    vector_steps_per_second(vector, 1, first_seed=10_000)
+    vector_steps_per_second(vector, 2, first_seed=10_000)  # an autoreset compiles its helpers
     vector_rate = vector_steps_per_second(vector, max(1, args.episodes // 5), first_seed=0)
     print(f"GuidanceInitiationEnv: {rate:,.0f} decision steps/s (resets included)")
     print(f"through gym.make wrappers: {wrapped_rate:,.0f} decision steps/s")

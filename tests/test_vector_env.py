@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gymnasium
 import numba
 import numpy as np
 import pytest
@@ -9,9 +10,19 @@ from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import SyncVectorEnv
 
 from guide_env.env import GuidanceInitiationEnv
-from guide_env.vector import AUTORESET_MODES, GuidanceVectorEnv
+from guide_env.vector import GuidanceVectorEnv
 
 SHORT = {"duration": 90.0, "inflow": 0.1}  # 60 decisions: several episodes in a test
+# Gymnasium's SyncVectorEnv has both autoreset modes from 1.1 on; 1.0's resets at the next step
+SYNC_MODES = (
+    ["NextStep", "SameStep"] if hasattr(gymnasium.vector, "AutoresetMode") else ["NextStep"]
+)
+
+
+def _sync(make, n: int, mode: str = "NextStep") -> SyncVectorEnv:
+    if len(SYNC_MODES) == 1:
+        return SyncVectorEnv([make] * n)
+    return SyncVectorEnv([make] * n, autoreset_mode=mode)
 
 
 def _random_masked(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -43,14 +54,14 @@ def _assert_same_run(native, sync, seed, steps: int, rng_seed: int = 0) -> int:
     return ended
 
 
-@pytest.mark.parametrize("mode", list(AUTORESET_MODES))
+@pytest.mark.parametrize("mode", SYNC_MODES)
 @pytest.mark.parametrize("choices_only", [False, True])
 def test_the_native_vector_env_is_n_single_envs(mode: str, choices_only: bool) -> None:
     """Gymnasium's own SyncVectorEnv over single envs is the reference: same seeds and actions
     give the same observations, rewards, episode ends and infos, autoresets included."""
     kw = {**SHORT, "choices_only": choices_only}
     native = GuidanceVectorEnv(3, "II", autoreset_mode=mode, **kw)
-    sync = SyncVectorEnv([lambda: GuidanceInitiationEnv("II", **kw)] * 3, autoreset_mode=mode)
+    sync = _sync(lambda: GuidanceInitiationEnv("II", **kw), 3, mode)
     ended = _assert_same_run(native, sync, seed=7, steps=40 if choices_only else 130)
     assert ended >= 3  # every env went through an autoreset
 
@@ -58,7 +69,7 @@ def test_the_native_vector_env_is_n_single_envs(mode: str, choices_only: bool) -
 def test_kappa_and_the_paper_observations_agree_too() -> None:
     kw = {**SHORT, "kappa": 0.7, "observation_model": "paper", "choices_only": True}
     native = GuidanceVectorEnv(2, "III", **kw)
-    sync = SyncVectorEnv([lambda: GuidanceInitiationEnv("III", **kw)] * 2)
+    sync = _sync(lambda: GuidanceInitiationEnv("III", **kw), 2)
     assert _assert_same_run(native, sync, seed=[3, 11], steps=30, rng_seed=5) >= 2
 
 
