@@ -438,7 +438,8 @@ def test_save_refuses_other_suffix(tmp_path: Path) -> None:
 
 @st.composite
 def room_chains(draw: st.DrawFn) -> dict[str, Any]:
-    """Maps of 1-4 bottom-aligned rectangular rooms in a row, some with a pillar."""
+    """Maps of 1-4 bottom-aligned rectangular rooms in a row, some with a pillar (in rooms
+    roomy enough that its clearance leaves the entrance and the centre walkable)."""
     n = draw(st.integers(1, 4))
     size = st.floats(2.0, 8.0, allow_nan=False)
     x = draw(st.floats(-50.0, 50.0, allow_nan=False))
@@ -449,8 +450,8 @@ def room_chains(draw: st.DrawFn) -> dict[str, Any]:
         w, h = draw(size), draw(size)
         rooms.append([[left, y], [left + w, y], [left + w, y + h], [left, y + h]])
         cx, cy = left + w / 2, y + h / 2
-        if draw(st.booleans()):
-            px, py = cx, cy + 0.6
+        if w >= 3.0 and h >= 3.0 and draw(st.booleans()):
+            px, py = left + 0.75 * w, cy + 0.6
             obstacles.append(
                 [[px - 0.15, py], [px + 0.15, py], [px + 0.15, py + 0.3], [px - 0.15, py + 0.3]]
             )
