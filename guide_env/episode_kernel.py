@@ -25,7 +25,7 @@ from guide_env.geometry.tables import KernelGeometry
 from guide_env.perception.belief import BeliefParams
 from guide_env.perception.model_filter import guided_row
 from guide_env.perception.state import Perception, PerceptionState, perceive_row, update_if_due
-from guide_env.view import assign_slots
+from guide_env.view import assign_slots, offerable
 
 
 def kernel_args(
@@ -133,14 +133,8 @@ def nameable(
 ) -> bool:
     """Whether some slot holds a pedestrian a robot may offer guidance (the action mask's rule)."""
     for k in range(slots.shape[0]):
-        pid = slots[k]
-        if pid >= 0 and present[pid] and not served[pid]:
-            free = True
-            for t in targets:
-                if t == pid:
-                    free = False
-            if free:
-                return True
+        if offerable(slots[k], present, served, targets):
+            return True
     return False
 
 

@@ -211,10 +211,17 @@ def action_mask(
     mask[-1] = switching
     if available:
         for k in range(slots.shape[0]):
-            pid = slots[k]
-            if pid >= 0 and present[pid] and not served[pid]:
-                mask[k + 1] = True
-                for t in targets:
-                    if t == pid:
-                        mask[k + 1] = False
+            mask[k + 1] = offerable(slots[k], present, served, targets)
     return mask
+
+
+@nb.njit(cache=True)
+def offerable(pid: int, present: np.ndarray, served: np.ndarray, targets: np.ndarray) -> bool:
+    """Whether pedestrian ``pid`` (-1: an empty slot) may be offered guidance: in the map, not
+    yet guided and no robot's target."""
+    if pid < 0 or not present[pid] or served[pid]:
+        return False
+    for t in targets:
+        if t == pid:
+            return False
+    return True

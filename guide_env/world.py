@@ -187,9 +187,9 @@ class GuidanceWorld:
         self._first = [self._apply(r, a) for r, a in enumerate(actions)]
         t0, spd = self.crowd.step_index, self._steps_per_decision
         limit = min(max_decisions, self.n_decisions - self.decision)
+        self._sync_targets()
         seek = False
-        for k, robot in enumerate(self.robots):
-            self._targets[k] = robot.target
+        for robot in self.robots:
             if robot.mode == RobotMode.AVAILABLE:
                 seek = True
             else:  # the step at which the service completes, unless the target leaves first
@@ -224,10 +224,14 @@ class GuidanceWorld:
         self.overflow += overflow
         if self.done:
             self._drain([later[-1]] if later else first)
-        for k, robot in enumerate(self.robots):
-            self._targets[k] = robot.target
+        self._sync_targets()
         self._views = {}  # views of earlier decisions expire
         return first, later
+
+    def _sync_targets(self) -> None:
+        """The kernels' copy of every robot's target, after actions and after services end."""
+        for k, robot in enumerate(self.robots):
+            self._targets[k] = robot.target
 
     def _leave_step(self, pedestrian: int) -> int:
         """The model step from which ``pedestrian`` is gone from the map (read off its exit
