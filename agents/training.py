@@ -85,6 +85,7 @@ __all__ = [
 WARM_START_RANK = 2**20  # the warm start's own training-seed stream, apart from every env rank
 REFERENCE_POLICIES = ("keep", "now", "uncertainty")
 MAX_SEED = 2**32 - 1  # numpy's legacy seeding, which SB3 uses, takes no more
+MAX_EVAL_ENVS = 64  # the native evaluation's envs at most: one per validation episode
 LOG = logging.getLogger(__name__)
 
 
@@ -173,11 +174,12 @@ def _vec_envs(
     The native vector env steps every env in one compiled call per decision, on numba's threads;
     SubprocVecEnv steps them in parallel processes, DummyVecEnv one after the other. A native
     evaluation spreads the validation episodes over as many envs as divide their number (up to
-    10), so that every evaluation runs each of them once."""
+    :data:`MAX_EVAL_ENVS`: one each, for the shipped 50), so that every evaluation runs each of
+    them once, all of them in one compiled call per decision."""
     scale, n_eval = params["reward_scale"], params["n_eval_episodes"]
     if params["vec_env"] == "native":
         train_env = native_vec_env(settings, scale, [f.seeds() for f in factories])
-        k = max(d for d in range(1, min(10, n_eval) + 1) if n_eval % d == 0)
+        k = max(d for d in range(1, min(MAX_EVAL_ENVS, n_eval) + 1) if n_eval % d == 0)
         seeds = validation_seeds(n_eval)
         return train_env, native_vec_env(settings, scale, [itertools.cycle(seeds[i::k])
                                                            for i in range(k)])  # fmt: skip

@@ -65,6 +65,13 @@ class Robot:
         self.services.append(Service(target=target, start_step=step))
         return step + self.switch_steps
 
+    def steps_to_release(self) -> int:
+        """Model steps until the service under way completes (0 if available), unless the
+        target leaves during the switch."""
+        if self.mode == RobotMode.SWITCHING:
+            return self.remaining_steps + self.guide_steps
+        return self.remaining_steps
+
     def abort(self) -> None:
         if self.mode != RobotMode.SWITCHING:
             raise RuntimeError(f"robot is {self.mode.name}: only a switch can be aborted")

@@ -192,11 +192,8 @@ class GuidanceWorld:
         for robot in self.robots:
             if robot.mode == RobotMode.AVAILABLE:
                 seek = True
-            else:  # the step at which the service completes, unless the target leaves first
-                end = robot.remaining_steps + (
-                    robot.guide_steps if robot.mode == RobotMode.SWITCHING else 0
-                )
-                limit = min(limit, -(-end // spd))
+            else:  # the decision in which the service completes, unless the target leaves first
+                limit = min(limit, -(-robot.steps_to_release() // spd))
         self._t0 = t0
         final = self.decision + limit == self.n_decisions
         return self.run_args, t0, spd, limit, self.robots[0].guide_steps, seek, final
@@ -281,18 +278,21 @@ class GuidanceWorld:
     def _drain(self, outcomes: list[Outcome]) -> None:
         """Services under way when the episode ends are carried through and accounted in full;
         the slots then follow who is left."""
-        while any(r.mode != RobotMode.AVAILABLE for r in self.robots):
+        while busy := [r for r in self.robots if r.mode != RobotMode.AVAILABLE]:
             before = [r.undeployed_steps for r in self.robots]
             t0 = self.crowd.step_index
+            # a guided target stands until its guidance ends; a switch's target may leave at
+            # any step, which ends the switch (and, with the last, the drain) there
+            n = min(r.remaining_steps if r.mode == RobotMode.GUIDING else 1 for r in busy)
             advance_observed(
-                *self._kernel_args, t0, 1, self.stand_at, self.robots[0].guide_steps, False,
+                *self._kernel_args, t0, n, self.stand_at, self.robots[0].guide_steps, False,
                 self._present,
             )  # fmt: skip
-            self.crowd.step_index += 1
+            self.crowd.step_index += n
             for robot, out in zip(self.robots, outcomes, strict=True):
                 target = robot.target
-                deployed, event, _ = robot.advance(t0, 1, self._leave_step(target))
-                if deployed:
+                deployed, event, _ = robot.advance(t0, n, self._leave_step(target))
+                for _ in range(deployed):  # step by step, as a decision adds them
                     out.deployed += self.config.dt
                 if event == "completed":
                     self._complete(target, out)
