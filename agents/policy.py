@@ -49,7 +49,7 @@ class _SlotSet(nn.Module):
         w = present.unsqueeze(-1)
         count = w.sum(dim=1).clamp(min=1.0)
         mean = (e * w).sum(dim=1) / count
-        peak = th.where(w > 0, e, th.full_like(e, -1.0)).amax(dim=1)  # tanh >= -1: empty -> -1
+        peak = th.where(w > 0, e, -1.0).amax(dim=1)  # tanh >= -1: empty -> -1
         return e, self.context(th.cat([robot, mean, peak], dim=-1))
 
 
@@ -77,7 +77,7 @@ class SlotNet(nn.Module):
         e, g = self.actor_set(robot, slots, present)
         both = th.cat([e, g.unsqueeze(1).expand_as(e)], dim=-1)
         slot_logits = self.slot_head(both).squeeze(-1)
-        slot_logits = th.where(present > 0, slot_logits, th.full_like(slot_logits, EMPTY_LOGIT))
+        slot_logits = th.where(present > 0, slot_logits, EMPTY_LOGIT)
         course = self.course_head(g)
         return th.cat([course[:, :1], slot_logits, course[:, 1:]], dim=-1)
 

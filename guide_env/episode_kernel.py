@@ -154,7 +154,10 @@ def advance_worlds(
     overflow: np.ndarray,
 ) -> None:
     """:func:`advance_decisions` for every world of a typed list (one map and configuration),
-    in parallel threads: worlds share nothing, so each runs exactly as it would alone."""
+    in parallel threads: worlds share nothing, so each runs exactly as it would alone. Call it
+    with numba's parallel chunk size 1 (threads then take a world at a time: a world's
+    decisions to its next choice vary widely, and even equal ones finish sooner so than in
+    fixed blocks); a chunk size set in here would keep it from numba's cache."""
     for k in nb.prange(len(worlds)):
         w = np.int64(k)  # the typed list's index type
         if max_decisions[w] > 0:

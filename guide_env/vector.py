@@ -279,7 +279,11 @@ class GuidanceVectorEnv(VectorEnv):
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)
         shared = self.worlds[0].shared_args  # one map and config: the same for every world
-        advance_worlds(*shared, self._args, t0, spd, limit, stand, seek, final, ran, overflow)
+        before = nb.set_parallel_chunksize(1)  # a world at a time (see advance_worlds)
+        try:
+            advance_worlds(*shared, self._args, t0, spd, limit, stand, seek, final, ran, overflow)
+        finally:
+            nb.set_parallel_chunksize(before)
         out = {}
         for i in envs:
             first, later = self.worlds[i].finish(int(ran[i]), int(overflow[i]))
