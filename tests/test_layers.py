@@ -56,7 +56,16 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
         "env",
         ("guide_env", "guide_env.env", "guide_env.parallel", "guide_env.vector", "guide_env.viz"),
     ),
-    ("cli", ("guide_env.cli", "guide_env.travel_times", "guide_env.belief_quality")),
+    (
+        "cli",
+        (
+            "guide_env.cli",
+            "guide_env.travel_times",
+            "guide_env.belief_quality",
+            "guide_env.procedural",
+            "guide_env.procedural_calibration",
+        ),
+    ),
 )
 
 IMPORT_FUNCTIONS = {"import_module", "__import__", "find_spec"}
