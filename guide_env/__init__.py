@@ -3,7 +3,9 @@
 Importing the package registers the Gymnasium ids ``GuideInit-DomainI-v0``,
 ``GuideInit-DomainII-v0``, ``GuideInit-DomainIII-v0`` and ``GuideInit-Custom-v0`` (pass
 ``domain="path/to/map.json"``), each with the native vector env of :mod:`guide_env.vector` for
-``gym.make_vec``; ``guide_env.parallel_env(...)`` builds the PettingZoo env.
+``gym.make_vec``, and ``GuideInit-Procedural-v0`` (``kind=``, ``pool=``, ``seed=``: generated
+buildings, :mod:`guide_env.procedural_env`); ``guide_env.parallel_env(...)`` builds the
+PettingZoo env.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ ENV_IDS = {
 }
 _ENTRY = "guide_env.env:GuidanceInitiationEnv"
 _VECTOR_ENTRY = "guide_env.vector:make_vector_env"
+PROCEDURAL_ID = "GuideInit-Procedural-v0"  # a pool of generated maps (guide_env.procedural_env)
+_PROCEDURAL_ENTRY = "guide_env.procedural_env:ProceduralGuidanceEnv"
 
 
 def register_envs() -> None:
@@ -39,6 +43,9 @@ def register_envs() -> None:
             vector_entry_point=_VECTOR_ENTRY,
             kwargs={"domain": domain},
         )
+    if PROCEDURAL_ID not in gym.registry:
+        gym.register(id=PROCEDURAL_ID, entry_point=_PROCEDURAL_ENTRY,
+                     kwargs={"kind": "corridors", "pool": 200, "seed": 0})  # fmt: skip
 
 
 def parallel_env(**kwargs: Any) -> Any:

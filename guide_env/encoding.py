@@ -30,13 +30,21 @@ class ObservationCodec:
     """Observations of views and the meaning of actions, from the public model (geometry and
     config) and the number of slots."""
 
-    def __init__(self, geometry: Geometry, config: Config, n_slots: int) -> None:
+    def __init__(
+        self, geometry: Geometry, config: Config, n_slots: int, n_destinations: int | None = None
+    ) -> None:
         if n_slots < 1:
             raise ValueError(f"n_slots must be at least 1, got {n_slots}")
+        n_g = geometry.n_destinations if n_destinations is None else n_destinations
+        if n_g < geometry.n_destinations:
+            raise ValueError(f"n_destinations must be at least the map's "
+                             f"{geometry.n_destinations}, got {n_destinations}")  # fmt: skip
         self.n_slots = n_slots
-        self.n_beliefs = 2 * geometry.n_destinations
+        self.n_destinations = n_g  # belief entries per half: the map's, or a pool's most
+        self.n_beliefs = 2 * n_g
         self.slot_size = len(SLOT_FEATURES) + self.n_beliefs
         self.size = len(ROBOT_FEATURES) + n_slots * self.slot_size
+        self._map_destinations = geometry.n_destinations
         extent = np.array([geometry.nx, geometry.ny]) * geometry.cell_size
         # origin x, y; 1 / extent x, y; 1 / age limit in steps; 1 / speed limit; dt [s];
         # decisions per episode; steps of a switch and of a guidance
@@ -59,11 +67,11 @@ class ObservationCodec:
         """The observation of ``view`` (a world's: every slot's pedestrian is one of its rows)."""
         if (
             view.slots.shape[0] != self.n_slots
-            or view.pedestrians.belief.shape[1] != self.n_beliefs
+            or view.pedestrians.belief.shape[1] != 2 * self._map_destinations
         ):
             raise ValueError(
                 f"the view has {view.slots.shape[0]} slots and {view.pedestrians.belief.shape[1]} "
-                f"belief entries, this encoding {self.n_slots} and {self.n_beliefs}"
+                f"belief entries, this encoding {self.n_slots} and {2 * self._map_destinations}"
             )
         obs = np.zeros(self.size, dtype=np.float32)
         p = view.pedestrians
@@ -138,7 +146,9 @@ def _encode(
         obs[3] = min(1.0, np.rint(remaining_time / dt) / busy)
     obs[4] = min(1.0, decision / c[7])
     start = len(ROBOT_FEATURES)
-    n_feat = slot_size - belief.shape[1]
+    n_feat = len(SLOT_FEATURES)
+    n_g = belief.shape[1] // 2
+    padded = (slot_size - n_feat) // 2  # a pool's destinations: each half padded to as many
     for k in range(slots.shape[0]):
         pid = slots[k]
         if pid < 0:
@@ -155,8 +165,9 @@ def _encode(
         obs[o + 6] = served[r]
         obs[o + 7] = attempted[r]
         obs[o + 8] = pid == target
-        for j in range(belief.shape[1]):
-            obs[o + n_feat + j] = belief[r, j]
+        for g in range(n_g):
+            obs[o + n_feat + g] = belief[r, g]
+            obs[o + n_feat + padded + g] = belief[r, n_g + g]
 
 
 @nb.njit(cache=True)

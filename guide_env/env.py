@@ -167,6 +167,7 @@ class GuidanceInitiationEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        options = self._select_world(options)
         seed_of_episode = episode_seed(self.np_random, options)
         self.world.reset(seed_of_episode)
         self._started = True
@@ -180,6 +181,11 @@ class GuidanceInitiationEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return self.codec.encode(view), info
+
+    def _select_world(self, options: dict[str, Any] | None) -> dict[str, Any] | None:
+        """The world of the episode a reset begins (one map here: the same one); returns the
+        options left for the episode."""
+        return options
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:

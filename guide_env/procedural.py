@@ -10,15 +10,21 @@ of the family (``python -m guide_env.procedural_calibration``).
 
 from __future__ import annotations
 
+import hashlib
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from guide_env.config import Config
 from guide_env.crowd.population import sample_arrivals, unguided_travel_times
-from guide_env.geometry import build_geometry
+from guide_env.geometry import build_geometry, get_geometry
+from guide_env.maps import load_map, save_map
 from guide_env.maps.model import MapError, MapSpec
-from guide_env.maps.procedural import generate
+from guide_env.maps.procedural import KINDS, generate
+from guide_env.paths import cache_dir
 
 # [s] the range each kind's per-plan target mean is drawn from: inside the paper's row (rooms
 # 38-45, corridors 53-91, open 53-70), where the spread of a typical plan of the kind is too
@@ -28,6 +34,11 @@ PEDESTRIANS = 6000  # sampled for each estimate of a plan's mean (the same ones 
 STEPS = 2  # stretches after the first estimate
 ELASTICITY = 3.0  # first guess of d log(mean) / d log(scale)
 _TARGET_STREAM, _SAMPLE_STREAM = 101, 102
+POOL_STRIDE = 1_000_000  # pool s holds map seeds s * POOL_STRIDE + i: pools never share a map
+VERSION = 1  # of the generators and the calibration: cached maps of another are not used
+MODEL_FIELDS = ("dt", "max_travel_time", "speed", "label_radius", "fov", "look_rate",
+                "arrival_radius", "body_margin", "cell_size", "n_directions",
+                "isovist_tolerance", "max_cells")  # fmt: skip
 
 
 def unguided_mean(spec: MapSpec, config: Config, seed: int, pedestrians: int) -> float:
@@ -79,3 +90,56 @@ def calibrated_map(
             break
         scale = wanted
     return best[1]
+
+
+def pool_seeds(pool: int, seed: int) -> list[int]:
+    """The map seeds of pool ``seed`` of ``pool`` maps (disjoint from every other pool's)."""
+    if isinstance(pool, bool) or not isinstance(pool, int) or not 1 <= pool < POOL_STRIDE:
+        raise ValueError(f"pool must be an integer in [1, {POOL_STRIDE}), got {pool!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"the pool's seed must be a non-negative integer, got {seed!r}")
+    return [seed * POOL_STRIDE + i for i in range(pool)]
+
+
+def pool_maps(
+    kind: str,
+    seeds: list[int],
+    config: Config | None = None,
+    progress: bool = False,
+    **overrides: Any,
+) -> list[MapSpec]:
+    """The calibrated maps of ``seeds`` (:func:`calibrated_map`), each cached on disk with its
+    geometry once made, so a pool is built once per machine."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown building kind {kind!r}; valid ones: {', '.join(KINDS)}")
+    config = config if config is not None else Config()
+    folder = cache_dir() / "procedural"
+    maps = []
+    for seed in tqdm(seeds, desc=f"{kind} maps", disable=not progress, leave=False):
+        path = folder / f"{kind}-{_map_key(kind, seed, config, overrides)}.json"
+        spec = _cached(path, config)
+        if spec is None:
+            spec = calibrated_map(kind, seed, config, **overrides)
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".tmp.json")
+            save_map(spec, tmp)
+            tmp.replace(path)
+        get_geometry(spec, config)  # built and cached now rather than at the first episode
+        maps.append(spec)
+    return maps
+
+
+def _map_key(kind: str, seed: int, config: Config, overrides: dict[str, Any]) -> str:
+    """What a calibrated map depends on: the pedestrian model and its discretisation, not the
+    episode (inflow, duration), the robot or its perception."""
+    model = {f: getattr(config, f) for f in MODEL_FIELDS}
+    blob = json.dumps([VERSION, kind, seed, sorted(overrides.items()), model],
+                      sort_keys=True, default=str)  # fmt: skip
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _cached(path: Path, config: Config) -> MapSpec | None:
+    try:
+        return load_map(path, config)
+    except (OSError, MapError):
+        return None  # missing or damaged: made again

@@ -50,11 +50,18 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("perception", ("guide_env.perception",)),
     ("robot", ("guide_env.robot", "guide_env.actions")),
     ("view", ("guide_env.view",)),
-    ("world", ("guide_env.world", "guide_env.episode_kernel")),
+    ("world", ("guide_env.world", "guide_env.episode_kernel", "guide_env.procedural")),
     ("encoding", ("guide_env.encoding",)),
     (
         "env",
-        ("guide_env", "guide_env.env", "guide_env.parallel", "guide_env.vector", "guide_env.viz"),
+        (
+            "guide_env",
+            "guide_env.env",
+            "guide_env.parallel",
+            "guide_env.vector",
+            "guide_env.viz",
+            "guide_env.procedural_env",
+        ),
     ),
     (
         "cli",
@@ -62,7 +69,6 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "guide_env.cli",
             "guide_env.travel_times",
             "guide_env.belief_quality",
-            "guide_env.procedural",
             "guide_env.procedural_calibration",
         ),
     ),

@@ -38,10 +38,17 @@ def map_file(tmp_path_factory: pytest.TempPathFactory) -> str:
 
 
 def _make(env_id: str, map_file: str, **kwargs: Any) -> gym.Env:
-    """The registered env; an id registered without a map is given the fixture map."""
-    if gym.spec(env_id).kwargs.get("domain") is None:
-        kwargs["domain"] = map_file
+    """The registered env; an id registered without a map is given the fixture map, and one
+    over generated maps a pool of two."""
+    kwargs.update(_map_kwargs(env_id, map_file))
     return gym.make(env_id, **QUICK, **kwargs)
+
+
+def _map_kwargs(env_id: str, map_file: str) -> dict[str, Any]:
+    registered = gym.spec(env_id).kwargs
+    if "kind" in registered:
+        return {"pool": 2}
+    return {"domain": map_file} if registered.get("domain") is None else {}
 
 
 def _valid(mask: np.ndarray, rng: np.random.Generator) -> int:
@@ -90,7 +97,7 @@ def _lockstep(env_a: Any, env_b: Any, first: tuple, n_steps: int, seed: int = 0)
 
 
 def test_registry_holds_every_id():
-    assert set(ENV_IDS) == set(guide_env.ENV_IDS)
+    assert set(ENV_IDS) == set(guide_env.ENV_IDS) | {guide_env.PROCEDURAL_ID}
     assert "GuideInit-Custom-v0" in ENV_IDS
 
 
@@ -227,11 +234,14 @@ def test_map_file_is_the_fixture(map_file):
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_make_vec_builds_the_native_vector_env(env_id: str, map_file: str) -> None:
-    """Every id has its vector_entry_point: gym.make_vec gives the native vector env, with
-    the single env's spaces batched."""
-    extra = {"domain": map_file} if gym.spec(env_id).kwargs.get("domain") is None else {}
+    """Every id of one map has its vector_entry_point: gym.make_vec gives the native vector
+    env, with the single env's spaces batched (a pool of generated maps, Gymnasium's own)."""
+    extra = _map_kwargs(env_id, map_file)
     env = gym.make_vec(env_id, num_envs=2, **QUICK, **extra)
-    assert isinstance(env, GuidanceVectorEnv)
+    # generated maps differ per world: Gymnasium's own SyncVectorEnv steps those
+    native = gym.spec(env_id).vector_entry_point is not None
+    assert isinstance(env, GuidanceVectorEnv if native else gym.vector.SyncVectorEnv)
+    assert native or env_id == guide_env.PROCEDURAL_ID
     single = gym.make(env_id, **QUICK, **extra)
     assert env.single_observation_space == single.observation_space
     assert env.single_action_space == single.action_space
