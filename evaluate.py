@@ -5,6 +5,10 @@ Policies are registered agent names: the scripted ``keep``, ``now``, ``uncertain
 (the shipped ones) or ``ppo`` (the shipped one for each domain); trained models need the ``rl``
 extra.
 
+``--domain procedural:rooms --maps 30`` runs the first 30 generated buildings of the kind (the
+same maps for every policy) and adds a table across buildings: per kind, means over maps and
+seeds with intervals, and the share of maps on which each policy saves more than pi-Now.
+
 Runs every (policy, domain, inflow, seed) episode into ``--out`` (``config.json``, one JSON line
 per episode in ``episodes.jsonl``; an interrupted run resumes from the same ``--out``), then
 writes Table I / II shaped summaries with 95% bootstrap confidence intervals and paired
@@ -33,7 +37,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=list(DEFAULT_POLICIES),
         help="agent names: keep now uncertainty v0 vt, ppo:MODEL.zip, ppo:II, ppo",
     )
-    parser.add_argument("--domain", nargs="+", default=["all"], help="I, II, III, a map file, all")
+    parser.add_argument(
+        "--domain", nargs="+", default=["all"],
+        help="I, II, III, a map file, all, or generated buildings: procedural:rooms, "
+        "procedural:corridors, procedural:open (--maps of them) or procedural:KIND:SEED",
+    )  # fmt: skip
+    parser.add_argument("--maps", type=int, default=30,
+                        help="generated buildings per procedural:KIND family")  # fmt: skip
     parser.add_argument(
         "--inflow", nargs="+", type=float, default=list(DEFAULT_INFLOWS), help="[1/s]"
     )
@@ -64,7 +74,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """Validate, run (or resume) the sweep, write and print the summary; return the exit code."""
     args = parse_args(argv)
-    from benchmark import report, stats, sweep
+    from benchmark import buildings, report, sweep
     from guide_env import cli, jit
 
     def fail(message: str) -> int:
@@ -79,9 +89,11 @@ def main(argv: list[str] | None = None) -> int:
         except ImportError:
             return fail("the ray backend needs Ray: pip install 'ray[default]'")
     out = args.out or Path("out") / time.strftime("eval-%Y%m%d-%H%M%S")
+    if not 1 <= args.maps <= 10_000:
+        return fail(f"argument --maps: must be in [1, 10000], got {args.maps}")
     try:
         config = sweep_config(args, out)
-    except cli.ArgumentError as exc:
+    except (cli.ArgumentError, sweep.SweepError) as exc:
         return fail(str(exc))
 
     bar: list = []
@@ -113,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                     bar[0].close()
     if problem is not None:
         return fail(problem)
-    summary = stats.summarise(records, config.policies, config.domains)
+    summary = buildings.summarise_sweep(records, config.policies, config.domains)
     paths = report.write_summary(summary, out)
     report.print_tables(summary)
     print(
@@ -143,7 +155,7 @@ def sweep_config(args: argparse.Namespace, out: Path) -> Any:
     ]
     return sweep.SweepConfig(
         policies=tuple(dict.fromkeys(args.policy)),
-        domains=sweep.canonical_domains(args.domain),
+        domains=sweep.canonical_domains(args.domain, args.maps),
         inflows=inflows,
         seeds=args.seeds,
         world=worlds[0],  # each episode's inflow is its key's

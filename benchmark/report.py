@@ -10,8 +10,15 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
+from benchmark.buildings import building_kind, buildings_table
 from benchmark.sweep import write_atomic
 
+BUILDINGS_TITLE = "Across generated buildings: saved time [guided], share of maps beating pi-Now"
+BUILDINGS_NOTE = (
+    "Per kind, the mean over maps and seeds with a 95% interval that resamples maps, then "
+    "seeds; the percentage is the share of maps on which the policy's mean saved time beats "
+    "pi-Now's."
+)
 CSV_FIELDS = (
     "section",
     "domain",
@@ -31,13 +38,18 @@ def _fmt(stat: dict[str, float], digits: int = 1) -> str:
     return f"{stat['mean']:.{digits}f} ({stat['ci_low']:.{digits}f}, {stat['ci_high']:.{digits}f})"
 
 
-def table_rows(summary: dict[str, Any], table: str) -> tuple[list[str], list[list[str]]]:
+def table_rows(
+    summary: dict[str, Any], table: str, generated: bool = True
+) -> tuple[list[str], list[list[str]]]:
     """Header and text rows of ``table_1`` or ``table_2``: one row per (domain, inflow), one
-    column per policy, each cell ``main (CI) [bracket (CI)]`` as in the paper's tables."""
+    column per policy, each cell ``main (CI) [bracket (CI)]`` as in the paper's tables; with
+    ``generated=False`` without the rows of generated maps (the buildings table sums them)."""
     spec = summary[table]
     header = ["domain", "inflow", *summary["policies"]]
     rows = []
     for row in spec["rows"]:
+        if not generated and building_kind(row["domain"]) is not None:
+            continue
         cells = [row["domain"], f"{row['inflow']:g}"]
         for p in summary["policies"]:
             e = row["policies"].get(p)
@@ -83,6 +95,9 @@ def markdown(summary: dict[str, Any]) -> str:
     ]
     for table in ("table_1", "table_2"):
         parts += ["", f"## {summary[table]['title']}", "", _md_table(*table_rows(summary, table))]
+    if "buildings" in summary:
+        table = _md_table(*buildings_table(summary["buildings"], summary["policies"]))
+        parts += ["", f"## {BUILDINGS_TITLE}", "", BUILDINGS_NOTE, "", table]
     for metric in ("saved_time", "undeployed_time"):
         header, rows = paired_rows(summary, metric)
         if rows:
@@ -150,22 +165,28 @@ def _plain(title: str, header: list[str], rows: list[list[str]], stream: TextIO)
 
 
 def print_tables(summary: dict[str, Any], stream: TextIO | None = None) -> None:
-    """Print Tables I and II to the terminal: a rich table when rich is installed, aligned
-    plain text otherwise."""
+    """Print Tables I and II to the terminal (generated maps summed up in the table across
+    buildings instead of a row each): a rich table when rich is installed, aligned plain text
+    otherwise."""
     stream = sys.stdout if stream is None else stream
+    tables = [(summary[t]["title"], *table_rows(summary, t, generated=False))
+              for t in ("table_1", "table_2")]  # fmt: skip
+    if "buildings" in summary:
+        tables.append((BUILDINGS_TITLE, *buildings_table(summary["buildings"],
+                                                         summary["policies"])))  # fmt: skip
+    tables = [t for t in tables if t[2]]
     try:
         from rich.console import Console
         from rich.markup import escape
         from rich.table import Table
     except ImportError:
-        for t in ("table_1", "table_2"):
-            _plain(summary[t]["title"], *table_rows(summary, t), stream)
+        for title, header, rows in tables:
+            _plain(title, header, rows, stream)
         return
     width = None if stream.isatty() else 200
     console = Console(file=stream, width=width)
-    for t in ("table_1", "table_2"):
-        header, rows = table_rows(summary, t)
-        table = Table(title=escape(summary[t]["title"]))
+    for title, header, rows in tables:
+        table = Table(title=escape(title))
         for h in header:
             table.add_column(escape(h))
         for r in rows:

@@ -25,6 +25,7 @@ import baselines
 from benchmark import policies
 from guide_env.config import Config
 from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_domain_id
+from guide_env.procedural import PREFIX, family_domains, parse_domain, procedural_map
 from guide_env.world import GuidanceWorld, build_world
 
 DEFAULT_POLICIES: tuple[str, ...] = ("now", "uncertainty", "v0", "vt")
@@ -34,6 +35,7 @@ EPISODES_FILE = "episodes.jsonl"
 KEY_FIELDS: tuple[str, ...] = ("policy", "domain", "inflow", "seed")
 WALL_FIELDS: tuple[str, ...] = ("wall_time",)
 MAX_SEEDS = 10_000  # per cell; every key of a sweep is held in memory
+DEFAULT_MAPS = 30  # generated buildings per family (procedural:KIND) in a sweep
 # config.json's copies of world fields that its world_config holds too (kept for its readers)
 WORLD_ECHOES: tuple[str, ...] = ("duration", "kappa", "overrides")
 
@@ -102,7 +104,7 @@ class SweepConfig:
             },
             "world_config": world,
             "map_files": {
-                d: _sha256(Path(d)) for d in self.domains if builtin_domain_id(d) is None
+                d: _map_hash(d, self.world) for d in self.domains if builtin_domain_id(d) is None
             },
             "policy_files": {str(f): _sha256(f) for p in self.policies for f in _argument_files(p)},
         }
@@ -114,18 +116,34 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _map_hash(domain: str, world: Config) -> str:
+    """A map file's SHA-256, or a generated map's content hash (``procedural:`` before it)."""
+    if parse_domain(domain) is not None:
+        return PREFIX + procedural_map(domain, world).content_hash()
+    return _sha256(Path(domain))
+
+
 def _argument_files(policy: str) -> list[Path]:
     """Files a policy runs from (a trained model), for the saved config."""
     base, _, value = policy.partition(":")
     return policies.agent_class(base).argument_files(value)
 
 
-def canonical_domains(domains: Iterable[str]) -> tuple[str, ...]:
+def canonical_domains(domains: Iterable[str], maps: int = DEFAULT_MAPS) -> tuple[str, ...]:
     """``all`` expanded to the built-in domains, built-in ids canonical (``"ii"`` -> ``"II"``),
-    map paths kept as given; duplicates dropped, order kept."""
+    a family of generated buildings (``procedural:KIND``) to its first ``maps`` maps
+    (``procedural:KIND:SEED``, the evaluation pool), map paths kept as given; duplicates
+    dropped, order kept. A malformed ``procedural:`` name raises :class:`SweepError`."""
     out: list[str] = []
     for d in domains:
-        names = BUILTIN_DOMAINS if d.lower() == "all" else (builtin_domain_id(d) or d,)
+        try:
+            parsed = parse_domain(d)
+        except ValueError as exc:
+            raise SweepError(f"argument --domain: {exc}") from exc
+        if parsed is not None and parsed[1] is None:
+            names: Iterable[str] = family_domains(d, maps)
+        else:
+            names = BUILTIN_DOMAINS if d.lower() == "all" else (builtin_domain_id(d) or d,)
         out.extend(n for n in names if n not in out)
     return tuple(out)
 
@@ -151,10 +169,11 @@ def validate(config: SweepConfig) -> None:
     if not config.domains:
         raise SweepError("no domain given")
     for d in config.domains:
-        if builtin_domain_id(d) is None and not Path(d).is_file():
+        if builtin_domain_id(d) is None and parse_domain(d) is None and not Path(d).is_file():
             raise SweepError(
                 f"unknown domain {d!r}: neither a built-in domain "
-                f"({', '.join(BUILTIN_DOMAINS)}, all) nor a readable map file"
+                f"({', '.join(BUILTIN_DOMAINS)}, all), a generated one (procedural:KIND[:SEED], "
+                "KIND rooms, corridors or open) nor a readable map file"
             )
         try:
             world = build_world(d, 1, **config.world_at(config.inflows[0]).to_dict())

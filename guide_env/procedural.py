@@ -143,3 +143,40 @@ def _cached(path: Path, config: Config) -> MapSpec | None:
         return load_map(path, config)
     except (OSError, MapError):
         return None  # missing or damaged: made again
+
+
+PREFIX = "procedural:"  # a domain name: procedural:KIND (a family) or procedural:KIND:SEED
+
+
+def parse_domain(domain: str) -> tuple[str, int | None] | None:
+    """``(kind, map seed)`` of a ``procedural:KIND:SEED`` name (seed None for a family name
+    ``procedural:KIND``), None for any other name; a malformed one raises ValueError."""
+    if not domain.startswith(PREFIX):
+        return None
+    kind, _, seed = domain[len(PREFIX) :].partition(":")
+    if kind not in KINDS:
+        raise ValueError(
+            f"{domain!r}: unknown building kind {kind!r}; valid ones: {', '.join(KINDS)} "
+            "(e.g. procedural:rooms or procedural:rooms:7)"
+        )
+    if not seed:
+        return kind, None
+    if not seed.isdigit():
+        raise ValueError(f"{domain!r}: the map seed must be a non-negative integer, got {seed!r}")
+    return kind, int(seed)
+
+
+def family_domains(domain: str, maps: int, pool: int = 0) -> list[str]:
+    """The map names ``procedural:KIND:SEED`` of the first ``maps`` maps of pool ``pool``."""
+    parsed = parse_domain(domain)
+    if parsed is None or parsed[1] is not None:
+        raise ValueError(f"{domain!r} is not a family name procedural:KIND")
+    return [f"{PREFIX}{parsed[0]}:{s}" for s in pool_seeds(maps, pool)]
+
+
+def procedural_map(domain: str, config: Config | None = None) -> MapSpec:
+    """The calibrated map a ``procedural:KIND:SEED`` name stands for (from the cache)."""
+    parsed = parse_domain(domain)
+    if parsed is None or parsed[1] is None:
+        raise ValueError(f"{domain!r} names no generated map: expected procedural:KIND:SEED")
+    return pool_maps(parsed[0], [parsed[1]], config)[0]

@@ -29,6 +29,7 @@ from guide_env.maps.builtin import resolve_map
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
 from guide_env.perception.belief import belief_params
+from guide_env.procedural import parse_domain, procedural_map
 from guide_env.robot import Robot, RobotMode
 from guide_env.view import RobotView, assign_slots, snapshot
 
@@ -372,8 +373,9 @@ def episode_seed(rng: np.random.Generator, options: dict | None) -> int:
 def build_world(
     domain: str | MapSpec, n_robots: int = 1, n_slots: int = DEFAULT_SLOTS, **overrides: object
 ) -> GuidanceWorld:
-    """A world for a built-in domain id, a map file or a :class:`MapSpec`, with ``Config``
-    fields overridden (``inflow=0.1``, ...)."""
+    """A world for a built-in domain id, a map file, a generated map
+    (``procedural:KIND:SEED``, :mod:`guide_env.procedural`) or a :class:`MapSpec`, with
+    ``Config`` fields overridden (``inflow=0.1``, ...)."""
     try:
         config = Config().replace(**overrides)
     except TypeError as exc:  # a field given a value of the wrong type
@@ -381,6 +383,8 @@ def build_world(
     if isinstance(domain, MapSpec):
         spec = domain
         validate(spec, config)  # checked against this config, as a loaded map is
+    elif isinstance(domain, str) and parse_domain(domain) is not None:
+        spec = procedural_map(domain, config)
     else:
         spec = resolve_map(domain, config)
     return GuidanceWorld(spec, get_geometry(spec, config), config, n_robots, n_slots)

@@ -168,6 +168,9 @@ def _evaluate_module() -> ModuleType:
         (["--seeds", "0"], "seeds"),
         (["--domain", "MAPFILE"], "broken.json"),
         (["--domain", "missing.json"], "missing.json"),
+        (["--domain", "procedural:tower"], "unknown building kind 'tower'"),
+        (["--domain", "procedural:rooms:x1"], "map seed must be a non-negative integer"),
+        (["--domain", "procedural:rooms", "--maps", "0"], "--maps"),
     ],
 )
 def test_bad_arguments_exit_2_before_running(
