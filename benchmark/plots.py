@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from baselines import Agent, run_episode
+from benchmark.buildings import building_kind
 from guide_env.maps.builtin import builtin_domain_id
 from guide_env.world import GuidanceWorld
 
@@ -202,6 +203,42 @@ def _plot_tradeoff(summary: dict[str, Any], records: Sequence[dict[str, Any]], p
     return _save(fig, path)
 
 
+def _plot_buildings(summary: dict[str, Any], records: Sequence[dict[str, Any]], path: Path) -> Path:
+    """Per kind of generated building (a panel each, inflows side by side): each map's mean
+    saved time per policy as a dot, the mean over maps and seeds with its interval as a bar."""
+    policies = list(summary["policies"])
+    colours = _colours(policies)
+    rows = summary["buildings"]
+    fig = _new_figure(max(4.5, 3.4 * len(rows)), 4.5)
+    axes = fig.subplots(1, len(rows), squeeze=False)[0]
+    for ax, row in zip(axes, rows, strict=True):
+        per_map: dict[tuple[str, str], list[float]] = {}
+        for r in records:
+            if building_kind(r["domain"]) == row["kind"] and float(r["inflow"]) == row["inflow"]:
+                per_map.setdefault((r["policy"], r["domain"]), []).append(r["saved_time"])
+        for k, p in enumerate(policies):
+            e = row["policies"].get(p)
+            if e is None:
+                continue
+            s = e["saved_time"]
+            lo, hi = _yerr(s)
+            ax.bar(k, s["mean"], width=0.7, color=colours[p], alpha=0.5)
+            ax.errorbar(k, s["mean"], yerr=[[lo], [hi]], fmt="none", ecolor="black", capsize=4)
+            dots = [np.mean(v) for (q, _), v in per_map.items() if q == p]
+            jitter = np.linspace(-0.25, 0.25, len(dots)) if len(dots) > 1 else [0.0]
+            ax.plot(k + np.asarray(jitter), dots, ".", color=colours[p], markeredgecolor="black",
+                    markeredgewidth=0.3, markersize=5)  # fmt: skip
+        ax.set_xticks(range(len(policies)))
+        ax.set_xticklabels(policies, rotation=30, ha="right", fontsize=8)
+        ax.set_title(f"{row['kind']}, {row['maps']} maps, {row['inflow']:g} ped/s", fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel("saved time [s]")
+    fig.suptitle("Across generated buildings: a dot per map (mean over seeds);\n"
+                 "bars: mean over maps and seeds, 95% interval over both", fontsize=10)  # fmt: skip
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def write_plots(
     summary: dict[str, Any], records: list[dict[str, Any]], out_dir: Path
 ) -> list[Path]:
@@ -210,11 +247,23 @@ def write_plots(
     a map-file domain is named by :func:`safe_name`) and ``tradeoff.png`` (undeployed against
     saved time per policy and cell). ``summary`` is :func:`~benchmark.stats.summarise`
     's output (as in ``summary.json``), ``records`` the per-episode records behind it (drawn as
-    faint per-seed dots; may be empty)."""
+    faint per-seed dots; may be empty). Generated maps get ``buildings.png`` across each kind's
+    maps instead of a figure each."""
     _require_matplotlib()
     out_dir = Path(out_dir)
     written: list[Path] = []
     used: set[str] = set()
+    generated = {d for d in summary["domains"] if building_kind(d) is not None}
+    if generated:  # one figure across each kind's buildings instead of one per map
+        written.append(_plot_buildings(summary, records, out_dir / "buildings.png"))
+        summary = {
+            **summary,
+            "domains": [d for d in summary["domains"] if d not in generated],
+            "cells": [c for c in summary["cells"] if c["domain"] not in generated],
+        }
+        records = [r for r in records if r.get("domain") not in generated]
+        if not summary["cells"]:
+            return written
     for domain in summary["domains"]:
         name = safe_name(domain)
         base, k = name, 2

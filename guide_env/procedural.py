@@ -10,6 +10,7 @@ of the family (``python -m guide_env.procedural_calibration``).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -23,12 +24,12 @@ from guide_env.crowd.population import sample_arrivals, unguided_travel_times
 from guide_env.geometry import build_geometry, get_geometry
 from guide_env.maps import load_map, save_map
 from guide_env.maps.model import MapError, MapSpec
-from guide_env.maps.procedural import KINDS, generate
+from guide_env.maps.procedural import KINDS, generate, kind_params
 from guide_env.paths import cache_dir
 
 # [s] the range each kind's per-plan target mean is drawn from: inside the paper's row (rooms
 # 38-45, corridors 53-91, open 53-70), where the spread of a typical plan of the kind is too
-TARGET_MEAN = {"rooms": (38.5, 41.0), "corridors": (58.0, 85.0), "open": (55.0, 66.0)}
+TARGET_MEAN = {"rooms": (38.5, 40.0), "corridors": (58.0, 85.0), "open": (55.0, 66.0)}
 SCALE_RANGE = (0.6, 1.6)  # how far a plan's lengths may be stretched
 PEDESTRIANS = 6000  # sampled for each estimate of a plan's mean (the same ones each time)
 STEPS = 2  # stretches after the first estimate
@@ -130,11 +131,15 @@ def pool_maps(
 
 
 def _map_key(kind: str, seed: int, config: Config, overrides: dict[str, Any]) -> str:
-    """What a calibrated map depends on: the pedestrian model and its discretisation, not the
-    episode (inflow, duration), the robot or its perception."""
+    """What a calibrated map depends on: the kind's parameters and target, the pedestrian model
+    and its discretisation; not the episode (inflow, duration), the robot or its perception."""
     model = {f: getattr(config, f) for f in MODEL_FIELDS}
-    blob = json.dumps([VERSION, kind, seed, sorted(overrides.items()), model],
-                      sort_keys=True, default=str)  # fmt: skip
+    target = overrides.get("target_mean", TARGET_MEAN[kind])
+    params = dataclasses.asdict(kind_params(kind, **{k: v for k, v in overrides.items()
+                                                    if k != "target_mean"}))  # fmt: skip
+    method = [SCALE_RANGE, PEDESTRIANS, STEPS, ELASTICITY]
+    blob = json.dumps([VERSION, kind, seed, params, target, model, method], sort_keys=True,
+                      default=str)  # fmt: skip
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 

@@ -1,11 +1,11 @@
 """How generated buildings compare with the paper's rows of unguided travel times.
 
 ``python -m guide_env.procedural_calibration --kind rooms corridors open --maps 100`` generates
-maps ``0 .. maps - 1`` of each kind as the procedural environments do
-(:func:`guide_env.procedural.calibrated_map`), samples fresh unguided pedestrians in each, and
-reports the share of maps whose travel-time mean and standard deviation both fall in the row of
-the paper's domain of that kind (rooms: I, corridors: II, open: III), with the spread over maps.
-The last line is one JSON object.
+maps ``0 .. maps - 1`` of each kind (the first maps of evaluation pool 0) as the procedural
+environments do (:func:`guide_env.procedural.calibrated_map`, cached), samples fresh unguided
+pedestrians in each, and reports the share of maps whose travel-time mean and standard
+deviation both fall in the row of the paper's domain of that kind (rooms: I, corridors: II,
+open: III), with the spread over maps. The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from tqdm import tqdm
 
 from guide_env.config import Config
 from guide_env.crowd.population import sample_arrivals, unguided_travel_times
-from guide_env.geometry import build_geometry
+from guide_env.geometry import get_geometry
 from guide_env.maps.procedural import KINDS
-from guide_env.procedural import calibrated_map
+from guide_env.procedural import pool_maps
 from guide_env.travel_times import TARGETS
 
 PAPER_ROW = {"rooms": "I", "corridors": "II", "open": "III"}
@@ -30,7 +30,8 @@ PAPER_ROW = {"rooms": "I", "corridors": "II", "open": "III"}
 
 def map_statistics(kind: str, seed: int, config: Config, pedestrians: int) -> tuple[float, float]:
     """Mean and standard deviation [s] of ``pedestrians`` unguided travel times in map ``seed``."""
-    geometry = build_geometry(calibrated_map(kind, seed, config), config)
+    (spec,) = pool_maps(kind, [seed], config)  # cached: an evaluation of these maps reuses them
+    geometry = get_geometry(spec, config)
     times, _ = unguided_travel_times(
         geometry, config, sample_arrivals(geometry, config, seed, count=pedestrians)
     )

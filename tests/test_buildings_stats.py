@@ -110,3 +110,13 @@ def test_evaluate_runs_a_family_of_generated_buildings(tmp_path):
     assert row["policies"]["keep"]["beats_now"] == np.mean([0.0 > v for v in now.values()])
     config = json.loads((out / "config.json").read_text())
     assert all(v.startswith("procedural:") for v in config["map_files"].values())
+
+
+def test_plots_draw_one_figure_across_buildings_not_one_per_map(tmp_path):
+    from benchmark import plots
+
+    records = _records() + [{**r, "domain": "II"} for r in _records()[:8]]
+    written = plots.write_plots(summarise_sweep(records, ["now", "vt"]), records, tmp_path)
+    names = sorted(p.name for p in written)
+    assert names == ["buildings.png", "saved_II.png", "tradeoff.png"]
+    assert (tmp_path / "buildings.png").stat().st_size > 10_000

@@ -33,7 +33,8 @@ class RoomsParams:
     rows: tuple[int, int] = (3, 3)  # [-] cells south to north
     room_width: Range = (4.9, 5.5)  # [m] each column's
     room_depth: Range = (4.4, 4.8)  # [m] each row's
-    door_width: Range = (1.4, 1.8)  # [m]
+    door_width: Range = (1.6, 1.6)  # [m] (varied doors spread the travel times beyond the
+    # paper's row for rooms)
     wall: float = 0.2  # [m] wall thickness
     chain_chance: float = 0.0  # [-] chance that one door of the ring is missing
     entrances: tuple[int, int] = (2, 3)  # [-]
