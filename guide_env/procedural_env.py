@@ -55,7 +55,6 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         self.n_destinations = kind_params(kind).destinations[1]
         self._n_slots = n_slots
         self._worlds: OrderedDict[int, tuple[GuidanceWorld, ObservationCodec]] = OrderedDict()
-        self._config_overrides = config
         super().__init__(self.map_specs[0], render_mode, n_slots, choices_only, **config)
         self._worlds[0] = (self.world, self._padded(self.world))
         self.codec = self._worlds[0][1]
