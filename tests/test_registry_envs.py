@@ -246,7 +246,9 @@ def test_make_vec_builds_the_native_vector_env(env_id: str, map_file: str) -> No
     assert env.single_observation_space == single.observation_space
     assert env.single_action_space == single.action_space
     assert env.observation_space.shape == (2, *single.observation_space.shape)
-    assert env.metadata["autoreset_mode"] == AUTORESET_MODES["NextStep"]
+    # (Gymnasium 1.0's SyncVectorEnv resets next-step without saying so in its metadata)
+    mode = env.metadata.get("autoreset_mode", None if native else AUTORESET_MODES["NextStep"])
+    assert mode == AUTORESET_MODES["NextStep"]
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert info["action_mask"].dtype == np.int8 and info["_action_mask"].all()
