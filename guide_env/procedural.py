@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from guide_env.config import Config
 from guide_env.crowd.population import sample_arrivals, unguided_travel_times
-from guide_env.geometry import build_geometry, get_geometry
+from guide_env.geometry import Geometry, build_geometry, get_geometry
 from guide_env.maps import load_map, save_map
 from guide_env.maps.model import MapError, MapSpec
 from guide_env.maps.procedural import KINDS, generate, kind_params
@@ -42,11 +42,19 @@ MODEL_FIELDS = ("dt", "max_travel_time", "speed", "label_radius", "fov", "look_r
                 "isovist_tolerance", "max_cells")  # fmt: skip
 
 
+def sampled_travel_times(
+    geometry: Geometry, config: Config, seed: int, pedestrians: int
+) -> np.ndarray:
+    """[s] Unguided travel times of ``pedestrians`` sampled in a map (stream ``seed``)."""
+    arrivals = sample_arrivals(geometry, config, seed, count=pedestrians)
+    return unguided_travel_times(geometry, config, arrivals)[0]
+
+
 def unguided_mean(spec: MapSpec, config: Config, seed: int, pedestrians: int) -> float:
     """[s] Mean unguided travel time of ``pedestrians`` sampled in ``spec`` (stream ``seed``)."""
-    geometry = build_geometry(spec, config)
-    arrivals = sample_arrivals(geometry, config, seed, count=pedestrians)
-    return float(unguided_travel_times(geometry, config, arrivals)[0].mean())
+    return float(
+        sampled_travel_times(build_geometry(spec, config), config, seed, pedestrians).mean()
+    )
 
 
 def calibrated_map(

@@ -19,10 +19,9 @@ import numpy as np
 from tqdm import tqdm
 
 from guide_env.config import Config
-from guide_env.crowd.population import sample_arrivals, unguided_travel_times
 from guide_env.geometry import get_geometry
 from guide_env.maps.procedural import KINDS
-from guide_env.procedural import pool_maps
+from guide_env.procedural import pool_maps, sampled_travel_times
 from guide_env.travel_times import TARGETS
 
 PAPER_ROW = {"rooms": "I", "corridors": "II", "open": "III"}
@@ -31,10 +30,7 @@ PAPER_ROW = {"rooms": "I", "corridors": "II", "open": "III"}
 def map_statistics(kind: str, seed: int, config: Config, pedestrians: int) -> tuple[float, float]:
     """Mean and standard deviation [s] of ``pedestrians`` unguided travel times in map ``seed``."""
     (spec,) = pool_maps(kind, [seed], config)  # cached: an evaluation of these maps reuses them
-    geometry = get_geometry(spec, config)
-    times, _ = unguided_travel_times(
-        geometry, config, sample_arrivals(geometry, config, seed, count=pedestrians)
-    )
+    times = sampled_travel_times(get_geometry(spec, config), config, seed, pedestrians)
     return float(times.mean()), float(times.std())
 
 

@@ -15,14 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from guide_env.config import Config, ConfigError
+from guide_env.config import ConfigError
 from guide_env.encoding import ObservationCodec
 from guide_env.env import GuidanceInitiationEnv
 from guide_env.geometry import get_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.maps.procedural import kind_params
 from guide_env.procedural import pool_maps, pool_seeds
-from guide_env.world import DEFAULT_SLOTS, GuidanceWorld
+from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, world_config
 
 WORLDS_KEPT = 4  # worlds (with their geometry) kept in memory; others are reloaded from disk
 
@@ -46,10 +46,7 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         if "domain" in config:
             raise ConfigError("a procedural env draws its own maps: pass kind=, pool= and seed= "
                               "instead of domain=")  # fmt: skip
-        try:
-            cfg = Config().replace(**config)
-        except TypeError as exc:
-            raise ConfigError(str(exc)) from exc
+        cfg = world_config(**config)
         self.kind, self.pool_seed = kind, seed
         self.map_specs: list[MapSpec] = pool_maps(kind, pool_seeds(pool, seed), cfg, progress)
         self.n_destinations = kind_params(kind).destinations[1]

@@ -370,16 +370,21 @@ def episode_seed(rng: np.random.Generator, options: dict | None) -> int:
     return int(seed)
 
 
+def world_config(**overrides: object) -> Config:
+    """``Config()`` with fields overridden; a bad field or value raises ``ConfigError``."""
+    try:
+        return Config().replace(**overrides)
+    except TypeError as exc:  # a field given a value of the wrong type
+        raise ConfigError(str(exc)) from exc
+
+
 def build_world(
     domain: str | MapSpec, n_robots: int = 1, n_slots: int = DEFAULT_SLOTS, **overrides: object
 ) -> GuidanceWorld:
     """A world for a built-in domain id, a map file, a generated map
     (``procedural:KIND:SEED``, :mod:`guide_env.procedural`) or a :class:`MapSpec`, with
     ``Config`` fields overridden (``inflow=0.1``, ...)."""
-    try:
-        config = Config().replace(**overrides)
-    except TypeError as exc:  # a field given a value of the wrong type
-        raise ConfigError(str(exc)) from exc
+    config = world_config(**overrides)
     if isinstance(domain, MapSpec):
         spec = domain
         validate(spec, config)  # checked against this config, as a loaded map is
