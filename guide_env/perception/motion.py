@@ -19,7 +19,7 @@ from guide_env.config import Config
 from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry, row_at
 
 _CACHE: dict[tuple, MotionTables] = {}
-_CACHE_SIZE = 8  # maps kept at once
+_CACHE_SIZE = 64  # maps kept at once (as many as geometries: a pool's, in training)
 
 
 class MotionTables(NamedTuple):
@@ -51,13 +51,18 @@ def _tables(
                 free[row, j] = r * r
                 total += r * r
         width[row] = total
-        for k in range(n_dir):
-            if everything:
-                view[row, k] = total
-                continue
-            s = 0.0
-            for d in range(-half, half + 1):
-                s += free[row, (k + d) % n_dir]
+        if everything:
+            view[row, :] = total
+            continue
+        # a window sliding round the sectors; float32 values summed in float64 are exact (their
+        # range spans far fewer than 53 bits), so this equals summing each window afresh
+        s = 0.0
+        for d in range(-half, half + 1):
+            s += free[row, d % n_dir]
+        view[row, 0] = s
+        for k in range(1, n_dir):
+            s += free[row, (k + half) % n_dir]
+            s -= free[row, (k - 1 - half) % n_dir]
             view[row, k] = s
     return free, view, width
 
