@@ -11,6 +11,7 @@ import json
 import os
 import tempfile
 import zipfile
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,8 @@ from guide_env.maps.model import MapSpec
 from guide_env.paths import cache_dir
 
 _SCALARS = ("cell_size", "rmax", "nx", "ny")
+KEPT = 64  # geometries kept in memory (10-30 MB each for a building of the paper's size)
+_KEPT: OrderedDict[str, Geometry] = OrderedDict()
 
 
 def _checksum(arrays: dict[str, np.ndarray]) -> str:
@@ -70,15 +73,27 @@ def load_geometry(path: Path, key: str) -> Geometry | None:
         return None
 
 
+def geometry_path(spec: MapSpec, config: Config) -> Path:
+    """Where the map's geometry for ``config`` is cached on disk."""
+    return cache_dir() / f"geometry-{geometry_key(spec, config)}.npz"
+
+
 def get_geometry(spec: MapSpec, config: Config, use_cache: bool = True) -> Geometry:
-    """The map's geometry, from the cache when a valid entry exists, else built (and cached)."""
+    """The map's geometry, from the cache when a valid entry exists, else built (and cached).
+    The last :data:`KEPT` geometries read are kept in memory too (read-only, shared), so
+    environments over a pool of maps, or many of one map in a process, read each once."""
     key = geometry_key(spec, config)
+    if use_cache and key in _KEPT:
+        _KEPT.move_to_end(key)
+        return _KEPT[key]
     path = cache_dir() / f"geometry-{key}.npz"
+    geom = load_geometry(path, key) if use_cache else None
+    if geom is None:
+        geom = build_geometry(spec, config)
+        if use_cache:
+            save_geometry(geom, path)
     if use_cache:
-        cached = load_geometry(path, key)
-        if cached is not None:
-            return cached
-    geom = build_geometry(spec, config)
-    if use_cache:
-        save_geometry(geom, path)
+        _KEPT[key] = geom
+        while len(_KEPT) > KEPT:
+            _KEPT.popitem(last=False)
     return geom
