@@ -14,7 +14,13 @@ from guide_env.maps import map_from_dict
 @pytest.fixture()
 def isolated_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("GUIDEINIT_CACHE", str(tmp_path))
+    monkeypatch.setattr(cache_mod, "_KEPT", type(cache_mod._KEPT)())
     return tmp_path
+
+
+def _new_process():
+    """What a later process sees: the disk cache only, not this one's geometries in memory."""
+    cache_mod._KEPT.clear()
 
 
 @pytest.fixture()
@@ -43,10 +49,26 @@ def _same(a, b):
 
 def test_second_request_is_served_from_disk(crossing, config, isolated_cache, counting_builds):
     first = get_geometry(crossing, config)
+    _new_process()
     second = get_geometry(crossing, config)
     assert counting_builds == [crossing.name]
+    assert second is not first
     _same(first, second)
     assert second.key == geometry_key(crossing, config)
+
+
+def test_a_process_keeps_the_geometries_it_read(
+    crossing, config, isolated_cache, counting_builds, monkeypatch
+):
+    first = get_geometry(crossing, config)
+    assert get_geometry(crossing, config) is first  # from memory, not read again
+    monkeypatch.setattr(cache_mod, "KEPT", 1)
+    other = map_from_dict(dict(CROSSING, destinations=[*CROSSING["destinations"][:2]]), "<o>")
+    get_geometry(other, config)  # pushes the first out of memory
+    again = get_geometry(crossing, config)
+    assert again is not first and len(counting_builds) == 2  # read from disk, not built
+    _same(first, again)
+    assert list(cache_mod._KEPT.values()) == [again]
 
 
 @pytest.mark.parametrize("damage", ["truncate", "flip bytes", "garbage", "empty"])
@@ -65,9 +87,11 @@ def test_corrupted_cache_is_rebuilt(crossing, config, isolated_cache, counting_b
         path.write_bytes(b"not a cache file")
     else:
         path.write_bytes(b"")
+    _new_process()
     rebuilt = get_geometry(crossing, config)
     assert len(counting_builds) == 2
     _same(good, rebuilt)
+    _new_process()
     again = get_geometry(crossing, config)  # the rebuilt file replaced the damaged one
     assert len(counting_builds) == 2
     _same(good, again)
@@ -80,6 +104,7 @@ def test_tampered_array_fails_the_checksum(crossing, config, isolated_cache, cou
         arrays = {k: data[k] for k in data.files}
     arrays["vis"] = arrays["vis"] * 1.01
     np.savez(path, **arrays)
+    _new_process()
     get_geometry(crossing, config)
     assert len(counting_builds) == 2
 
@@ -93,6 +118,7 @@ def test_stale_entry_for_another_map_is_not_used(crossing, config, isolated_cach
     get_geometry(other, config)
     other_path = isolated_cache / f"geometry-{geometry_key(other, config)}.npz"
     path.write_bytes(other_path.read_bytes())
+    _new_process()
     geom = get_geometry(crossing, config)
     assert len(counting_builds) == 3
     assert geom.n_destinations == 3

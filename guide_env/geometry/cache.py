@@ -23,7 +23,7 @@ from guide_env.paths import cache_dir
 
 _SCALARS = ("cell_size", "rmax", "nx", "ny")
 KEPT = 64  # geometries kept in memory (10-30 MB each for a building of the paper's size)
-_KEPT: OrderedDict[str, Geometry] = OrderedDict()
+_KEPT: OrderedDict[Path, Geometry] = OrderedDict()  # by cache file: read from it, or written
 
 
 def _checksum(arrays: dict[str, np.ndarray]) -> str:
@@ -80,20 +80,21 @@ def geometry_path(spec: MapSpec, config: Config) -> Path:
 
 def get_geometry(spec: MapSpec, config: Config, use_cache: bool = True) -> Geometry:
     """The map's geometry, from the cache when a valid entry exists, else built (and cached).
-    The last :data:`KEPT` geometries read are kept in memory too (read-only, shared), so
-    environments over a pool of maps, or many of one map in a process, read each once."""
+    The last :data:`KEPT` geometries a process read are kept in its memory too and shared
+    (nothing writes to a geometry), so environments over a pool of maps, or many of one map
+    in a process, read each once."""
     key = geometry_key(spec, config)
-    if use_cache and key in _KEPT:
-        _KEPT.move_to_end(key)
-        return _KEPT[key]
     path = cache_dir() / f"geometry-{key}.npz"
-    geom = load_geometry(path, key) if use_cache else None
+    if not use_cache:
+        return build_geometry(spec, config)
+    if path in _KEPT:
+        _KEPT.move_to_end(path)
+        return _KEPT[path]
+    geom = load_geometry(path, key)
     if geom is None:
         geom = build_geometry(spec, config)
-        if use_cache:
-            save_geometry(geom, path)
-    if use_cache:
-        _KEPT[key] = geom
-        while len(_KEPT) > KEPT:
-            _KEPT.popitem(last=False)
+        save_geometry(geom, path)
+    _KEPT[path] = geom
+    while len(_KEPT) > KEPT:
+        _KEPT.popitem(last=False)
     return geom
