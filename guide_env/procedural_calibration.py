@@ -20,23 +20,24 @@ from tqdm import tqdm
 
 from guide_env.config import Config
 from guide_env.geometry import get_geometry
-from guide_env.maps.procedural import KINDS
-from guide_env.procedural import pool_maps, sampled_travel_times
-from guide_env.travel_times import TARGETS
-
-PAPER_ROW = {"rooms": "I", "corridors": "II", "open": "III"}
+from guide_env.maps.builtin import UNGUIDED_ROWS
+from guide_env.maps.procedural import KINDS, REDRAWN
+from guide_env.procedural import PAPER_ROW, pool_maps, sampled_travel_times
 
 
-def map_statistics(kind: str, seed: int, config: Config, pedestrians: int) -> tuple[float, float]:
-    """Mean and standard deviation [s] of ``pedestrians`` unguided travel times in map ``seed``."""
+def map_statistics(
+    kind: str, seed: int, config: Config, pedestrians: int
+) -> tuple[float, float, bool]:
+    """Mean and standard deviation [s] of ``pedestrians`` unguided travel times in map ``seed``,
+    and whether the calibration drew its layout again."""
     (spec,) = pool_maps(kind, [seed], config)  # cached: an evaluation of these maps reuses them
     times = sampled_travel_times(get_geometry(spec, config), config, seed, pedestrians)
-    return float(times.mean()), float(times.std())
+    return float(times.mean()), float(times.std()), REDRAWN in spec.name
 
 
 def calibration(kind: str, maps: int, config: Config, pedestrians: int, progress: bool) -> dict:
     """The share of ``maps`` maps of ``kind`` inside its paper row, and the spread over maps."""
-    lo_m, hi_m, lo_s, hi_s = TARGETS[PAPER_ROW[kind]]
+    lo_m, hi_m, lo_s, hi_s = UNGUIDED_ROWS[PAPER_ROW[kind]]
     start = time.perf_counter()
     stats = np.array([map_statistics(kind, seed, config, pedestrians)
                       for seed in tqdm(range(maps), desc=kind, disable=not progress)])  # fmt: skip
@@ -50,6 +51,7 @@ def calibration(kind: str, maps: int, config: Config, pedestrians: int, progress
         "inside_share": float((mean_in & std_in).mean()),
         "mean_inside_share": float(mean_in.mean()),
         "std_inside_share": float(std_in.mean()),
+        "redrawn_share": float(stats[:, 2].mean()),
         "mean_s_p10_p50_p90": [round(float(v), 1) for v in np.percentile(mean, [10, 50, 90])],
         "std_s_p10_p50_p90": [round(float(v), 1) for v in np.percentile(std, [10, 50, 90])],
         "seconds": round(time.perf_counter() - start, 1),
@@ -71,11 +73,12 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for kind in args.kind:
         r = calibration(kind, args.maps, config, args.pedestrians, sys.stderr.isatty())
-        lo_m, hi_m, lo_s, hi_s = TARGETS[r["paper_row"]]
+        lo_m, hi_m, lo_s, hi_s = UNGUIDED_ROWS[r["paper_row"]]
         print(f"{kind:10s} inside row {r['paper_row']} (mean {lo_m}-{hi_m} s, std {lo_s}-{hi_s} "
               f"s): {r['inside_share']:.0%} of {r['maps']} maps (mean {r['mean_inside_share']:.0%},"
-              f" std {r['std_inside_share']:.0%}); mean p10/50/90 {r['mean_s_p10_p50_p90']}, "
-              f"std {r['std_s_p10_p50_p90']}", flush=True)  # fmt: skip
+              f" std {r['std_inside_share']:.0%}; {r['redrawn_share']:.0%} redrawn); mean "
+              f"p10/50/90 {r['mean_s_p10_p50_p90']}, std {r['std_s_p10_p50_p90']}",
+              flush=True)  # fmt: skip
         results[kind] = r
     print(json.dumps(results))
     return 0

@@ -18,10 +18,7 @@ from guide_env.config import Config, ConfigError
 from guide_env.crowd.population import Crowd, sample_arrivals, unguided_travel_times
 from guide_env.geometry import get_geometry
 from guide_env.maps import MapError
-from guide_env.maps.builtin import BUILTIN_DOMAINS, resolve_map
-
-# Unguided travel times in the paper's Table I discussion: (mean lo, mean hi, std lo, std hi) [s]
-TARGETS = {"I": (38, 45, 34, 40), "II": (53, 91, 56, 150), "III": (53, 70, 53, 84)}
+from guide_env.maps.builtin import BUILTIN_DOMAINS, UNGUIDED_ROWS, resolve_map
 
 
 def domain_statistics(domain: str, config: Config, n: int, seed: int) -> dict:
@@ -49,7 +46,7 @@ def domain_statistics(domain: str, config: Config, n: int, seed: int) -> dict:
 
 
 def _row(stats: dict) -> str:
-    target = TARGETS.get(stats["domain"])
+    target = UNGUIDED_ROWS.get(stats["domain"])
     goal = f"{target[0]}-{target[1]} / {target[2]}-{target[3]}" if target else "-"
     ep = stats["episode"]
     return (

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import shapely
 from hypothesis import given, settings
@@ -13,8 +14,8 @@ from hypothesis import strategies as st
 
 from guide_env.config import Config
 from guide_env.maps import load_map, save_map, validate
-from guide_env.maps.procedural import KINDS, generate, kind_params
-from guide_env.procedural import calibrated_map, unguided_mean
+from guide_env.maps.procedural import KINDS, REDRAWN, generate, kind_params
+from guide_env.procedural import calibrated_map, row_bounds, row_miss, target_window, unguided_mean
 from guide_env.procedural_calibration import calibration
 from guide_env.viz.draw import main as draw_main
 
@@ -107,9 +108,12 @@ def test_procedural__calibrated_plans_are_stretched_to_their_target_mean():
         assert abs(unguided_mean(spec, config, 999, 4000) - 60.0) < 6.0
         again = calibrated_map("corridors", seed, config, target_mean=(60.0, 60.0))
         assert spec.content_hash() == again.content_hash()
-    longer = calibrated_map("corridors", 0, config, target_mean=(85.0, 85.0))
+    longer = calibrated_map("corridors", 0, config, target_mean=(75.0, 75.0))
     shorter = calibrated_map("corridors", 0, config, target_mean=(60.0, 60.0))
+    assert longer.name == shorter.name  # the same layout (both fit the row), stretched more
     assert longer.free_space.area > shorter.free_space.area
+    # at 85 s this layout's spread would leave the row (above 147 s): another layout
+    assert REDRAWN in calibrated_map("corridors", 0, config, target_mean=(85.0, 85.0)).name
     with pytest.raises(ValueError, match="target_mean"):
         calibrated_map("rooms", 0, config, target_mean=(50.0, 40.0))
 
@@ -120,3 +124,32 @@ def test_procedural__calibration_reports_shares_over_maps():
     assert 0.0 <= r["inside_share"] <= min(r["mean_inside_share"], r["std_inside_share"]) <= 1.0
     assert r["mean_s_p10_p50_p90"] == sorted(r["mean_s_p10_p50_p90"])
     assert all(v > 0 for v in r["std_s_p10_p50_p90"])
+
+
+def test_procedural__a_redraw_is_another_layout_of_the_same_seed():
+    first, again = generate("rooms", 4), generate("rooms", 4, draw=0)
+    other = generate("rooms", 4, draw=2)
+    assert first.content_hash() == again.content_hash() != other.content_hash()
+    assert REDRAWN not in first.name and other.name == f"procedural rooms 4, {REDRAWN} 2"
+    assert generate("rooms", 4, draw=2).content_hash() == other.content_hash()
+    with pytest.raises(ValueError, match="draw must be a non-negative integer"):
+        generate("rooms", 4, draw=-1)
+
+
+def test_procedural__targets_keep_the_spread_in_the_row_or_redraw():
+    """A layout's target mean is where its spread-to-mean ratio puts both in the row (2% in);
+    with no such mean the layout is redrawn. Rooms' row: mean 38-45 s, std 34-40 s."""
+    m_lo, m_hi, s_lo, s_hi = row_bounds("rooms")
+    assert (m_lo, m_hi, s_lo, s_hi) == pytest.approx((38.76, 44.1, 34.68, 39.2))
+
+    def times(mean: float, ratio: float) -> np.ndarray:  # two values: that mean and std
+        return np.array([mean * (1 - ratio), mean * (1 + ratio)])
+
+    mid = target_window("rooms", (39.0, 44.0), times(40.0, 0.9))
+    assert mid == pytest.approx((39.0, 39.2 / 0.9))
+    low = target_window("rooms", (39.0, 44.0), times(30.0, 0.82))  # needs a longer mean
+    assert low == pytest.approx((34.68 / 0.82, 44.0))
+    assert target_window("rooms", (39.0, 44.0), times(40.0, 1.1)) is None  # spread too wide
+    assert row_miss("rooms", times(40.0, 0.95)) == 0.0
+    assert row_miss("rooms", times(40.0, 1.05)) == pytest.approx((42.0 - 39.2) / 42.0)
+    assert row_miss("rooms", times(50.0, 0.75)) > 0.0  # mean above the row

@@ -16,6 +16,8 @@ from guide_env.maps.loading import load_map
 from guide_env.maps.model import MapSpec
 
 BUILTIN_DOMAINS: tuple[str, ...] = ("I", "II", "III")
+# Unguided travel times in the paper's Table I discussion: (mean lo, mean hi, std lo, std hi) [s]
+UNGUIDED_ROWS = {"I": (38, 45, 34, 40), "II": (53, 91, 56, 150), "III": (53, 70, 53, 84)}
 
 _DATA_DIR = Path(__file__).resolve().parent / "data"
 _ID_PATTERN = re.compile(r"^\s*(?:domain[\s_-]*)?(i{1,3})\s*$", re.IGNORECASE)

@@ -1,8 +1,9 @@
 """Generated floor plans of three kinds of building: rooms, corridors and open areas.
 
 ``generate("corridors", seed=7)`` draws a plan from the kind's parameter ranges (the defaults
-are calibrated so that most plans' unguided travel times fall in the paper's row for that kind:
-``python -m guide_env.travel_times --procedural corridors --maps 100``) and returns it as a
+give the layouts that the calibration of generated buildings stretches, and redraws where they
+cannot fit, so that most maps' unguided travel times fall in the paper's row for that kind:
+``python -m guide_env.procedural_calibration --maps 100``) and returns it as a
 validated :class:`~guide_env.maps.MapSpec`, which ``save_map`` writes as an ordinary map file.
 The same kind, seed and parameters give the same plan in any process.
 """
@@ -34,6 +35,7 @@ SIZES = {
     "corridors": ("length", "network"),
     "open": ("hall_width", "hall_depth", "hallway_length", "corridor_length", "partition_length"),
 }
+REDRAWN = "layout draw"  # in the name of a plan drawn with ``draw`` > 0
 _STREAM = {"rooms": 1, "corridors": 2, "open": 3}  # each kind's own random stream
 
 
@@ -60,16 +62,24 @@ def kind_params(kind: str, scale: float = 1.0, **overrides: Any) -> Any:
 
 
 def generate(
-    kind: str, seed: int, config: Config | None = None, scale: float = 1.0, **overrides: Any
+    kind: str,
+    seed: int,
+    config: Config | None = None,
+    scale: float = 1.0,
+    draw: int = 0,
+    **overrides: Any,
 ) -> MapSpec:
     """Plan ``seed`` of ``kind`` (``"rooms"``, ``"corridors"`` or ``"open"``), validated
     against ``config``; ``overrides`` replace parameter ranges (see the kind's ``*Params``),
-    and ``scale`` stretches the plan's lengths (the same layout, drawn from the same stream)."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    and ``scale`` stretches the plan's lengths (the same layout, drawn from the same stream).
+    ``draw`` > 0 draws another layout for the same seed (the calibration's redraws)."""
+    for label, value in (("seed", seed), ("draw", draw)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise ValueError(f"{label} must be a non-negative integer, got {value!r}")
     params = kind_params(kind, scale, **overrides)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), _STREAM[kind]]))
-    name = f"procedural {kind} {seed}"
+    entropy = [int(seed), _STREAM[kind]] + ([int(draw)] if draw else [])
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
+    name = f"procedural {kind} {seed}" + (f", {REDRAWN} {draw}" if draw else "")
     plan = KINDS[kind][1](params, rng, name)
     if scale != 1.0:
         plan.description += f"; lengths stretched x{scale:g}"
@@ -78,6 +88,7 @@ def generate(
 
 __all__ = [
     "KINDS",
+    "REDRAWN",
     "SIZES",
     "CorridorsParams",
     "OpenParams",
