@@ -2,10 +2,12 @@
 
 ``gym.make("GuideInit-Procedural-v0", kind="corridors", pool=200, seed=0)`` generates (or reads
 from the cache) the calibrated maps of pool ``seed`` (:func:`guide_env.procedural.pool_maps`)
-and draws one per episode at reset, from the env's own generator, unless
-``options={"map": k}`` picks map ``k``. Observation and action spaces are the same for every
-map of the pool: beliefs are padded to the most destinations a plan of the kind can have, and
-positions are scaled to each map's extent, so one policy runs on any of them.
+and draws one per episode at reset: from the env's own generator, or, for a reset given
+``options={"episode_seed": e}``, the map that episode names
+(:func:`guide_env.procedural.episode_map`), unless ``options={"map": k}`` picks map ``k``.
+Observation and action spaces are the same for every map of the pool: beliefs are padded to
+the most destinations a plan of the kind can have, and positions are scaled to each map's
+extent, so one policy runs on any of them.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from guide_env.env import GuidanceInitiationEnv
 from guide_env.geometry import get_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.maps.procedural import kind_params
-from guide_env.procedural import pool_maps, pool_seeds
+from guide_env.procedural import episode_map, pool_maps, pool_seeds
 from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, world_config
 
 WORLDS_KEPT = 4  # worlds (with their geometry) kept in memory; others are reloaded from disk
@@ -62,10 +64,12 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         return ObservationCodec(world.geometry, world.config, self._n_slots, self.n_destinations)
 
     def _select_world(self, options: dict[str, Any] | None) -> dict[str, Any] | None:
-        """Draw (or take from ``options["map"]``) this episode's map and make its world the
-        env's; returns the options without ``"map"``."""
+        """Draw (or take from the episode seed or ``options["map"]``) this episode's map and
+        make its world the env's; returns the options without ``"map"``."""
         options = dict(options or {})
         drawn = int(self.np_random.integers(len(self.map_specs)))  # drawn either way
+        if "episode_seed" in options and isinstance(options["episode_seed"], int | np.integer):
+            drawn = episode_map(options["episode_seed"], len(self.map_specs))
         k = options.pop("map", drawn)
         if (
             isinstance(k, bool)
@@ -75,6 +79,16 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
             raise ValueError(f"options['map'] must be an int in [0, {len(self.map_specs)}), "
                              f"got {k!r}")  # fmt: skip
         k = int(k)
+        world, codec = self.pool_world(k)
+        if world is not self.world:
+            self.close()  # a renderer draws one map
+        self.world, self.codec, self.map_index = world, codec, k
+        return options
+
+    def pool_world(self, k: int) -> tuple[GuidanceWorld, ObservationCodec]:
+        """The world of pool map ``k`` and its (padded) observation encoding: the env's own
+        (its episode is the env's, if it is running one), kept for the next :data:`WORLDS_KEPT`
+        other maps' episodes."""
         if k not in self._worlds:
             spec = self.map_specs[k]
             world = GuidanceWorld(spec, get_geometry(spec, self.config), self.config, 1,
@@ -83,11 +97,7 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
             while len(self._worlds) > WORLDS_KEPT:
                 self._worlds.popitem(last=False)
         self._worlds.move_to_end(k)
-        world, codec = self._worlds[k]
-        if world is not self.world:
-            self.close()  # a renderer draws one map
-        self.world, self.codec, self.map_index = world, codec, k
-        return options
+        return self._worlds[k]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

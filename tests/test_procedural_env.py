@@ -14,7 +14,7 @@ import pytest
 import guide_env  # noqa: F401 - registers the ids
 from guide_env.config import ConfigError
 from guide_env.encoding import SLOT_FEATURES, ObservationCodec
-from guide_env.procedural import POOL_STRIDE, pool_seeds
+from guide_env.procedural import POOL_STRIDE, episode_map, pool_seeds
 from guide_env.procedural_env import ProceduralGuidanceEnv
 
 QUICK = {"duration": 45.0, "inflow": 0.3}
@@ -46,6 +46,17 @@ def test_procedural_env__maps_are_drawn_per_episode_and_can_be_chosen():
     assert inner.world.spec.content_hash() == inner.map_specs[1].content_hash()
     with pytest.raises(ValueError, match=r"options\['map'\] must be an int in \[0, 3\)"):
         env.reset(options={"map": 3})
+
+
+def test_procedural_env__an_episode_seed_names_its_map_whatever_the_env_drew_before():
+    env = gym.make("GuideInit-Procedural-v0", kind="corridors", pool=3, seed=0, **QUICK)
+    other = gym.make("GuideInit-Procedural-v0", kind="corridors", pool=3, seed=0, **QUICK)
+    other.reset(seed=99)
+    for e in range(12):
+        _, info = env.reset(options={"episode_seed": e})
+        _, again = other.reset(options={"episode_seed": e})
+        assert info["map"] == episode_map(e, 3) == again["map"]
+    assert {episode_map(e, 3) for e in range(12)} == {0, 1, 2}
 
 
 def test_procedural_env__one_observation_space_for_maps_with_different_destinations():
