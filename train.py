@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from agents.settings import VEC_ENVS
+from agents.settings import TRAINING_POOL, VEC_ENVS
 from agents.training import ALGOS, TrainError, TrainSettings, train
 from guide_env import cli
 from guide_env.config import ConfigError
@@ -23,7 +23,24 @@ from guide_env.jit import compile_notice
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--domain", default="II", help="I, II, III or a map file (default: II)")
+    parser.add_argument(
+        "--domain",
+        default="II",
+        help="I, II, III, a map file, or a family of generated buildings procedural:KIND (rooms, "
+        "corridors, open), trained on a pool of its maps (default: II)",
+    )
+    parser.add_argument(
+        "--pool",
+        type=int,
+        default=TRAINING_POOL,
+        help=f"maps in a family's training pool (default: {TRAINING_POOL})",
+    )
+    parser.add_argument(
+        "--pool-seed",
+        type=int,
+        default=1,
+        help="which pool of the family (default: 1; evaluate.py runs pool 0, never trained on)",
+    )
     parser.add_argument("--inflow", type=float, default=0.05, help="arrivals per second")
     parser.add_argument("--algo", choices=list(ALGOS), default="maskable_ppo")
     parser.add_argument(
@@ -69,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             hyperparams=args.hyperparams,
             world=cli.check_world(**world),
+            pool=args.pool,
+            pool_seed=args.pool_seed,
         )
         with compile_notice():
             best = train(settings, args.out, progress_bar=not args.no_progress)
@@ -79,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\ninterrupted: run the same command to resume from {args.out}", file=sys.stderr)
         return 130
     print(f"best model: {best}")
-    print(f"evaluate it: python evaluate.py --policy now ppo:{best} --domain {args.domain}")
+    maps = " --maps 30" if settings.family() else ""
+    print(f"evaluate it: python evaluate.py --policy now ppo:{best} --domain {args.domain}{maps}")
     return 0
 
 

@@ -8,7 +8,11 @@ offered guidance, and it never aborts. Decisions are the policy's most likely ac
 episodes are deterministic.
 
 ``ppo:I``, ``ppo:II`` and ``ppo:III`` name the models shipped in ``agents/pretrained/``; plain
-``ppo`` picks the shipped model trained on the world's map, if there is one.
+``ppo`` picks the shipped model trained on the world's map, if there is one. A model trained on
+one map runs on that map only; one trained on a pool of generated buildings
+(``train.py --domain procedural:KIND``) runs on any map with no more destinations than its
+observations hold: ``ppo:procedural:rooms`` (and ``corridors``, ``open``) names the shipped one
+of each kind.
 
 The model file is read as data, never run (:mod:`agents.model_file`).
 """
@@ -24,7 +28,7 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from agents.model_file import PRETRAINED_DIR, load_model, model_path, shipped_model
 from agents.wrappers import has_choice
 from baselines.agent import Agent
-from guide_env.encoding import ROBOT_FEATURES, ObservationCodec
+from guide_env.encoding import ROBOT_FEATURES, SLOT_FEATURES, ObservationCodec
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 
@@ -47,19 +51,21 @@ class LearnedAgent(Agent):
         self.policy = trained.policy
         self.masked = isinstance(self.policy, MaskableActorCriticPolicy)
         size = trained.description["observation_size"]
-        slot_size = ObservationCodec(world.geometry, world.config, 1).slot_size
-        n_slots, extra = divmod(size - len(ROBOT_FEATURES), slot_size)
-        if extra or n_slots < 1:
+        n_slots = trained.description["policy_kwargs"].get("n_slots", world.n_slots)
+        per_slot, extra = divmod(size - len(ROBOT_FEATURES), max(int(n_slots), 1))
+        # beliefs of a model trained on a pool of maps are padded to the pool's most destinations
+        n_destinations, odd = divmod(per_slot - len(SLOT_FEATURES), 2)
+        if extra or odd or n_destinations < world.geometry.n_destinations:
             raise ValueError(
                 f"{self.path} takes observations of size {size}, which do not fit this map "
-                f"({world.geometry.n_destinations} destinations: {slot_size} features per slot)"
+                f"({world.geometry.n_destinations} destinations, {n_slots} observation slots)"
             )
         if n_slots != world.n_slots:
             raise ValueError(
                 f"{self.path} was trained with {n_slots} observation slots, the world has "
                 f"{world.n_slots}: build it with n_slots={n_slots}"
             )
-        self.codec = ObservationCodec(world.geometry, world.config, n_slots)
+        self.codec = ObservationCodec(world.geometry, world.config, n_slots, n_destinations)
         trained_on = trained.description["map_hash"]
         if trained_on is not None and trained_on != world.spec.content_hash():
             raise ValueError(

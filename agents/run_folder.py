@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from agents.seeds import validation_seeds
 from agents.settings import WORLD_ECHOES, TrainError, TrainSettings
-from guide_env.world import build_world
+from agents.worlds import EpisodeWorlds
 
 RUN_CONFIG = "run_config.json"
 CHECKPOINT = re.compile(r"^model_(\d+)_steps\.zip$")
@@ -44,13 +44,13 @@ def run_config(settings: TrainSettings, params: dict[str, Any]) -> dict[str, Any
     import sb3_contrib
     import stable_baselines3
 
-    world = build_world(settings.domain, 1, **settings.world.to_dict())
+    worlds = EpisodeWorlds(settings)
     return json.loads(json.dumps({
         "settings": settings.saved(),
         "env_id": settings.env_id(),
-        "map_hash": world.spec.content_hash(),  # checked when the model is used on a map
+        "map_hash": worlds.map_hash,  # checked when the model is used on a map (not for a pool)
         "hyperparameters": {k: v for k, v in params.items() if k != "n_timesteps"},
-        "world_config": world.config.to_dict(),
+        "world_config": worlds(0)[0].config.to_dict(),
         "validation_seeds": validation_seeds(params["n_eval_episodes"]),
         "versions": {
             "python": platform.python_version(), "torch": th.__version__,

@@ -13,6 +13,7 @@ import yaml
 from agents.algorithms import ALGOS
 from guide_env.config import Config
 from guide_env.maps.builtin import builtin_domain_id
+from guide_env.procedural import parse_domain
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 # the run's own settings (environments, budget, evaluation, warm start) and their defaults;
@@ -24,6 +25,7 @@ RUN_DEFAULTS = {"n_envs": 2, "vec_env": "native", "n_timesteps": 100_000, "rewar
 # how the training environments are stepped: the native vector env (agents/vec_env.py), one
 # process per env (SubprocVecEnv) or all in this process, one after the other (DummyVecEnv)
 VEC_ENVS = ("native", "subproc", "dummy")
+TRAINING_POOL = 50  # maps in a family's training pool (all kept in memory while training)
 # the saved settings' copies of world fields, which the run's world_config holds too
 WORLD_ECHOES: tuple[str, ...] = ("inflow", "kappa", "config")
 
@@ -46,10 +48,29 @@ class TrainSettings:
     seed: int = 0
     hyperparams: str | None = None  # a YAML file; default: agents/hyperparams/<algo>.yml
     world: Config = field(default_factory=Config)
+    pool: int = TRAINING_POOL  # a family's (``procedural:KIND``) training pool: its maps
+    pool_seed: int = 1  # and which pool (evaluate.py runs a family's pool 0: held out)
+
+    def family(self) -> str | None:
+        """The building kind if ``domain`` names a family of generated buildings
+        (``procedural:KIND``: training draws each episode's map from a pool), else None."""
+        parsed = parse_domain(self.domain)
+        return parsed[0] if parsed is not None and parsed[1] is None else None
 
     def env_id(self) -> str:
+        if self.family():
+            return "GuideInit-Procedural-v0"
         ident = builtin_domain_id(self.domain)
         return f"GuideInit-Domain{ident}-v0" if ident else "GuideInit-Custom-v0"
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """What ``gym.make(self.env_id(), ...)`` takes for this run's environments."""
+        kwargs: dict[str, Any] = self.world.to_dict()
+        if self.family():
+            kwargs.update(kind=self.family(), pool=self.pool, seed=self.pool_seed)
+        elif self.env_id() == "GuideInit-Custom-v0":
+            kwargs["domain"] = self.domain
+        return kwargs
 
     def saved(self) -> dict[str, Any]:
         """The settings as ``run_config.json`` holds them, without ``timesteps`` (a resumed run
@@ -58,6 +79,8 @@ class TrainSettings:
         ``world_config``."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         del out["timesteps"], out["world"]
+        if not self.family():  # one map: no pool (and the settings as runs before pools saved)
+            del out["pool"], out["pool_seed"]
         world, defaults = self.world.to_dict(), Config().to_dict()
         out["inflow"], out["kappa"] = world.pop("inflow"), world.pop("kappa")
         out["config"] = {k: v for k, v in world.items() if v != defaults[k]}
@@ -98,6 +121,13 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
             params[name] = int(value)
     if settings.vec_env is not None:
         params["vec_env"] = settings.vec_env
+    if settings.family() and params["vec_env"] == "native":
+        if settings.vec_env == "native":
+            raise TrainError(f"--vec-env native runs worlds of one map; {settings.domain!r} "
+                             "trains on a pool of maps: use --vec-env dummy or "
+                             "subproc")  # fmt: skip
+        params["vec_env"] = "dummy"  # the file's default, for one map
+    _check_pool(settings)
     _check_values(params, path)
     return params
 
@@ -117,3 +147,16 @@ def _check_values(params: dict[str, Any], path: Path) -> None:
             raise TrainError(f"{path}: {name} must be a number of seconds, got {params[name]!r}")
     if not params["warm_start_tau"] > 0:
         raise TrainError(f"{path}: warm_start_tau must be > 0 s, got {params['warm_start_tau']!r}")
+
+
+def _check_pool(settings: TrainSettings) -> None:
+    if not settings.family():
+        if (settings.pool, settings.pool_seed) != (TRAINING_POOL, 1):
+            raise TrainError(f"--pool and --pool-seed are for a family of generated buildings "
+                             f"(--domain procedural:KIND), not {settings.domain!r}")  # fmt: skip
+        return
+    for name in ("pool", "pool_seed"):
+        value, least = getattr(settings, name), 1 if name == "pool" else 0
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise TrainError(f"--{name.replace('_', '-')} must be an integer >= {least}, got "
+                             f"{value!r}")  # fmt: skip

@@ -61,10 +61,10 @@ from agents.settings import (
 )
 from agents.vec_env import NativeVecEnv
 from agents.warmstart import warm_start
+from agents.worlds import EpisodeWorlds
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
 from guide_env.config import ConfigError
 from guide_env.vector import SAME_STEP, GuidanceVectorEnv
-from guide_env.world import build_world
 
 __all__ = [
     "ALGOS",
@@ -107,10 +107,7 @@ class EnvFactory:
     def __call__(self) -> gym.Env:
         # A training crowd is a few dozen pedestrians: numba's parallel loops only spin there.
         numba.set_num_threads(1)
-        kwargs: dict[str, Any] = self.settings.world.to_dict()
-        if self.settings.env_id() == "GuideInit-Custom-v0":
-            kwargs["domain"] = self.settings.domain
-        env = gym.make(self.settings.env_id(), **kwargs)
+        env = gym.make(self.settings.env_id(), **self.settings.env_kwargs())
         env = EpisodeSeeds(env, self.seeds())
         return Monitor(ChoicesOnly(env, reward_scale=self.reward_scale))
 
@@ -118,11 +115,13 @@ class EnvFactory:
 def reference_returns(settings: TrainSettings, n_episodes: int) -> dict[str, float]:
     """Mean return (net value, s) of the scripted reference policies on the validation
     episodes: the lines a learning curve should rise above."""
-    world = build_world(settings.domain, 1, **settings.world.to_dict())
+    worlds = EpisodeWorlds(settings)
     out = {}
     for name in REFERENCE_POLICIES:
-        agent = baselines.make(name, world)
-        runs = [baselines.run_episode(world, [agent], s) for s in validation_seeds(n_episodes)]
+        runs = []
+        for s in validation_seeds(n_episodes):
+            world = worlds(s)[0]
+            runs.append(baselines.run_episode(world, [baselines.make(name, world)], s))
         out[name] = float(np.mean([r["net_value"] for r in runs]))
     return out
 

@@ -31,11 +31,12 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm.auto import tqdm
 
 from agents.policy import N_ROBOT
+from agents.worlds import EpisodeWorlds
 from agents.wrappers import has_choice
 from baselines import Agent, NowAgent, run_episode
 from guide_env.encoding import ObservationCodec
 from guide_env.view import RobotView
-from guide_env.world import Action, GuidanceWorld, build_world
+from guide_env.world import Action, GuidanceWorld
 
 # [s] longer searches are labelled as this long, so that rare long walks do not rule the fit
 CAP = 600.0
@@ -82,6 +83,13 @@ class _Recorder(Agent):
         self.rows: list[tuple[np.ndarray, ...]] = []  # obs, candidates, slots, remaining
         self.rewards: list[float] = []  # raw, per recorded decision: scaled once complete
 
+    def use(self, world: GuidanceWorld, codec: ObservationCodec) -> GuidanceWorld:
+        """Record the next episode in ``world`` (a pool's episodes run in several)."""
+        if world is not self.world:
+            self.now = NowAgent(world)
+            self.world, self.codec = world, codec
+        return world
+
     def reset(self, episode: int = 0) -> None:
         super().reset(episode)
         self.now.reset(episode)
@@ -110,14 +118,13 @@ def collect(
     """Run pi-Now on ``n_episodes`` training episodes of ``source`` and label every decision
     the learner would be handed, with the reward that followed it (summed until the next one,
     scaled as the learner sees it)."""
-    settings = source.settings
-    world = build_world(settings.domain, 1, **settings.world.to_dict())
-    recorder = _Recorder(world, ObservationCodec(world.geometry, world.config, world.n_slots),
-                         source.reward_scale)  # fmt: skip
+    worlds = EpisodeWorlds(source.settings)
+    recorder = _Recorder(*worlds(0), source.reward_scale)
     returns, seeds = [], []
     episodes = itertools.islice(source.seeds(), n_episodes)
     for seed in tqdm(episodes, total=n_episodes, desc="warm start: pi-Now episodes",
                      disable=not progress):  # fmt: skip
+        world = recorder.use(*worlds(seed))
         start = len(recorder.rows)
         run_episode(world, [recorder], seed, after_decision=recorder.after_decision)
         scaled = [r * recorder.scale for r in recorder.rewards[start:]]

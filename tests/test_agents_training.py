@@ -327,3 +327,32 @@ def test_an_interrupted_run_keeps_its_progress_and_resumes(files, tmp_path, monk
     monkeypatch.undo()
     train(_settings(files, timesteps=256, vec_env="dummy"), out, progress_bar=False)
     assert MaskablePPO.load(out / "final_model.zip", device="cpu").num_timesteps >= 256
+
+
+def test_a_model_trained_on_a_pool_runs_on_held_out_maps_and_a_builtin_domain(files, tmp_path):
+    """A family trains on a pool of generated maps (episodes drawn across them, the warm start's
+    and the references' in the maps the environment gives those episodes); the model has no
+    map hash, so it runs on a map of another pool and on a built-in domain of up to the pool's
+    most destinations."""
+    hp = tmp_path / "warm.yml"
+    hp.write_text(TINY_HYPERPARAMS + "  warm_start_episodes: 4\n  warm_start_epochs: 1\n")
+    settings = TrainSettings(domain="procedural:corridors", hyperparams=str(hp), timesteps=64,
+                             pool=3, world=Config(inflow=0.1, **WORLD))  # fmt: skip
+    out = tmp_path / "run"
+    best = train(settings, out, progress_bar=False)
+    saved = json.loads((out / "run_config.json").read_text())
+    assert saved["env_id"] == "GuideInit-Procedural-v0" and saved["map_hash"] is None
+    assert saved["hyperparameters"]["vec_env"] == "dummy"  # the file's native runs one map
+    assert (saved["settings"]["pool"], saved["settings"]["pool_seed"]) == (3, 1)
+    for domain in ("procedural:corridors:5", "II"):  # pool 0's sixth map, and a built-in one
+        world = build_world(domain, 1, inflow=0.1, **WORLD)
+        agent = policies.make(f"ppo:{best}", world)
+        assert agent.codec.n_destinations == 8 > world.geometry.n_destinations - 1
+        metrics = baselines.run_episode(world, [agent], seed=3)
+        assert metrics["invalid_actions"] == 0
+    with pytest.raises(TrainError, match="--vec-env native runs worlds of one map"):
+        load_hyperparams(TrainSettings(domain="procedural:open", vec_env="native"))
+    with pytest.raises(TrainError, match="--pool and --pool-seed are for a family"):
+        load_hyperparams(TrainSettings(domain="II", pool=7))
+    with pytest.raises(TrainError, match="--pool must be an integer >= 1"):
+        load_hyperparams(TrainSettings(domain="procedural:open", pool=0))

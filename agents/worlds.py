@@ -1,0 +1,32 @@
+"""The world each of a training run's episodes runs in, for the steps that run episodes outside
+the training environments (the warm start's demonstrations, the reference policies' returns):
+the run's one map, or for a family of generated buildings the pool map the procedural
+environment gives that episode (:func:`guide_env.procedural.episode_map`)."""
+
+from __future__ import annotations
+
+from agents.settings import TrainSettings
+from guide_env.encoding import ObservationCodec
+from guide_env.procedural import episode_map
+from guide_env.procedural_env import ProceduralGuidanceEnv
+from guide_env.world import GuidanceWorld, build_world
+
+
+class EpisodeWorlds:
+    """``worlds(episode)``: the world (reset by whoever runs the episode) and the observation
+    encoding of the training environments for that episode seed."""
+
+    def __init__(self, settings: TrainSettings) -> None:
+        self._pool: ProceduralGuidanceEnv | None = None
+        if settings.family():
+            self._pool = ProceduralGuidanceEnv(**settings.env_kwargs())
+            self.map_hash: str | None = None  # a pool-trained model may run on any map
+        else:
+            world = build_world(settings.domain, 1, **settings.world.to_dict())
+            self._one = world, ObservationCodec(world.geometry, world.config, world.n_slots)
+            self.map_hash = world.spec.content_hash()  # checked when the model is used
+
+    def __call__(self, episode: int) -> tuple[GuidanceWorld, ObservationCodec]:
+        if self._pool is None:
+            return self._one
+        return self._pool.pool_world(episode_map(episode, len(self._pool.map_specs)))
