@@ -44,6 +44,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )  # fmt: skip
     parser.add_argument("--maps", type=int, default=30,
                         help="generated buildings per procedural:KIND family")  # fmt: skip
+    parser.add_argument("--pool", type=int, default=0,
+                        help="which pool of a family's maps (default 0, the one training runs "
+                        "hold out; train.py trains on pool 1)")  # fmt: skip
     parser.add_argument(
         "--inflow", nargs="+", type=float, default=list(DEFAULT_INFLOWS), help="[1/s]"
     )
@@ -91,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("out") / time.strftime("eval-%Y%m%d-%H%M%S")
     if not 1 <= args.maps <= 10_000:
         return fail(f"argument --maps: must be in [1, 10000], got {args.maps}")
+    if not 0 <= args.pool <= 10_000:
+        return fail(f"argument --pool: must be in [0, 10000], got {args.pool}")
     try:
         config = sweep_config(args, out)
     except (cli.ArgumentError, sweep.SweepError) as exc:
@@ -155,7 +160,7 @@ def sweep_config(args: argparse.Namespace, out: Path) -> Any:
     ]
     return sweep.SweepConfig(
         policies=tuple(dict.fromkeys(args.policy)),
-        domains=sweep.canonical_domains(args.domain, args.maps),
+        domains=sweep.canonical_domains(args.domain, args.maps, args.pool),
         inflows=inflows,
         seeds=args.seeds,
         world=worlds[0],  # each episode's inflow is its key's

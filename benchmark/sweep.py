@@ -129,10 +129,13 @@ def _argument_files(policy: str) -> list[Path]:
     return policies.agent_class(base).argument_files(value)
 
 
-def canonical_domains(domains: Iterable[str], maps: int = DEFAULT_MAPS) -> tuple[str, ...]:
+def canonical_domains(
+    domains: Iterable[str], maps: int = DEFAULT_MAPS, pool: int = 0
+) -> tuple[str, ...]:
     """``all`` expanded to the built-in domains, built-in ids canonical (``"ii"`` -> ``"II"``),
-    a family of generated buildings (``procedural:KIND``) to its first ``maps`` maps
-    (``procedural:KIND:SEED``, the evaluation pool), map paths kept as given; duplicates
+    a family of generated buildings (``procedural:KIND``) to the first ``maps`` maps of pool
+    ``pool`` (``procedural:KIND:SEED``; pool 0 is the evaluation pool, which training runs do
+    not draw from unless told to), map paths kept as given; duplicates
     dropped, order kept. A malformed ``procedural:`` name raises :class:`SweepError`."""
     out: list[str] = []
     for d in domains:
@@ -141,7 +144,7 @@ def canonical_domains(domains: Iterable[str], maps: int = DEFAULT_MAPS) -> tuple
         except ValueError as exc:
             raise SweepError(f"argument --domain: {exc}") from exc
         if parsed is not None and parsed[1] is None:
-            names: Iterable[str] = family_domains(d, maps)
+            names: Iterable[str] = family_domains(d, maps, pool)
         else:
             names = BUILTIN_DOMAINS if d.lower() == "all" else (builtin_domain_id(d) or d,)
         out.extend(n for n in names if n not in out)

@@ -18,6 +18,7 @@ from benchmark.buildings import (
     summarise_sweep,
 )
 from benchmark.report import markdown, print_tables
+from benchmark.sweep import canonical_domains
 from guide_env.procedural import family_domains, parse_domain
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,6 +86,8 @@ def test_domain_names_of_generated_buildings():
     assert parse_domain("II") is None and building_kind("procedural:rooms") is None
     assert building_kind("procedural:open:12") == "open"
     assert family_domains("procedural:rooms", 2) == ["procedural:rooms:0", "procedural:rooms:1"]
+    assert canonical_domains(["procedural:open", "II"], maps=2, pool=1) == (
+        "procedural:open:1000000", "procedural:open:1000001", "II")  # fmt: skip
     with pytest.raises(ValueError, match="not a family name"):
         family_domains("procedural:rooms:3", 2)
 

@@ -171,6 +171,7 @@ def _evaluate_module() -> ModuleType:
         (["--domain", "procedural:tower"], "unknown building kind 'tower'"),
         (["--domain", "procedural:rooms:x1"], "map seed must be a non-negative integer"),
         (["--domain", "procedural:rooms", "--maps", "0"], "--maps"),
+        (["--domain", "procedural:rooms", "--pool", "-1"], "--pool"),
     ],
 )
 def test_bad_arguments_exit_2_before_running(
