@@ -356,3 +356,16 @@ def test_a_model_trained_on_a_pool_runs_on_held_out_maps_and_a_builtin_domain(fi
         load_hyperparams(TrainSettings(domain="II", pool=7))
     with pytest.raises(TrainError, match="--pool must be an integer >= 1"):
         load_hyperparams(TrainSettings(domain="procedural:open", pool=0))
+
+
+@pytest.mark.parametrize(("kind", "domain"), [("rooms", "I"), ("corridors", "II"), ("open", "III")])
+def test_the_shipped_pool_models_run_on_the_builtin_domain_of_their_kind(kind, domain) -> None:
+    path = PRETRAINED_DIR / f"procedural_{kind}.zip"
+    assert path.stat().st_size < 5_000_000
+    saved = json.loads(path.with_suffix(".json").read_text())
+    assert saved["map_hash"] is None and saved["settings"]["domain"] == f"procedural:{kind}"
+    world = build_world(domain, 1, duration=60.0, inflow=0.1)
+    agent = policies.make(f"ppo:procedural:{kind}", world)
+    assert agent.path == path and agent.codec.n_destinations == 8
+    metrics = baselines.run_episode(world, [agent], seed=0)
+    assert metrics["attempted_switches"] > 0 and metrics["invalid_actions"] == 0
