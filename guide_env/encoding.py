@@ -82,15 +82,22 @@ class ObservationCodec:
         )  # fmt: skip
         return obs
 
-    def encode_worlds(self, worlds: list[GuidanceWorld], args: list, obs: np.ndarray,
-                      masks: np.ndarray) -> None:  # fmt: skip
+    @property
+    def constants(self) -> np.ndarray:
+        """What the encoding scales by (the map's extent and the config's units), as
+        :meth:`encode_worlds` takes them per world."""
+        return self._consts.copy()
+
+    def encode_worlds(self, worlds: list[GuidanceWorld], args: list, constants: np.ndarray,
+                      obs: np.ndarray, masks: np.ndarray) -> None:  # fmt: skip
         """The observations and action masks of robot 0's views of ``worlds`` into ``obs`` and
         ``masks``, in one compiled call and without building the views: each is
-        ``encode(world.view(0))`` and its mask. ``args`` is a typed list holding each world's
-        ``view_args``."""
+        ``codec.encode(world.view(0))`` and its mask, for a codec of this one's slots and
+        destinations whose :attr:`constants` are ``constants[w]`` (worlds may be of different
+        maps). ``args`` is a typed list holding each world's ``view_args``."""
         state = np.array([(int(w.robots[0].mode), w.remaining_time(0), w.decision,
                            w.robots[0].target) for w in worlds])  # fmt: skip
-        _encode_worlds(args, state, self._consts, self.slot_size, obs, masks)
+        _encode_worlds(args, state, constants, self.slot_size, obs, masks)
 
     def decode(self, action: int, slots: np.ndarray) -> Action:
         """The world action that Discrete ``action`` means at a decision whose observation
@@ -180,8 +187,9 @@ def _encode_worlds(
     masks: np.ndarray,
 ) -> None:
     """:func:`~guide_env.view.snapshot` then :func:`_encode` for each world's robot 0
-    (``state``: its mode, remaining time, decision and target). In this thread: a few
-    microseconds a world, less than waking others would cost."""
+    (``state``: its mode, remaining time, decision and target; ``c[w]`` its codec's
+    constants). In this thread: a few microseconds a world, less than waking others would
+    cost."""
     for w in range(len(worlds)):
         present, window, velocity, belief, heading, age, served, attempted, targets, slots = worlds[
             w
@@ -189,12 +197,13 @@ def _encode_worlds(
         mode = int(state[w, 0])
         ids, rows, flags, _, mask = snapshot_rows(
             present, window, velocity, belief, heading, age, served, attempted, targets, slots,
-            0, mode == AVAILABLE, mode == SWITCHING, c[6],
+            0, mode == AVAILABLE, mode == SWITCHING, c[w, 6],
         )  # fmt: skip
         b = 5 + belief.shape[1]
         obs[w, :] = 0.0
         _encode(
             mode, state[w, 1], int(state[w, 2]), int(state[w, 3]), slots, ids, rows[:, 0:2],
-            rows[:, 2:4], rows[:, 4], flags[:, 0], flags[:, 1], rows[:, 5:b], c, slot_size, obs[w],
+            rows[:, 2:4], rows[:, 4], flags[:, 0], flags[:, 1], rows[:, 5:b], c[w], slot_size,
+            obs[w],
         )  # fmt: skip
         masks[w, :] = mask

@@ -140,9 +140,9 @@ def nameable(
 
 @nb.njit(cache=True, parallel=True)
 def advance_worlds(
-    g: tuple,
+    gs: list,
     p: tuple,
-    bp: tuple,
+    bps: list,
     worlds: list,
     t0: np.ndarray,
     n_steps: int,
@@ -153,18 +153,19 @@ def advance_worlds(
     ran: np.ndarray,
     overflow: np.ndarray,
 ) -> None:
-    """:func:`advance_decisions` for every world of a typed list (one map and configuration),
-    in parallel threads: worlds share nothing, so each runs exactly as it would alone. Call it
-    with numba's parallel chunk size 1 (threads then take a world at a time: a world's
-    decisions to its next choice vary widely, and even equal ones finish sooner so than in
-    fixed blocks); a chunk size set in here would keep it from numba's cache."""
+    """:func:`advance_decisions` for every world of a typed list (``gs[w]`` and ``bps[w]``:
+    world ``w``'s map and belief tables, so worlds may be of different maps; one
+    configuration), in parallel threads: worlds share nothing, so each runs exactly as it would
+    alone. Call it with numba's parallel chunk size 1 (threads then take a world at a time: a
+    world's decisions to its next choice vary widely, and even equal ones finish sooner so than
+    in fixed blocks); a chunk size set in here would keep it from numba's cache."""
     for k in nb.prange(len(worlds)):
         w = np.int64(k)  # the typed list's index type
         if max_decisions[w] > 0:
             ran[w], overflow[w] = advance_decisions(
-                g,
+                gs[w],
                 p,
-                bp,
+                bps[w],
                 worlds[w],
                 t0[w],
                 n_steps,

@@ -89,22 +89,13 @@ class GuidanceVectorEnv(VectorEnv):
         if episode_seeds is not None and len(episode_seeds) != num_envs:
             raise ValueError(f"episode_seeds needs one iterator per env ({num_envs}), got "
                              f"{len(episode_seeds)}")  # fmt: skip
-        if domain is None:
-            raise ConfigError(
-                "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
-                "gym.make_vec('GuideInit-Custom-v0', num_envs=8, domain='my_map.json')"
-            )
-        first = build_world(domain, n_robots=1, n_slots=n_slots, **config)
-        self.worlds = [first] + [
-            GuidanceWorld(first.spec, first.geometry, first.config, 1, n_slots)
-            for _ in range(num_envs - 1)
-        ]
-        self.domain, self.config = domain, first.config
+        self.worlds, self.codec = self._build_worlds(num_envs, domain, n_slots, config)
+        self.codecs = [self.codec] * num_envs  # each world's encoding (a pool's: its map's)
+        self.domain, self.config = domain, self.worlds[0].config
         self.choices_only = bool(choices_only)
         self.same_step = autoreset_mode == "SameStep"
         self.metadata = {**self.metadata, "autoreset_mode": AUTORESET_MODES[autoreset_mode]}
         self.episode_seeds = list(episode_seeds) if episode_seeds is not None else None
-        self.codec = ObservationCodec(first.geometry, first.config, n_slots)
         self.num_envs = num_envs
         self.single_observation_space = self.codec.observation_space
         self.single_action_space = self.codec.action_space
@@ -115,6 +106,10 @@ class GuidanceVectorEnv(VectorEnv):
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self._args = nb.typed.List()  # each world's kernel arguments, renewed at its reset
         self._view_args = nb.typed.List()  # and what its views are built from
+        self._maps = nb.typed.List()  # and its map's and belief's tables (shared_args)
+        self._beliefs = nb.typed.List()
+        self._tables_of: list[GuidanceWorld | None] = [None] * num_envs  # whose tables those are
+        self._consts = np.zeros((num_envs, self.codec.constants.size))  # each codec's constants
         self._masks = np.zeros((num_envs, self.codec.action_space.n), dtype=bool)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._started = False
@@ -185,7 +180,7 @@ class GuidanceVectorEnv(VectorEnv):
             if world.done and self.same_step:  # Gymnasium's same-step autoreset
                 view = world.view(0)
                 info["action_mask"] = view.action_mask.astype(np.int8)
-                infos[i] = {"final_obs": self.codec.encode(view), "final_info": info}
+                infos[i] = {"final_obs": self.codecs[i].encode(view), "final_info": info}
                 self._reset_world(i, None, infos[i])
         self._autoreset = terminated & (not self.same_step)
         obs = self._observe(infos)
@@ -234,10 +229,17 @@ class GuidanceVectorEnv(VectorEnv):
         action mask (:meth:`_observe` adds it) is added to ``infos``."""
         if self.episode_seeds is not None and not (options and "episode_seed" in options):
             options = {**(options or {}), "episode_seed": next(self.episode_seeds[i])}
+        options, extra = self._select_world(i, options)
         seed = episode_seed(self._rngs[i], options)
         world = self.worlds[i]
         world.reset(seed)
-        for typed, args in ((self._args, world.run_args), (self._view_args, world.view_args)):
+        typed_args = [(self._args, world.run_args), (self._view_args, world.view_args)]
+        if self._tables_of[i] is not world:  # a first reset, or another map's world
+            g, _, bp = world.shared_args
+            typed_args += [(self._maps, g), (self._beliefs, bp)]
+            self._tables_of[i] = world
+            self._consts[i] = self.codecs[i].constants
+        for typed, args in typed_args:
             if len(typed) <= i:
                 typed.append(args)
             else:
@@ -246,13 +248,34 @@ class GuidanceVectorEnv(VectorEnv):
         if self.choices_only:
             info["skipped_decisions"] = world.advance_to_choice(until=world.n_decisions - 1)[0]
         info["metrics"] = world.metrics()
-        infos.update(info)
+        infos.update(info, **extra)
+
+    def _build_worlds(
+        self, num_envs: int, domain: str | None, n_slots: int, config: dict[str, Any]
+    ) -> tuple[list[GuidanceWorld], ObservationCodec]:
+        """The worlds (one per env, of ``domain``'s map) and their observation encoding."""
+        if domain is None:
+            raise ConfigError(
+                "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
+                "gym.make_vec('GuideInit-Custom-v0', num_envs=8, domain='my_map.json')"
+            )
+        first = build_world(domain, n_robots=1, n_slots=n_slots, **config)
+        worlds = [first] + [
+            GuidanceWorld(first.spec, first.geometry, first.config, 1, n_slots)
+            for _ in range(num_envs - 1)
+        ]
+        return worlds, ObservationCodec(first.geometry, first.config, n_slots)
+
+    def _select_world(self, i: int, options: dict | None) -> tuple[dict | None, dict[str, Any]]:
+        """The world env ``i``'s next episode runs in (one map here: its own); returns the
+        options left for the episode and what the reset's info adds."""
+        return options, {}
 
     def _observe(self, infos: list[dict[str, Any]]) -> np.ndarray:
         """Every env's observation now, in one call; their masks go to ``infos`` as the
         single env's ``action_mask`` (int8) and are kept for :meth:`action_masks`."""
         obs = np.empty(self.observation_space.shape, dtype=np.float32)
-        self.codec.encode_worlds(self.worlds, self._view_args, obs, self._masks)
+        self.codec.encode_worlds(self.worlds, self._view_args, self._consts, obs, self._masks)
         as_int8 = self._masks.astype(np.int8)
         for info, mask in zip(infos, as_int8, strict=True):
             info["action_mask"] = mask
@@ -278,10 +301,11 @@ class GuidanceVectorEnv(VectorEnv):
             _, t0[i], spd, limit[i], stand, seek[i], final[i] = world.begin([action], most)
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)
-        shared = self.worlds[0].shared_args  # one map and config: the same for every world
+        params = self.worlds[0].shared_args[1]  # one config: the same for every world
         before = nb.set_parallel_chunksize(1)  # a world at a time (see advance_worlds)
         try:
-            advance_worlds(*shared, self._args, t0, spd, limit, stand, seek, final, ran, overflow)
+            advance_worlds(self._maps, params, self._beliefs, self._args, t0, spd, limit, stand,
+                           seek, final, ran, overflow)  # fmt: skip
         finally:
             nb.set_parallel_chunksize(before)
         out = {}
