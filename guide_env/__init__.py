@@ -30,6 +30,7 @@ _ENTRY = "guide_env.env:GuidanceInitiationEnv"
 _VECTOR_ENTRY = "guide_env.vector:make_vector_env"
 PROCEDURAL_ID = "GuideInit-Procedural-v0"  # a pool of generated maps (guide_env.procedural_env)
 _PROCEDURAL_ENTRY = "guide_env.procedural_env:ProceduralGuidanceEnv"
+_PROCEDURAL_VECTOR_ENTRY = "guide_env.procedural_env:make_procedural_vector_env"
 
 
 def register_envs() -> None:
@@ -45,6 +46,7 @@ def register_envs() -> None:
         )
     if PROCEDURAL_ID not in gym.registry:
         gym.register(id=PROCEDURAL_ID, entry_point=_PROCEDURAL_ENTRY,
+                     vector_entry_point=_PROCEDURAL_VECTOR_ENTRY,
                      kwargs={"kind": "corridors", "pool": 200, "seed": 0})  # fmt: skip
 
 

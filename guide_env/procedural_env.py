@@ -13,20 +13,74 @@ extent, so one policy runs on any of them.
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
 
-from guide_env.config import ConfigError
+from guide_env.config import Config, ConfigError
 from guide_env.encoding import ObservationCodec
 from guide_env.env import GuidanceInitiationEnv
 from guide_env.geometry import get_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.maps.procedural import kind_params
 from guide_env.procedural import episode_map, pool_maps, pool_seeds
+from guide_env.vector import NEXT_STEP, GuidanceVectorEnv
+from guide_env.viz.render import Renderer
 from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, world_config
 
-WORLDS_KEPT = 4  # worlds (with their geometry) kept in memory; others are reloaded from disk
+WORLDS_KEPT = 4  # worlds an env keeps for the maps it ran last (geometries are shared anyway)
+
+
+class PoolWorlds:
+    """One env's worlds of a pool's maps (a world holds one episode's state, so every env has
+    its own), each with its padded observation encoding: ``worlds(k)`` for map ``k``, the last
+    :data:`WORLDS_KEPT` used kept."""
+
+    def __init__(self, specs: list[MapSpec], config: Config, n_slots: int, n_destinations: int):
+        self.specs, self.config = specs, config
+        self.n_slots, self.n_destinations = n_slots, n_destinations
+        self._kept: OrderedDict[int, tuple[GuidanceWorld, ObservationCodec]] = OrderedDict()
+
+    def __call__(self, k: int) -> tuple[GuidanceWorld, ObservationCodec]:
+        if k not in self._kept:
+            spec = self.specs[k]
+            world = GuidanceWorld(spec, get_geometry(spec, self.config), self.config, 1,
+                                  self.n_slots)  # fmt: skip
+            codec = ObservationCodec(world.geometry, self.config, self.n_slots,
+                                     self.n_destinations)  # fmt: skip
+            self._kept[k] = (world, codec)
+            while len(self._kept) > WORLDS_KEPT:
+                self._kept.popitem(last=False)
+        self._kept.move_to_end(k)
+        return self._kept[k]
+
+
+def choose_map(
+    rng: np.random.Generator, options: dict[str, Any] | None, pool: int
+) -> tuple[int, dict[str, Any]]:
+    """The pool map of the episode a reset begins: ``options["map"]``, else the one its
+    ``options["episode_seed"]`` names, else one drawn from ``rng`` (drawn in every case, so
+    later resets do not depend on which); returns it and the options without ``"map"``."""
+    options = dict(options or {})
+    drawn = int(rng.integers(pool))
+    if "episode_seed" in options and isinstance(options["episode_seed"], int | np.integer):
+        drawn = episode_map(options["episode_seed"], pool)
+    k = options.pop("map", drawn)
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < pool:
+        raise ValueError(f"options['map'] must be an int in [0, {pool}), got {k!r}")
+    return int(k), options
+
+
+def pool_of(kind: str, pool: int, seed: int, config: dict[str, Any], progress: bool) -> tuple:
+    """The checked world config, the pool's maps and its padded destinations for an env over
+    pool ``seed`` of ``pool`` maps of ``kind``."""
+    if "domain" in config:
+        raise ConfigError("a procedural env draws its own maps: pass kind=, pool= and seed= "
+                          "instead of domain=")  # fmt: skip
+    cfg = world_config(**config)
+    specs = pool_maps(kind, pool_seeds(pool, seed), cfg, progress)
+    return cfg, specs, kind_params(kind).destinations[1]
 
 
 class ProceduralGuidanceEnv(GuidanceInitiationEnv):
@@ -45,40 +99,18 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         progress: bool = False,
         **config: Any,
     ) -> None:
-        if "domain" in config:
-            raise ConfigError("a procedural env draws its own maps: pass kind=, pool= and seed= "
-                              "instead of domain=")  # fmt: skip
-        cfg = world_config(**config)
+        cfg, self.map_specs, self.n_destinations = pool_of(kind, pool, seed, config, progress)
         self.kind, self.pool_seed = kind, seed
-        self.map_specs: list[MapSpec] = pool_maps(kind, pool_seeds(pool, seed), cfg, progress)
-        self.n_destinations = kind_params(kind).destinations[1]
-        self._n_slots = n_slots
-        self._worlds: OrderedDict[int, tuple[GuidanceWorld, ObservationCodec]] = OrderedDict()
+        self._pool = PoolWorlds(self.map_specs, cfg, n_slots, self.n_destinations)
         super().__init__(self.map_specs[0], render_mode, n_slots, choices_only, **config)
-        self._worlds[0] = (self.world, self._padded(self.world))
-        self.codec = self._worlds[0][1]
+        self.world, self.codec = self._pool(0)
         self.observation_space = self.codec.observation_space
         self.map_index = 0
 
-    def _padded(self, world: GuidanceWorld) -> ObservationCodec:
-        return ObservationCodec(world.geometry, world.config, self._n_slots, self.n_destinations)
-
     def _select_world(self, options: dict[str, Any] | None) -> dict[str, Any] | None:
-        """Draw (or take from the episode seed or ``options["map"]``) this episode's map and
-        make its world the env's; returns the options without ``"map"``."""
-        options = dict(options or {})
-        drawn = int(self.np_random.integers(len(self.map_specs)))  # drawn either way
-        if "episode_seed" in options and isinstance(options["episode_seed"], int | np.integer):
-            drawn = episode_map(options["episode_seed"], len(self.map_specs))
-        k = options.pop("map", drawn)
-        if (
-            isinstance(k, bool)
-            or not isinstance(k, int | np.integer)
-            or not (0 <= k < len(self.map_specs))
-        ):
-            raise ValueError(f"options['map'] must be an int in [0, {len(self.map_specs)}), "
-                             f"got {k!r}")  # fmt: skip
-        k = int(k)
+        """Make the world of this episode's map (:func:`choose_map`) the env's; returns the
+        options without ``"map"``."""
+        k, options = choose_map(self.np_random, options, len(self.map_specs))
         world, codec = self.pool_world(k)
         if world is not self.world:
             self.close()  # a renderer draws one map
@@ -87,17 +119,8 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
 
     def pool_world(self, k: int) -> tuple[GuidanceWorld, ObservationCodec]:
         """The world of pool map ``k`` and its (padded) observation encoding: the env's own
-        (its episode is the env's, if it is running one), kept for the next :data:`WORLDS_KEPT`
-        other maps' episodes."""
-        if k not in self._worlds:
-            spec = self.map_specs[k]
-            world = GuidanceWorld(spec, get_geometry(spec, self.config), self.config, 1,
-                                  self._n_slots)  # fmt: skip
-            self._worlds[k] = (world, self._padded(world))
-            while len(self._worlds) > WORLDS_KEPT:
-                self._worlds.popitem(last=False)
-        self._worlds.move_to_end(k)
-        return self._worlds[k]
+        (its episode is the env's, if it is running one)."""
+        return self._pool(k)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -105,3 +128,56 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         obs, info = super().reset(seed=seed, options=options)
         info["map"] = self.map_index
         return obs, info
+
+
+class ProceduralVectorEnv(GuidanceVectorEnv):
+    """The native vector env over a pool of generated maps (``gym.make_vec(
+    "GuideInit-Procedural-v0", num_envs=16, kind=..., pool=..., seed=...)``): env ``i`` runs
+    exactly the episodes, maps included, of a :class:`ProceduralGuidanceEnv` seeded as it is,
+    every world of every map in one compiled call per decision. ``info["map"]`` at a reset holds
+    each env's map (and ``map_index`` the maps now)."""
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        kind: str = "corridors",
+        pool: int = 200,
+        seed: int = 0,
+        render_mode: str | None = None,
+        n_slots: int = DEFAULT_SLOTS,
+        choices_only: bool = False,
+        autoreset_mode: Any = NEXT_STEP,
+        episode_seeds: Sequence[Iterator[int]] | None = None,
+        progress: bool = False,
+        **config: Any,
+    ) -> None:
+        self._cfg, self.map_specs, self.n_destinations = pool_of(kind, pool, seed, config,
+                                                                  progress)  # fmt: skip
+        self.kind, self.pool_seed = kind, seed
+        super().__init__(num_envs, None, render_mode, n_slots, choices_only, autoreset_mode,
+                         episode_seeds, **config)  # fmt: skip
+        self.map_index = np.zeros(self.num_envs, dtype=np.int64)
+
+    def _build_worlds(
+        self, num_envs: int, domain: str | None, n_slots: int, config: dict[str, Any]
+    ) -> tuple[list[GuidanceWorld], ObservationCodec]:
+        self._pools = [PoolWorlds(self.map_specs, self._cfg, n_slots, self.n_destinations)
+                       for _ in range(num_envs)]  # fmt: skip
+        firsts = [pool(0) for pool in self._pools]
+        return [world for world, _ in firsts], firsts[0][1]
+
+    def _select_world(self, i: int, options: dict | None) -> tuple[dict | None, dict[str, Any]]:
+        k, options = choose_map(self._rngs[i], options, len(self.map_specs))
+        world, codec = self._pools[i](k)
+        if world is not self.worlds[i] and self._renderers is not None:
+            self._renderers[i].close()  # a renderer draws one map
+            self._renderers[i] = Renderer(world)
+        self.worlds[i], self.codecs[i] = world, codec
+        self.map_index[i] = k
+        return options, {"map": k}
+
+
+def make_procedural_vector_env(num_envs: int = 1, **kwargs: Any) -> ProceduralVectorEnv:
+    """The registry's ``vector_entry_point`` for ``GuideInit-Procedural-v0``."""
+    kwargs.pop("vectorization_mode", None)
+    return ProceduralVectorEnv(num_envs=num_envs, **kwargs)

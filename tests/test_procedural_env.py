@@ -10,14 +10,16 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import data_equivalence
 
 import guide_env  # noqa: F401 - registers the ids
 from guide_env.config import ConfigError
 from guide_env.encoding import SLOT_FEATURES, ObservationCodec
 from guide_env.procedural import POOL_STRIDE, episode_map, pool_seeds
-from guide_env.procedural_env import ProceduralGuidanceEnv
+from guide_env.procedural_env import ProceduralGuidanceEnv, ProceduralVectorEnv
 
 QUICK = {"duration": 45.0, "inflow": 0.3}
+SHORT = {"duration": 90.0, "inflow": 0.1}  # 60 decisions: several episodes in a test
 
 
 def _episode_hash(env: gym.Env, seed: int) -> str:
@@ -116,3 +118,31 @@ def test_procedural_env__pools_are_disjoint_and_inputs_are_checked():
         ProceduralGuidanceEnv(kind="tower", pool=2)
     with pytest.raises(ConfigError, match="pass kind=, pool= and seed="):
         ProceduralGuidanceEnv(kind="rooms", pool=2, domain="II")
+
+
+@pytest.mark.parametrize("choices_only", [False, True])
+def test_the_native_vector_env_over_a_pool_is_n_single_envs(choices_only: bool) -> None:
+    """Every world draws its own maps, as a single env seeded alike does: the same maps,
+    observations, rewards, episode ends and infos for the same seeds and actions."""
+    kw = {"kind": "corridors", "pool": 3, "seed": 0, "choices_only": choices_only, **SHORT}
+    native = gym.make_vec("GuideInit-Procedural-v0", num_envs=3,
+                          vectorization_mode="vector_entry_point", **kw)  # fmt: skip
+    assert isinstance(native, ProceduralVectorEnv)
+    sync = gym.vector.SyncVectorEnv([lambda: ProceduralGuidanceEnv(**kw)] * 3)
+    maps = set()
+    rng = np.random.default_rng(0)
+    a, b = native.reset(seed=5), sync.reset(seed=5)
+    assert data_equivalence(a, b, exact=True)
+    for t in range(40 if choices_only else 130):
+        masks = native.action_masks()
+        np.testing.assert_array_equal(masks, np.stack(sync.call("action_masks")))
+        actions = [int(rng.choice(np.flatnonzero(m))) for m in masks]
+        a, b = native.step(np.array(actions)), sync.step(np.array(actions))
+        for x, y, name in zip(a, b, ("obs", "reward", "terminated", "truncated", "info"),
+                              strict=True):  # fmt: skip
+            assert data_equivalence(x, y, exact=True), f"{name} differs at step {t}"
+        maps |= {int(m) for m, have in zip(a[4].get("map", []), a[4].get("_map", []),
+                                             strict=True) if have}  # fmt: skip
+    assert len(maps) >= 2  # worlds changed maps at their autoresets
+    _, info = native.reset(options={"episode_seed": [4, 5, 6]})
+    assert info["map"].tolist() == [episode_map(e, 3) for e in (4, 5, 6)]

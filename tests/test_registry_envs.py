@@ -234,21 +234,17 @@ def test_map_file_is_the_fixture(map_file):
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_make_vec_builds_the_native_vector_env(env_id: str, map_file: str) -> None:
-    """Every id of one map has its vector_entry_point: gym.make_vec gives the native vector
-    env, with the single env's spaces batched (a pool of generated maps, Gymnasium's own)."""
+    """Every id has its vector_entry_point: gym.make_vec gives the native vector env (over a
+    pool of generated maps too), with the single env's spaces batched."""
     extra = _map_kwargs(env_id, map_file)
     env = gym.make_vec(env_id, num_envs=2, **QUICK, **extra)
-    # generated maps differ per world: Gymnasium's own SyncVectorEnv steps those
-    native = gym.spec(env_id).vector_entry_point is not None
-    assert isinstance(env, GuidanceVectorEnv if native else gym.vector.SyncVectorEnv)
-    assert native or env_id == guide_env.PROCEDURAL_ID
+    assert gym.spec(env_id).vector_entry_point is not None
+    assert isinstance(env, GuidanceVectorEnv)
     single = gym.make(env_id, **QUICK, **extra)
     assert env.single_observation_space == single.observation_space
     assert env.single_action_space == single.action_space
     assert env.observation_space.shape == (2, *single.observation_space.shape)
-    # (Gymnasium 1.0's SyncVectorEnv resets next-step without saying so in its metadata)
-    mode = env.metadata.get("autoreset_mode", None if native else AUTORESET_MODES["NextStep"])
-    assert mode == AUTORESET_MODES["NextStep"]
+    assert env.metadata["autoreset_mode"] == AUTORESET_MODES["NextStep"]
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert info["action_mask"].dtype == np.int8 and info["_action_mask"].all()
