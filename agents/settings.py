@@ -121,12 +121,6 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
             params[name] = int(value)
     if settings.vec_env is not None:
         params["vec_env"] = settings.vec_env
-    if settings.family() and params["vec_env"] == "native":
-        if settings.vec_env == "native":
-            raise TrainError(f"--vec-env native runs worlds of one map; {settings.domain!r} "
-                             "trains on a pool of maps: use --vec-env dummy or "
-                             "subproc")  # fmt: skip
-        params["vec_env"] = "dummy"  # the file's default, for one map
     _check_pool(settings)
     _check_values(params, path)
     return params

@@ -64,6 +64,7 @@ from agents.warmstart import warm_start
 from agents.worlds import EpisodeWorlds
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
 from guide_env.config import ConfigError
+from guide_env.procedural_env import ProceduralVectorEnv
 from guide_env.vector import SAME_STEP, GuidanceVectorEnv
 
 __all__ = [
@@ -194,9 +195,12 @@ def native_vec_env(
 ) -> VecEnv:
     """The learning problem of :class:`EnvFactory`'s environments, one per seed stream, in one
     native vector env (with SB3's episode statistics)."""
-    venv = GuidanceVectorEnv(len(seeds), settings.domain, choices_only=True,
-                             autoreset_mode=SAME_STEP, episode_seeds=seeds,
-                             **settings.world.to_dict())  # fmt: skip
+    kwargs = {"choices_only": True, "autoreset_mode": SAME_STEP, "episode_seeds": seeds}
+    if settings.family():  # a pool of generated maps: each world draws its own
+        venv: GuidanceVectorEnv = ProceduralVectorEnv(len(seeds), **kwargs,
+                                                      **settings.env_kwargs())  # fmt: skip
+    else:
+        venv = GuidanceVectorEnv(len(seeds), settings.domain, **kwargs, **settings.world.to_dict())
     return VecMonitor(NativeVecEnv(venv, reward_scale))
 
 

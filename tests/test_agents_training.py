@@ -342,7 +342,7 @@ def test_a_model_trained_on_a_pool_runs_on_held_out_maps_and_a_builtin_domain(fi
     best = train(settings, out, progress_bar=False)
     saved = json.loads((out / "run_config.json").read_text())
     assert saved["env_id"] == "GuideInit-Procedural-v0" and saved["map_hash"] is None
-    assert saved["hyperparameters"]["vec_env"] == "dummy"  # the file's native runs one map
+    assert saved["hyperparameters"]["vec_env"] == "native"  # each world draws its own maps
     assert (saved["settings"]["pool"], saved["settings"]["pool_seed"]) == (3, 1)
     for domain in ("procedural:corridors:5", "II"):  # pool 0's sixth map, and a built-in one
         world = build_world(domain, 1, inflow=0.1, **WORLD)
@@ -350,8 +350,6 @@ def test_a_model_trained_on_a_pool_runs_on_held_out_maps_and_a_builtin_domain(fi
         assert agent.codec.n_destinations == 8 > world.geometry.n_destinations - 1
         metrics = baselines.run_episode(world, [agent], seed=3)
         assert metrics["invalid_actions"] == 0
-    with pytest.raises(TrainError, match="--vec-env native runs worlds of one map"):
-        load_hyperparams(TrainSettings(domain="procedural:open", vec_env="native"))
     with pytest.raises(TrainError, match="--pool and --pool-seed are for a family"):
         load_hyperparams(TrainSettings(domain="II", pool=7))
     with pytest.raises(TrainError, match="--pool must be an integer >= 1"):
