@@ -117,8 +117,8 @@ def target_window(
     kind: str, means: tuple[float, float], times: np.ndarray
 ) -> tuple[float, float] | None:
     """The target means in ``means`` at which a layout with the spread-to-mean ratio of
-    ``times`` has its spread in the row (the ratio changes little under stretching); None if
-    there are none."""
+    ``times`` has its spread in the row; None if there are none. (The ratio is the unstretched
+    layout's: the check after stretching catches a layout whose ratio moved.)"""
     _, _, s_lo, s_hi = row_bounds(kind)
     ratio = float(times.std() / times.mean())
     lo, hi = max(means[0], s_lo / ratio), min(means[1], s_hi / ratio)
