@@ -72,7 +72,9 @@ def choose_map(
     return int(k), options
 
 
-def pool_of(kind: str, pool: int, seed: int, config: dict[str, Any], progress: bool) -> tuple:
+def pool_of(
+    kind: str, pool: int, seed: int, config: dict[str, Any], progress: bool
+) -> tuple[Config, list[MapSpec], int]:
     """The checked world config, the pool's maps and its padded destinations for an env over
     pool ``seed`` of ``pool`` maps of ``kind``."""
     if "domain" in config:
