@@ -62,6 +62,7 @@ class GuidanceWorld:
         # what every episode's kernel calls share, as kernel_args gives them
         self.shared_args = tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         self._steps_per_decision = config.steps_per_decision
+        self._walker = empty_state(1)  # a guided target's remaining walk, at its completion
         # [s] deployed time of k steps in a decision, added step by step as the robot deploys
         self._dt_sums = list(
             itertools.accumulate([config.dt] * self._steps_per_decision, initial=0.0)
@@ -265,7 +266,7 @@ class GuidanceWorld:
         """The target now knows its route: its travel time is that of its remaining walk."""
         self.served[pedestrian] = True
         s = self.crowd.state
-        walker = empty_state(1)
+        walker = self._walker  # every field is overwritten from the target's row
         for src, dst in zip(s, walker, strict=True):
             dst[0] = src[pedestrian]
         walk_to_exit(self._g, self._p, walker, 0)
