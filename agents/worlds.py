@@ -1,15 +1,16 @@
 """The world each of a training run's episodes runs in, for the steps that run episodes outside
 the training environments (the warm start's demonstrations, the reference policies' returns):
 the run's one map, or for a family of generated buildings the pool map the procedural
-environment gives that episode (:func:`guide_env.procedural.episode_map`)."""
+environments give that episode (:func:`guide_env.procedural.episode_map`), built as they build
+it (:class:`guide_env.procedural_env.PoolWorlds`)."""
 
 from __future__ import annotations
 
 from agents.settings import TrainSettings
 from guide_env.encoding import ObservationCodec
 from guide_env.procedural import episode_map
-from guide_env.procedural_env import ProceduralGuidanceEnv
-from guide_env.world import GuidanceWorld, build_world
+from guide_env.procedural_env import PoolWorlds, pool_of
+from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, build_world
 
 
 class EpisodeWorlds:
@@ -17,9 +18,12 @@ class EpisodeWorlds:
     encoding of the training environments for that episode seed."""
 
     def __init__(self, settings: TrainSettings) -> None:
-        self._pool: ProceduralGuidanceEnv | None = None
+        self._pool: PoolWorlds | None = None
         if settings.family():
-            self._pool = ProceduralGuidanceEnv(**settings.env_kwargs())
+            cfg, specs, n_destinations = pool_of(settings.family(), settings.pool,
+                                                 settings.pool_seed, settings.world.to_dict(),
+                                                 progress=False)  # fmt: skip
+            self._pool = PoolWorlds(specs, cfg, DEFAULT_SLOTS, n_destinations)
             self.map_hash: str | None = None  # a pool-trained model may run on any map
         else:
             world = build_world(settings.domain, 1, **settings.world.to_dict())
@@ -29,4 +33,4 @@ class EpisodeWorlds:
     def __call__(self, episode: int) -> tuple[GuidanceWorld, ObservationCodec]:
         if self._pool is None:
             return self._one
-        return self._pool.pool_world(episode_map(episode, len(self._pool.map_specs)))
+        return self._pool(episode_map(episode, len(self._pool.specs)))

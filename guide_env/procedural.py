@@ -55,13 +55,6 @@ def sampled_travel_times(
     return unguided_travel_times(geometry, config, arrivals)[0]
 
 
-def unguided_mean(spec: MapSpec, config: Config, seed: int, pedestrians: int) -> float:
-    """[s] Mean unguided travel time of ``pedestrians`` sampled in ``spec`` (stream ``seed``)."""
-    return float(
-        sampled_travel_times(build_geometry(spec, config), config, seed, pedestrians).mean()
-    )
-
-
 def calibrated_map(
     kind: str,
     seed: int,

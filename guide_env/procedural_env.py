@@ -113,16 +113,11 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         """Make the world of this episode's map (:func:`choose_map`) the env's; returns the
         options without ``"map"``."""
         k, options = choose_map(self.np_random, options, len(self.map_specs))
-        world, codec = self.pool_world(k)
+        world, codec = self._pool(k)
         if world is not self.world:
             self.close()  # a renderer draws one map
         self.world, self.codec, self.map_index = world, codec, k
         return options
-
-    def pool_world(self, k: int) -> tuple[GuidanceWorld, ObservationCodec]:
-        """The world of pool map ``k`` and its (padded) observation encoding: the env's own
-        (its episode is the env's, if it is running one)."""
-        return self._pool(k)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

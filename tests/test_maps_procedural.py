@@ -13,9 +13,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from guide_env.config import Config
+from guide_env.geometry import build_geometry
 from guide_env.maps import load_map, save_map, validate
 from guide_env.maps.procedural import KINDS, REDRAWN, generate, kind_params
-from guide_env.procedural import calibrated_map, row_bounds, row_miss, target_window, unguided_mean
+from guide_env.procedural import (
+    calibrated_map,
+    row_bounds,
+    row_miss,
+    sampled_travel_times,
+    target_window,
+)
 from guide_env.procedural_calibration import calibration
 from guide_env.viz.draw import main as draw_main
 
@@ -105,7 +112,8 @@ def test_procedural__calibrated_plans_are_stretched_to_their_target_mean():
     config = Config()
     for seed in range(3):
         spec = calibrated_map("corridors", seed, config, target_mean=(60.0, 60.0))
-        assert abs(unguided_mean(spec, config, 999, 4000) - 60.0) < 6.0
+        times = sampled_travel_times(build_geometry(spec, config), config, 999, 4000)
+        assert abs(times.mean() - 60.0) < 6.0
         again = calibrated_map("corridors", seed, config, target_mean=(60.0, 60.0))
         assert spec.content_hash() == again.content_hash()
     longer = calibrated_map("corridors", 0, config, target_mean=(75.0, 75.0))
