@@ -29,10 +29,13 @@ def run_episode(
     for agent in agents:
         agent.reset(episode=seed)
     invalid = 0
-    while not world.done:
-        actions = [agent.act(world.view(i)) for i, agent in enumerate(agents)]
-        outcomes = world.decide(actions)
-        invalid += sum(out.invalid for out in outcomes)
-        if after_decision is not None:
-            after_decision(world, actions, outcomes)
+    watchers = [after_decision] if after_decision is not None else []
+    world.watchers += watchers  # the world calls it after each decision, as for any recorder
+    try:
+        while not world.done:
+            actions = [agent.act(world.view(i)) for i, agent in enumerate(agents)]
+            invalid += sum(out.invalid for out in world.decide(actions))
+    finally:
+        for watcher in watchers:
+            world.watchers.remove(watcher)
     return {**world.metrics(), "invalid_actions": invalid}

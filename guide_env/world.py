@@ -8,6 +8,7 @@ steps); every robot acts at each decision, in index order.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 
@@ -63,6 +64,8 @@ class GuidanceWorld:
         self.shared_args = tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         self._steps_per_decision = config.steps_per_decision
         self._walker = empty_state(1)  # a guided target's remaining walk, at its completion
+        # watcher(world, actions, outcomes) after every decision; runs then go one at a time
+        self.watchers: list[Callable[[GuidanceWorld, list[Action], list[Outcome]], None]] = []
         # [s] deployed time of k steps in a decision, added step by step as the robot deploys
         self._dt_sums = list(
             itertools.accumulate([config.dt] * self._steps_per_decision, initial=0.0)
@@ -167,8 +170,7 @@ class GuidanceWorld:
 
     def _one_robot(self) -> None:
         if self.n_robots != 1:
-            raise ValueError(f"only a world of one robot keeps course to a choice, not "
-                             f"{self.n_robots}")  # fmt: skip
+            raise ValueError(f"only a one-robot world keeps course to a choice: {self.n_robots}")
 
     def has_choice(self, robot: int = 0) -> bool:
         """Whether ``robot`` can offer guidance now: its action mask allows some pedestrian."""
@@ -186,9 +188,9 @@ class GuidanceWorld:
             raise RuntimeError("the episode is over: call reset()")
         if len(actions) != self.n_robots:
             raise ValueError(f"expected {self.n_robots} actions, got {len(actions)}")
-        self._first = [self._apply(r, a) for r, a in enumerate(actions)]
+        self._actions, self._first = actions, [self._apply(r, a) for r, a in enumerate(actions)]
         t0, spd = self.crowd.step_index, self._steps_per_decision
-        limit = min(max_decisions, self.n_decisions - self.decision)
+        limit = min(1 if self.watchers else max_decisions, self.n_decisions - self.decision)
         self._sync_targets()
         seek = False
         for robot in self.robots:
@@ -225,6 +227,8 @@ class GuidanceWorld:
             self._drain([later[-1]] if later else first)
         self._sync_targets()
         self._views = {}  # views of earlier decisions expire
+        for watcher in self.watchers:
+            watcher(self, self._actions, first)
         return first, later
 
     def _sync_targets(self) -> None:
