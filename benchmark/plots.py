@@ -23,6 +23,7 @@ import numpy as np
 from baselines import Agent, run_episode
 from benchmark.buildings import building_kind
 from guide_env.maps.builtin import builtin_domain_id
+from guide_env.viz.recording import EpisodeRecorder
 from guide_env.world import GuidanceWorld
 
 DPI = 100
@@ -278,35 +279,16 @@ def write_plots(
 
 
 def record_episode(world: GuidanceWorld, agent: Agent, seed: int) -> dict[str, Any]:
-    """Run one episode of ``agent`` (driving robot 0) on ``world`` and record, after every
-    decision, each present pedestrian's true position: ``tracks`` ``(n, D, 2)`` with NaN where
-    absent, ``steps`` ``(D,)`` the model step of each record, and ``services``, robot 0's
+    """Run one episode of ``agent`` (driving robot 0) on ``world`` with a recorder watching
+    (:class:`~guide_env.viz.recording.EpisodeRecorder`, as replays are made): ``tracks``
+    ``(n, D, 2)``, each pedestrian's true position at the start and after every decision (NaN
+    where absent), ``steps`` ``(D,)`` the model step of each, and ``services``, robot 0's
     attempted switches as dicts (target, start_step, guide_step, outcome)."""
-    frames: list[np.ndarray] = []
-    steps: list[int] = []
-
-    def record(world: GuidanceWorld, *_: object) -> None:
-        s = world.crowd.state
-        present = np.asarray(world.present(), dtype=bool)
-        xy = np.full((present.size, 2), np.nan)
-        xy[present, 0] = np.asarray(s.x)[present]
-        xy[present, 1] = np.asarray(s.y)[present]
-        frames.append(xy)
-        steps.append(int(world.crowd.step_index))
-
-    run_episode(world, [agent], seed, after_decision=record)
-    n = len(world.served)
-    tracks = np.stack(frames, axis=1) if frames else np.full((n, 0, 2), np.nan)
-    services = [
-        {
-            "target": int(sv.target),
-            "start_step": int(sv.start_step),
-            "guide_step": int(sv.guide_step),
-            "outcome": str(sv.outcome),
-        }
-        for sv in world.robots[0].services
-    ]
-    return {"tracks": tracks, "steps": np.asarray(steps, dtype=np.int64), "services": services}
+    recorder = EpisodeRecorder()
+    run_episode(world, [agent], seed, after_decision=recorder)
+    rec = recorder.recordings[-1]
+    return {"tracks": rec.tracks(), "steps": np.asarray(rec.steps, dtype=np.int64),
+            "services": rec.services()}  # fmt: skip
 
 
 def _position_at(tracks: np.ndarray, steps: np.ndarray, ped: int, step: int) -> np.ndarray | None:
