@@ -13,7 +13,8 @@ Runs every (policy, domain, inflow, seed) episode into ``--out`` (``config.json`
 per episode in ``episodes.jsonl``; an interrupted run resumes from the same ``--out``), then
 writes Table I / II shaped summaries with 95% bootstrap confidence intervals and paired
 differences (``summary.md``, ``summary.csv``, ``summary.json``) and prints the tables.
-Bad arguments exit with code 2 before any episode runs.
+``--replay K`` also writes an HTML replay of seeds 0..K-1 of every cell (``replays/``: open
+one in a browser). Bad arguments exit with code 2 before any episode runs.
 """
 
 from __future__ import annotations
@@ -67,6 +68,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )  # fmt: skip
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument(
+        "--replay", type=int, default=0, metavar="K",
+        help="also write an HTML replay of seeds 0..K-1 of every cell (replays/ in --out)",
+    )  # fmt: skip
+    parser.add_argument(
         "--backend", choices=["local", "ray"], default="local",
         help="local process pool (default) or Ray tasks (pip install 'ray[default]')",
     )  # fmt: skip
@@ -96,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         return fail(f"argument --maps: must be in [1, 10000], got {args.maps}")
     if not 0 <= args.pool <= 10_000:
         return fail(f"argument --pool: must be in [0, 10000], got {args.pool}")
+    if not 0 <= args.replay <= args.seeds:
+        return fail(f"argument --replay: must be in [0, --seeds={args.seeds}], got {args.replay}")
     try:
         config = sweep_config(args, out)
     except (cli.ArgumentError, sweep.SweepError) as exc:
@@ -141,6 +148,11 @@ def main(argv: list[str] | None = None) -> int:
         write_figures(config, summary, records, out)
     if args.belief_quality:
         write_belief_quality(config, out, plot=not args.no_plots)
+    if args.replay:
+        from benchmark.replay import write_replays
+
+        written = write_replays(config, args.replay, out / "replays")
+        print(f"replays: {len(written)} in {out / 'replays'}")
     return 0
 
 

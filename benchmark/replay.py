@@ -1,0 +1,109 @@
+"""Episode replays: any policy's episode as a self-contained HTML page to watch in a browser.
+
+    python -m benchmark.replay --policy vt --domain II --inflow 0.05 --seed 0 --out ep.html
+
+runs the episode that ``evaluate.py`` runs as that (policy, domain, inflow, seed), recording
+it decision by decision (:class:`guide_env.viz.recording.EpisodeRecorder`), and writes the page
+(:mod:`guide_env.viz.replay_page`). ``evaluate.py --replay K`` writes the replays of the first
+``K`` seeds of every cell beside its tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import baselines
+from benchmark import policies
+from benchmark.plots import safe_name
+from benchmark.sweep import EpisodeKey, SweepConfig, world_for
+from guide_env import cli, jit
+from guide_env.viz.recording import EpisodeRecorder, Recording
+from guide_env.viz.replay_page import write_replay
+
+
+def record_key(key: EpisodeKey, config: SweepConfig) -> tuple[Recording, dict[str, float]]:
+    """Run the sweep's episode ``key`` (the same world, agent seed and episode as
+    :func:`~benchmark.sweep.run_episode_key`) with a recorder watching; returns its recording
+    and the episode's metrics."""
+    world = world_for(config, key.domain, key.inflow)
+    agent = policies.make(key.policy, world, seed=config.agent_seed)
+    recorder = EpisodeRecorder(label=key.policy)
+    metrics = baselines.run_episode(world, [agent], seed=key.seed, after_decision=recorder)
+    return recorder.recordings[-1], metrics
+
+
+def replay_name(key: EpisodeKey) -> str:
+    """The file name of ``key``'s replay, e.g. ``vt_II_0.05_seed0.html``."""
+    policy = "".join(c if c.isalnum() or c in "-_." else "_" for c in key.policy)
+    return f"{policy}_{safe_name(key.domain)}_{key.inflow:g}_seed{key.seed}.html"
+
+
+def write_replays(config: SweepConfig, count: int, folder: Path) -> list[Path]:
+    """The replays of seeds ``0 .. count - 1`` of every (policy, domain, inflow) of the sweep
+    into ``folder``, with a progress bar; returns their paths."""
+    from tqdm import tqdm
+
+    keys = [k for k in config.keys() if k.seed < count]
+    written = []
+    for key in tqdm(keys, unit="replay", file=sys.stderr, disable=len(keys) < 2):
+        recording, _ = record_key(key, config)
+        written.append(write_replay(recording, folder / replay_name(key)))
+    return written
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m benchmark.replay",
+                                     description=__doc__.splitlines()[0])  # fmt: skip
+    parser.add_argument(
+        "--policy",
+        default="vt",
+        help="an agent name: keep now uncertainty v0 vt, ppo:MODEL.zip, ppo:II",
+    )
+    parser.add_argument(
+        "--domain",
+        default="II",
+        help="I, II, III, a map file or a generated building procedural:KIND:SEED",
+    )
+    parser.add_argument("--inflow", type=float, default=0.05, help="[1/s]")
+    parser.add_argument("--seed", type=int, default=0, help="the episode (evaluate.py's seed)")
+    parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
+    parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
+    parser.add_argument("--observation-model", choices=["model", "paper"], default="model")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="the HTML file (default: replay_<policy>_<domain>_<inflow>_seed<S>"
+                        ".html here)")  # fmt: skip
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    key = EpisodeKey(args.policy, args.domain, float(args.inflow), args.seed)
+    out = args.out or Path(f"replay_{replay_name(key)}")
+    try:
+        if args.seed < 0:
+            raise cli.ArgumentError(f"argument --seed: must be >= 0, got {args.seed}")
+        if out.is_dir():
+            raise cli.ArgumentError(f"argument --out: {out} is a folder; name the HTML file")
+        cli.check_out(out.parent if str(out.parent) else Path("."))
+        world = cli.check_world(duration=args.duration, kappa=args.kappa, inflow=key.inflow,
+                                observation_model=args.observation_model)  # fmt: skip
+        config = SweepConfig(policies=(key.policy,), domains=(key.domain,),
+                             inflows=(key.inflow,), seeds=key.seed + 1, world=world)  # fmt: skip
+        with jit.compile_notice():
+            recording, metrics = record_key(key, config)
+    except (cli.ArgumentError, ValueError, OSError) as exc:
+        print(f"python -m benchmark.replay: error: {exc}", file=sys.stderr)
+        return 2
+    path = write_replay(recording, out)
+    size = path.stat().st_size / 1e6
+    print(
+        f"{path} ({size:.2f} MB): {len(recording.steps)} frames, saved "
+        f"{metrics['saved_time']:.1f} s, guided {metrics['guided']}; open it in a browser"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,208 @@
+"""Episode recordings and their replay pages: what is recorded is what happened, the page's data
+decodes to the recording, watching changes nothing, and the command lines write the pages."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import baselines
+import evaluate
+from benchmark import policies
+from benchmark.replay import main as replay_main
+from benchmark.replay import record_key, replay_name
+from benchmark.sweep import EpisodeKey, SweepConfig, run_episode_key
+from guide_env.config import Config
+from guide_env.crowd.kernels import STAND
+from guide_env.viz.recording import GUIDED, KNOWS_ROUTE, SEARCHING, EpisodeRecorder
+from guide_env.viz.replay_page import UNKNOWN, replay_html, replay_payload, write_replay
+from guide_env.world import build_world
+
+
+def page_data(html: str) -> dict:
+    """The episode data inlined in a replay page."""
+    match = re.search(r"const D = (\{.*?\});\n", html, re.S)
+    assert match, "the page holds no episode data"
+    return json.loads(match.group(1))
+
+
+def decoded(data: dict, key: str, dtype: str) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(data[key]), dtype=dtype)
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    """A pi-Now episode on domain II at 0.1/s (300 s), its recording, and the truth watched
+    beside it: per decision the present ids, their true modes and the served flags."""
+    world = build_world("II", 1, inflow=0.1, duration=300.0)
+    truth = []
+
+    def watch(w, actions, outcomes):
+        ids = np.flatnonzero(w.present())
+        truth.append((ids, w.crowd.state.mode[ids].copy(), w.served[ids].copy()))
+
+    recorder = EpisodeRecorder("now")
+    world.watchers.append(watch)
+    metrics = baselines.run_episode(world, [policies.make("now", world)], 4, recorder)
+    world.watchers.remove(watch)
+    return world, recorder.recordings[0], truth, metrics
+
+
+def test_recording_holds_every_decision_and_who_was_there(recorded):
+    world, rec, truth, _ = recorded
+    assert len(rec.steps) == world.n_decisions + 1  # the start, then every decision
+    assert rec.counts[0] == 0 and rec.steps[0] == 0
+    gaps = np.diff(rec.steps)  # the last frame follows the services carried through at the end
+    assert np.all(gaps[:-1] == world.config.steps_per_decision)
+    assert gaps[-1] >= world.config.steps_per_decision
+    ids = np.split(rec.frame_rows("ids"), rec.offsets[1:-1])
+    modes = np.split(rec.frame_rows("mode"), rec.offsets[1:-1])
+    for k, (want_ids, true_mode, served) in enumerate(truth, start=1):
+        np.testing.assert_array_equal(ids[k], want_ids)
+        guided = (true_mode == STAND) | served
+        assert np.all((modes[k] == GUIDED) == guided)
+        assert set(np.unique(modes[k][~guided])) <= {SEARCHING, KNOWS_ROUTE}
+    assert sum(rec.counts) > 100
+
+
+def test_recorded_events_and_totals_agree_with_the_report(recorded):
+    _, rec, _, metrics = recorded
+    kinds = [e["kind"] for e in rec.events]
+    assert kinds.count("initiate") == metrics["attempted_switches"] > 0
+    assert kinds.count("completed") == metrics["guided"] > 0
+    assert kinds.count("failed") == metrics["failed_switches"]
+    saved, undeployed, guided = rec.totals[-1]
+    assert saved == pytest.approx(metrics["saved_time"])
+    assert undeployed == pytest.approx(metrics["undeployed_time"])
+    assert guided == metrics["guided"]
+    completed = sum(e["saved"] for e in rec.events if e["kind"] == "completed")
+    assert completed == pytest.approx(metrics["saved_time"], abs=0.01 * len(rec.events))
+    assert [e["t"] for e in rec.events] == sorted(e["t"] for e in rec.events)
+
+
+def test_twins_walk_as_long_as_their_unguided_travel_time(recorded):
+    world, rec, _, _ = recorded
+    twins, entry = rec.twins()
+    twin_time = rec.parts["twin_time"]
+    steps = np.asarray(rec.steps)
+    for i in range(len(entry)):
+        seen = np.flatnonzero(np.isfinite(twins[i, :, 0]))
+        if seen.size == 0 or seen[-1] == len(steps) - 1:
+            continue  # entered after the last frame, or still walking at the end
+        walked, gone = (steps[seen[-1] : seen[-1] + 2] - entry[i]) * world.config.dt
+        assert walked <= twin_time[i] + 1e-9 < gone  # seen last on the frame before it left
+        assert np.all(np.diff(seen) == 1)  # in the map on consecutive frames
+
+
+def test_page_data_decodes_to_the_recording(recorded):
+    world, rec, _, _ = recorded
+    data = page_data(replay_html(rec))
+    np.testing.assert_array_equal(decoded(data, "offsets", "<i4"), rec.offsets)
+    np.testing.assert_array_equal(decoded(data, "ids", "<u2"), rec.frame_rows("ids"))
+    xy = decoded(data, "xy", "<u2").reshape(-1, 2) / data["scale"] + world.spec.bounds[:2]
+    assert np.abs(xy - rec.frame_rows("xy")).max() <= 0.5 / data["scale"] + 1e-9
+    pu = decoded(data, "p_uncertain", "u1")
+    known = pu != UNKNOWN
+    assert known.mean() > 0.9
+    assert np.abs(pu[known] / 254 - rec.frame_rows("p_uncertain")[known]).max() <= 0.5 / 254
+    pd = decoded(data, "p_destination", "u1").reshape(-1, world.geometry.n_destinations)
+    assert np.all(np.abs(pd[known].sum(axis=1) / 254 - 1) < 0.02)
+    assert data["n_frames"] == len(rec.steps) and data["events"] == rec.events
+    assert len(data["map"]["destinations"]) == world.geometry.n_destinations
+
+
+def test_watching_changes_no_episode_and_records_choices_only_steps():
+    """A recorder on the Gymnasium env (choices-only: a step runs many decisions) records every
+    decision, and the episode is the one an unwatched env runs."""
+    watched = gym.make("GuideInit-DomainI-v0", inflow=0.1, duration=200.0, choices_only=True)
+    plain = gym.make("GuideInit-DomainI-v0", inflow=0.1, duration=200.0, choices_only=True)
+    recorder = EpisodeRecorder().attach(watched)
+    rng = np.random.default_rng(0)
+    for env in (watched, plain):
+        env.reset(seed=3)
+    done, steps = False, 0
+    while not done:
+        mask = watched.unwrapped.action_masks()
+        action = int(rng.choice(np.flatnonzero(mask)))
+        a = watched.step(action)
+        b = plain.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:4] == b[1:4]
+        done, steps = a[2], steps + 1
+    world = watched.unwrapped.world
+    assert len(recorder.recordings) == 1 and steps < world.n_decisions
+    assert len(recorder.recordings[0].steps) == world.n_decisions + 1
+    watched.reset(seed=4)
+    watched.step(0)
+    assert len(recorder.recordings) == 2  # a new episode, a new recording
+
+
+def test_replay_of_a_long_busy_episode_is_under_5_mb(tmp_path: Path):
+    world = build_world("II", 1, inflow=0.1, duration=1000.0)
+    recorder = EpisodeRecorder("keep")  # nobody guided: the longest walks, the most rows
+    baselines.run_episode(world, [policies.make("keep", world)], 0, recorder)
+    rec = recorder.recordings[0]
+    path = write_replay(rec, tmp_path / "long.html")
+    assert sum(rec.counts) > 5_000 and len(rec.parts["served"]) > 90
+    assert path.stat().st_size < 5e6
+    assert replay_payload(rec)["n_frames"] == world.n_decisions + 1
+
+
+def test_replay_command_runs_the_evaluated_episode(tmp_path: Path, capsys):
+    out = tmp_path / "ep.html"
+    assert replay_main(["--policy", "vt", "--domain", "I", "--inflow", "0.1", "--seed", "2",
+                        "--duration", "200", "--out", str(out)]) == 0  # fmt: skip
+    assert "open it in a browser" in capsys.readouterr().out
+    data = page_data(out.read_text())
+    config = SweepConfig(policies=("vt",), domains=("I",), inflows=(0.1,), seeds=3,
+                         world=Config(duration=200.0))  # fmt: skip
+    key = EpisodeKey("vt", "I", 0.1, 2)
+    record = run_episode_key(key, config)
+    _, metrics = record_key(key, config)
+    assert metrics["saved_time"] == record["saved_time"]
+    assert decoded(data, "saved", "<f4")[-1] == pytest.approx(record["saved_time"], abs=1e-3)
+    assert data["title"].startswith("vt, ") and data["seed"] == 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--policy", "nope"], "unknown agent 'nope'"),
+        (["--domain", "IV"], "'IV' is neither a built-in domain"),
+        (["--inflow", "-1"], "argument --inflow"),
+        (["--seed", "-3"], "argument --seed"),
+    ],
+)
+def test_replay_command_refuses_bad_arguments(argv, message, tmp_path: Path, capsys):
+    out = tmp_path / "x.html"
+    assert replay_main([*argv, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_replay_command_refuses_a_folder_as_out(tmp_path: Path, capsys):
+    assert replay_main(["--out", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+
+
+def test_evaluate_writes_replays_of_the_first_seeds(tmp_path: Path, capsys):
+    out = tmp_path / "run"
+    argv = ["--policy", "now", "keep", "--domain", "I", "--inflow", "0.1", "--seeds", "2",
+            "--duration", "150", "--no-plots", "--workers", "1"]  # fmt: skip
+    assert evaluate.main([*argv, "--replay", "1", "--out", str(out)]) == 0
+    names = sorted(p.name for p in (out / "replays").iterdir())
+    assert names == [replay_name(EpisodeKey(p, "I", 0.1, 0)) for p in ("keep", "now")]
+    records = {json.loads(line)["policy"]: json.loads(line)
+               for line in (out / "episodes.jsonl").read_text().splitlines()
+               if json.loads(line)["seed"] == 0}  # fmt: skip
+    data = page_data((out / "replays" / replay_name(EpisodeKey("now", "I", 0.1, 0))).read_text())
+    saved = decoded(data, "saved", "<f4")[-1]
+    assert saved == pytest.approx(records["now"]["saved_time"], abs=1e-3)
+    assert evaluate.main([*argv, "--replay", "3", "--out", str(tmp_path / "b")]) == 2
+    assert "argument --replay" in capsys.readouterr().err
