@@ -10,7 +10,7 @@ import numpy as np
 from guide_env.config import ConfigError
 from guide_env.encoding import ObservationCodec
 from guide_env.view import RobotView
-from guide_env.viz.render import Renderer
+from guide_env.viz.render import Display
 from guide_env.world import DEFAULT_SLOTS, Outcome, build_world, episode_seed
 
 
@@ -110,7 +110,7 @@ class GuidanceInitiationEnv(gym.Env):
     | argument | default | meaning |
     |---|---|---|
     | `domain` | set by the id | `"I"`, `"II"`, `"III"`, a map file or a `MapSpec` (`-Custom-v0`) |
-    | `render_mode` | `None` | `"rgb_array"` or `"human"` |
+    | `render_mode` | `None` | `"rgb_array"`, or `"human"`: a live window (the `render` extra) |
     | `n_slots` | 24 | pedestrian slots of the observation and the action |
     | `choices_only` | `False` | a step keeps course on through the decisions that offer no choice |
     | `**config` | `Config()` | any field of `guide_env.config.Config` (docs/MODEL.md section 9) |
@@ -160,7 +160,7 @@ class GuidanceInitiationEnv(gym.Env):
         self.observation_space = self.codec.observation_space
         self.action_space = self.codec.action_space
         self.render_mode = render_mode
-        self._renderer: Renderer | None = None
+        self._display = Display(render_mode, self.metadata["render_fps"]) if render_mode else None
         self._started = False
 
     def reset(
@@ -225,18 +225,11 @@ class GuidanceInitiationEnv(gym.Env):
             return None
         if not self._started:
             raise RuntimeError("call reset() before render()")
-        if self._renderer is None:
-            self._renderer = Renderer(self.world)
-        frame = self._renderer.frame(self.world.view(0), self.world)
-        if self.render_mode == "rgb_array":
-            return frame
-        self._renderer.show(frame)
-        return None
+        return self._display(self.world)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        if self._display is not None:
+            self._display.close()
 
 
 def choice_step_info(

@@ -43,7 +43,8 @@ services under way are carried through and paid in that step's rewards. Nothing 
 ## Arguments
 
 ``domain`` (``"I"``, ``"II"``, ``"III"``, a map file or a ``MapSpec``), ``n_robots`` (2),
-``n_slots`` (24), ``render_mode`` (``None`` or ``"rgb_array"``) and any field of
+``n_slots`` (24), ``render_mode`` (``None``, ``"rgb_array"`` or ``"human"``: a live window, the
+``render`` extra) and any field of
 ``guide_env.config.Config`` (docs/MODEL.md section 9). ``reset(seed=...)`` seeds the generator
 that draws each episode's seed (``infos[agent]["episode_seed"]``);
 ``reset(options={"episode_seed": s})`` runs episode ``s`` itself, the one ``evaluate.py`` runs
@@ -60,13 +61,13 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from guide_env.encoding import ObservationCodec
-from guide_env.viz.render import Renderer
+from guide_env.viz.render import Display
 from guide_env.world import DEFAULT_SLOTS, build_world, episode_seed
 
 
 class GuidanceParallelEnv(ParallelEnv):
     metadata: ClassVar[dict[str, Any]] = {
-        "render_modes": ["rgb_array"],
+        "render_modes": ["rgb_array", "human"],
         "name": "guide_init_v0",
         "render_fps": 4,
     }
@@ -80,7 +81,9 @@ class GuidanceParallelEnv(ParallelEnv):
         **config: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be 'rgb_array', 'human' or None, got {render_mode!r}"
+            )
         self.world = build_world(domain, n_robots=n_robots, n_slots=n_slots, **config)
         self.config = self.world.config
         self.codec = ObservationCodec(self.world.geometry, self.config, n_slots)
@@ -90,7 +93,7 @@ class GuidanceParallelEnv(ParallelEnv):
         self._observation_spaces = {a: self.codec.observation_space for a in self.possible_agents}
         self._action_spaces = {a: self.codec.action_space for a in self.possible_agents}
         self.render_mode = render_mode
-        self._renderer: Renderer | None = None
+        self._display = Display(render_mode, self.metadata["render_fps"]) if render_mode else None
         self._np_random, _ = seeding.np_random(None)
         self._started = False
 
@@ -121,6 +124,8 @@ class GuidanceParallelEnv(ParallelEnv):
             a: {"episode_seed": seed_of_episode, "action_mask": self._mask(i)}
             for i, a in enumerate(self.agents)
         }
+        if self.render_mode == "human":
+            self.render()
         return self._observations(), infos
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -147,6 +152,8 @@ class GuidanceParallelEnv(ParallelEnv):
         truncations = {a: False for a in self.possible_agents}
         if done:
             self.agents = []
+        if self.render_mode == "human":
+            self.render()
         return self._observations(), rewards, terminations, truncations, infos
 
     def action_mask(self, agent: str) -> np.ndarray:
@@ -160,12 +167,11 @@ class GuidanceParallelEnv(ParallelEnv):
             return None
         if not self._started:
             raise RuntimeError("call reset() before render()")
-        if self._renderer is None:
-            self._renderer = Renderer(self.world)
-        return self._renderer.frame(self.world.view(0), self.world)
+        return self._display(self.world)
 
     def close(self) -> None:
-        self._renderer = None
+        if self._display is not None:
+            self._display.close()
 
 
 def parallel_env(**kwargs: Any) -> GuidanceParallelEnv:

@@ -26,7 +26,6 @@ from guide_env.maps.model import MapSpec
 from guide_env.maps.procedural import kind_params
 from guide_env.procedural import episode_map, pool_maps, pool_seeds
 from guide_env.vector import NEXT_STEP, GuidanceVectorEnv
-from guide_env.viz.render import Renderer
 from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, world_config
 
 WORLDS_KEPT = 4  # worlds an env keeps for the maps it ran last (geometries are shared anyway)
@@ -113,9 +112,7 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         """Make the world of this episode's map (:func:`choose_map`) the env's; returns the
         options without ``"map"``."""
         k, options = choose_map(self.np_random, options, len(self.map_specs))
-        world, codec = self._pool(k)
-        if world is not self.world:
-            self.close()  # a renderer draws one map
+        world, codec = self._pool(k)  # the env's display follows it to its map
         self.world, self.codec, self.map_index = world, codec, k
         return options
 
@@ -166,9 +163,6 @@ class ProceduralVectorEnv(GuidanceVectorEnv):
     def _select_world(self, i: int, options: dict | None) -> tuple[dict | None, dict[str, Any]]:
         k, options = choose_map(self._rngs[i], options, len(self.map_specs))
         world, codec = self._pools[i](k)
-        if world is not self.worlds[i] and self._renderers is not None:
-            self._renderers[i].close()  # a renderer draws one map
-            self._renderers[i] = Renderer(world)
         self.worlds[i], self.codecs[i] = world, codec
         self.map_index[i] = k
         return options, {"map": k}

@@ -23,7 +23,7 @@ from guide_env.encoding import ObservationCodec
 from guide_env.env import choice_step_info
 from guide_env.episode_kernel import advance_worlds
 from guide_env.view import RobotView
-from guide_env.viz.render import Renderer
+from guide_env.viz.render import Display
 from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome, build_world, episode_seed
 
 try:  # Gymnasium 1.1 and later name the modes; 1.0 knows next-step autoreset only
@@ -102,7 +102,7 @@ class GuidanceVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = render_mode
-        self._renderers: list[Renderer] | None = None
+        self._displays = [Display(render_mode, 0) for _ in range(num_envs)] if render_mode else []
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self._args = nb.typed.List()  # each world's kernel arguments, renewed at its reset
         self._view_args = nb.typed.List()  # and what its views are built from
@@ -203,15 +203,11 @@ class GuidanceVectorEnv(VectorEnv):
             return None
         if not self._started:
             raise RuntimeError("call reset() before render()")
-        if self._renderers is None:
-            self._renderers = [Renderer(w) for w in self.worlds]
-        return tuple(r.frame(w.view(0), w) for r, w in zip(self._renderers, self.worlds,
-                                                           strict=True))  # fmt: skip
+        return tuple(d(w) for d, w in zip(self._displays, self.worlds, strict=True))
 
     def close_extras(self, **kwargs: Any) -> None:
-        for renderer in self._renderers or []:
-            renderer.close()
-        self._renderers = None
+        for display in self._displays:
+            display.close()
 
     # --- internals ---
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from scenarios import CROSSING, TWO_ROOMS
 
 from guide_env.config import Config
 from guide_env.geometry import Geometry, get_geometry
 from guide_env.maps import MapSpec, map_from_dict
+
+# render_mode="human" windows (pygame) draw off-screen: tests need no display
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
 
 @pytest.fixture(scope="session")

@@ -23,6 +23,7 @@ from scenarios import TWO_ROOMS
 import guide_env
 from guide_env.maps import map_from_dict, save_map
 from guide_env.vector import AUTORESET_MODES, GuidanceVectorEnv
+from guide_env.viz.render import Renderer
 
 ENV_IDS = sorted(env_id for env_id in gym.registry if env_id.startswith("GuideInit"))
 QUICK = {"duration": 60.0, "inflow": 0.2}  # 40 decisions, a dozen visitors
@@ -103,7 +104,7 @@ def test_registry_holds_every_id():
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_gymnasium_check_env(env_id, map_file, monkeypatch):
-    monkeypatch.setenv("MPLBACKEND", "Agg")  # the checker also makes one env per render mode
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # the checker makes one env per render mode
     env = _make(env_id, map_file)
     with warnings.catch_warnings(record=True) as records:
         warnings.simplefilter("always")
@@ -132,9 +133,7 @@ def test_same_seed_same_episode(env_id, map_file):
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_every_render_mode(env_id, map_file, monkeypatch):
-    monkeypatch.setenv("MPLBACKEND", "Agg")  # "human" must work without a display
-    if "matplotlib.pyplot" in sys.modules:
-        sys.modules["matplotlib.pyplot"].switch_backend("Agg")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # "human" must work without a display
     modes = _make(env_id, map_file).metadata["render_modes"]
     assert modes
     for mode in modes:
@@ -142,15 +141,29 @@ def test_every_render_mode(env_id, map_file, monkeypatch):
         env.reset(seed=0)
         for _ in range(10):
             env.step(0)
-        frame = env.render()
-        if mode == "rgb_array":
-            assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8
-            assert frame.ndim == 3 and frame.shape[2] == 3 and min(frame.shape[:2]) > 20
-        else:
-            assert frame is None
+        _check_render(env.unwrapped, mode, env.render())
         env.close()
-    if "matplotlib.pyplot" in sys.modules:  # close() let go of the human window
-        assert sys.modules["matplotlib.pyplot"].get_fignums() == []
+
+
+def _check_render(env: Any, mode: str, frame: Any) -> None:
+    """An ``rgb_array`` frame is an image; ``human`` returns None and its window shows the
+    frame of the same moment."""
+    if mode == "rgb_array":
+        assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8
+        assert frame.ndim == 3 and frame.shape[2] == 3 and min(frame.shape[:2]) > 20
+        return
+    assert mode == "human" and frame is None
+    world = env.world
+    shown = env._display.window.image()
+    np.testing.assert_array_equal(shown, Renderer(world).frame(world.view(0), world))
+    assert env.metadata["render_fps"] > 0
+
+
+def test_human_render_without_pygame_names_the_extra(map_file, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pygame", None)  # as if it were not installed
+    env = _make("GuideInit-Custom-v0", map_file, render_mode="human")
+    with pytest.raises(gym.error.DependencyNotInstalled, match=r"guideinit\[render\]"):
+        env.reset(seed=0)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -214,15 +227,13 @@ def test_parallel_pickled_reset_env_runs_the_same_episode(map_file):
     _parallel_lockstep(env, twin, first, n_steps=20)
 
 
-def test_parallel_every_render_mode(map_file):
+def test_parallel_every_render_mode(map_file, monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     for mode in guide_env.parallel.GuidanceParallelEnv.metadata["render_modes"]:
         env = _parallel(map_file, render_mode=mode)
         env.reset(seed=0)
         env.step({a: 0 for a in env.agents})
-        frame = env.render()
-        if mode == "rgb_array":
-            assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8
-            assert frame.ndim == 3 and frame.shape[2] == 3
+        _check_render(env, mode, env.render())
         env.close()
 
 

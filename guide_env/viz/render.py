@@ -2,7 +2,8 @@
 
 Free space is light, walls dark; destinations are squares; each tracked pedestrian is a disc
 coloured by the robot's belief that it is uncertain (blue: goal-directed, red: lost), green once
-served; the robot's target gets a ring. ``human`` mode shows frames with matplotlib.
+served; the robot's target gets a ring. :class:`Display` is what the environments' ``render()``
+does with them: return them, or show them in a live window.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import numpy as np
 import shapely
 
 from guide_env.view import RobotView
+from guide_env.viz.window import Window
 from guide_env.world import GuidanceWorld
 
 FREE = np.array([245, 242, 234], dtype=np.uint8)
@@ -37,7 +39,6 @@ class Renderer:
         self.background[inside] = FREE
         for d in g.dest_xy:
             self._stamp(self.background, d, 0.5, DEST, square=True)
-        self._figure = None
 
     def _pixel(self, xy: np.ndarray) -> tuple[int, int]:
         col = int((xy[0] - self.origin[0]) * self.scale)
@@ -73,22 +74,31 @@ class Renderer:
                 self._stamp(img, peds.position[i], 0.8, TARGET, ring=True)
         return img
 
-    def show(self, frame: np.ndarray) -> None:
-        import matplotlib.pyplot as plt
 
-        if self._figure is None:
-            plt.ion()
-            self._figure, ax = plt.subplots()
-            ax.set_axis_off()
-            self._image = ax.imshow(frame)
-        else:
-            self._image.set_data(frame)
-        self._figure.canvas.draw_idle()
-        plt.pause(0.001)
+class Display:
+    """What an env's ``render()`` does in ``mode``: return a frame (``rgb_array``), or show it
+    in a live window (``human``, :class:`~guide_env.viz.window.Window`) at ``fps`` frames per
+    second. It follows the env to another world (a generated building's) by drawing that map."""
+
+    def __init__(self, mode: str, fps: float) -> None:
+        self.mode, self.fps = mode, fps
+        self._renderer: Renderer | None = None
+        self._world: GuidanceWorld | None = None
+        self.window: Window | None = None
+
+    def __call__(self, world: GuidanceWorld) -> np.ndarray | None:
+        if self._world is not world:
+            self._renderer, self._world = Renderer(world), world
+        view = world.view(0)
+        frame = self._renderer.frame(view, world)
+        if self.mode == "rgb_array":
+            return frame
+        if self.window is None:
+            self.window = Window(self.fps)
+        self.window.show(frame, view, float(world.saved.sum()))
+        return None
 
     def close(self) -> None:
-        if self._figure is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._figure)
-            self._figure = None
+        if self.window is not None:
+            self.window.close()
+            self.window = None
