@@ -3,7 +3,7 @@
 
 # The packages whose versions each pass prints.
 KEY_PACKAGES="numpy numba llvmlite scipy shapely gymnasium pettingzoo pyyaml matplotlib tqdm rich \
-torch stable-baselines3 sb3-contrib tensorboard ray pytest hypothesis ruff"
+torch stable-baselines3 sb3-contrib tensorboard ray pygame pytest hypothesis ruff selenium"
 
 # The README's test command, read from README.md so that CI runs it exactly as written.
 readme_test_command() {
