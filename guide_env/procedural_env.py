@@ -112,7 +112,8 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         """Make the world of this episode's map (:func:`choose_map`) the env's; returns the
         options without ``"map"``."""
         k, options = choose_map(self.np_random, options, len(self.map_specs))
-        world, codec = self._pool(k)  # the env's display follows it to its map
+        world, codec = self._pool(k)  # the env's display follows it to its map, watchers too
+        world.watchers = self.world.watchers
         self.world, self.codec, self.map_index = world, codec, k
         return options
 

@@ -206,3 +206,38 @@ def test_evaluate_writes_replays_of_the_first_seeds(tmp_path: Path, capsys):
     assert saved == pytest.approx(records["now"]["saved_time"], abs=1e-3)
     assert evaluate.main([*argv, "--replay", "3", "--out", str(tmp_path / "b")]) == 2
     assert "argument --replay" in capsys.readouterr().err
+
+
+def test_a_recorder_follows_the_procedural_env_to_every_map():
+    env = gym.make("GuideInit-Procedural-v0", kind="corridors", pool=3, seed=0, duration=30.0,
+                   inflow=0.3)  # fmt: skip
+    recorder = EpisodeRecorder().attach(env)
+    names = set()
+    for k in range(3):
+        env.reset(options={"map": k, "episode_seed": k})
+        done = False
+        while not done:
+            done = env.step(0)[2]
+        names.add(env.unwrapped.world.spec.name)
+    assert len(recorder.recordings) == 3 and len(names) == 3
+    assert {r.world.spec.name for r in recorder.recordings} == names
+    assert all(len(r.steps) == r.world.n_decisions + 1 for r in recorder.recordings)
+
+
+def test_recording_two_robots_of_the_parallel_env():
+    import guide_env
+
+    env = guide_env.parallel_env(domain="I", n_robots=2, inflow=0.2, duration=200.0)
+    recorder = EpisodeRecorder().attach(env)
+    _, infos = env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    while env.agents:
+        actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
+        _, _, _, _, infos = env.step(actions)
+    rec = recorder.recordings[0]
+    data = page_data(replay_html(rec))
+    modes = decoded(data, "robot_mode", "u1").reshape(-1, 2)
+    assert data["n_robots"] == 2 and modes.shape[0] == len(rec.steps)
+    assert {e["robot"] for e in rec.events if e["kind"] == "initiate"} == {0, 1}
+    metrics = env.world.metrics()
+    assert rec.totals[-1][0] == pytest.approx(metrics["saved_time"])
