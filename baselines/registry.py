@@ -14,7 +14,7 @@ import importlib
 from typing import Any
 
 from baselines.agent import Agent
-from guide_env.world import GuidanceWorld
+from guide_env.env import world_of
 
 _REGISTRY: dict[str, type[Agent] | str] = {}  # a class, or "module:Class" to import on use
 
@@ -44,20 +44,6 @@ def register(name: str, cls: type[Agent] | str) -> None:
 def names() -> list[str]:
     """Registered agent names, in registration order."""
     return list(_REGISTRY)
-
-
-def world_of(env_or_world: Any) -> GuidanceWorld:
-    """The world behind a GuidanceWorld, a (possibly wrapped) Gymnasium env or a ParallelEnv."""
-    if isinstance(env_or_world, GuidanceWorld):
-        return env_or_world
-    base = getattr(env_or_world, "unwrapped", env_or_world)
-    world = getattr(base, "world", None)
-    if not isinstance(world, GuidanceWorld):
-        raise TypeError(
-            "expected a GuidanceWorld, a GuidanceInitiationEnv (possibly wrapped) or a "
-            f"GuidanceParallelEnv, got {type(env_or_world).__name__}"
-        )
-    return world
 
 
 def agent_class(name: str) -> type[Agent]:

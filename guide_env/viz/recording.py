@@ -19,6 +19,7 @@ import numpy as np
 from guide_env.actions import ABORT, INITIATE, Action, Outcome
 from guide_env.crowd.kernels import ROUTE, STAND
 from guide_env.crowd.population import unguided_trajectories
+from guide_env.env import world_of
 from guide_env.world import GuidanceWorld
 
 SEARCHING, KNOWS_ROUTE, GUIDED = 0, 1, 2  # hidden modes as recorded
@@ -28,23 +29,25 @@ EVENTS = ("initiate", "abort", "failed", "completed", "invalid")
 
 @dataclass
 class Recording:
-    """One episode, one frame per decision (frame 0: the start, nobody in the map yet).
+    """One episode, one frame per decision (frame 0: the start, nobody in the map yet). Per
+    frame: ``steps`` and ``counts``, each robot's (mode, target, seconds left) in ``robots``,
+    (saved, undeployed seconds, guided so far) in ``totals``; ``events`` as they happened.
 
     Frame ``k``'s pedestrians are rows ``offsets[k]:offsets[k + 1]`` of ``ids``, ``xy`` (true
     position), ``mode`` (:data:`HIDDEN_MODES`), ``p_uncertain`` and ``p_destination`` (the robot's
     belief: P(uncertain), and per destination P(goal), summed over certainty)."""
 
-    world: GuidanceWorld  # the world it ran in, now possibly in a later episode
+    world: GuidanceWorld = field(repr=False)  # the world it ran in, now maybe in a later episode
     label: str
     seed: int
     inflow: float
-    parts: dict[str, Any]  # the episode's own objects, which the world's next reset replaces
-    steps: list[int] = field(default_factory=list)  # model step of each frame
-    counts: list[int] = field(default_factory=list)  # pedestrians in the map per frame
-    rows: dict[str, list[np.ndarray]] = field(default_factory=dict)
-    robots: list[np.ndarray] = field(default_factory=list)  # per frame (n_robots, 3)
-    totals: list[tuple[float, float, int]] = field(default_factory=list)  # saved, idle s, guided
-    events: list[dict[str, Any]] = field(default_factory=list)
+    parts: dict[str, Any] = field(repr=False)  # the episode's objects, replaced at a reset
+    steps: list[int] = field(default_factory=list, repr=False)  # model step of each frame
+    counts: list[int] = field(default_factory=list, repr=False)  # pedestrians in the map
+    rows: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)
+    robots: list[np.ndarray] = field(default_factory=list, repr=False)  # (n_robots, 3) a frame
+    totals: list[tuple[float, float, int]] = field(default_factory=list, repr=False)
+    events: list[dict[str, Any]] = field(default_factory=list, repr=False)
     last_decision: int = -1
 
     @classmethod
@@ -154,8 +157,7 @@ class EpisodeRecorder:
     def attach(self, target: Any) -> EpisodeRecorder:
         """Watch a world, or the world of a (wrapped) Gymnasium env or a ParallelEnv; the next
         decision of a new episode starts a recording."""
-        world = target if isinstance(target, GuidanceWorld) else target.unwrapped.world
-        world.watchers.append(self)
+        world_of(target).watchers.append(self)
         return self
 
     def __call__(self, world: GuidanceWorld, actions: list[Action], outcomes: list[Outcome]):
