@@ -104,7 +104,7 @@ def test_page_data_decodes_to_the_recording(recorded):
     world, rec, _, _ = recorded
     data = page_data(replay_html(rec))
     np.testing.assert_array_equal(decoded(data, "offsets", "<i4"), rec.offsets)
-    np.testing.assert_array_equal(decoded(data, "ids", "<u2"), rec.frame_rows("ids"))
+    np.testing.assert_array_equal(decoded(data, "ids", "<u4"), rec.frame_rows("ids"))
     xy = decoded(data, "xy", "<u2").reshape(-1, 2) / data["scale"] + world.spec.bounds[:2]
     assert np.abs(xy - rec.frame_rows("xy")).max() <= 0.5 / data["scale"] + 1e-9
     pu = decoded(data, "p_uncertain", "u1")

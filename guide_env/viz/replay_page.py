@@ -85,7 +85,7 @@ def replay_payload(rec: Recording) -> dict[str, Any]:
         "n_destinations": w.geometry.n_destinations,
         "steps": _b64(np.asarray(rec.steps), "<i4"),
         "offsets": _b64(rec.offsets, "<i4"),
-        "ids": _b64(rec.frame_rows("ids"), "<u2"),
+        "ids": _b64(rec.frame_rows("ids"), "<u4"),
         "xy": positions(rec.frame_rows("xy").reshape(-1, 2)),
         "mode": _b64(rec.frame_rows("mode"), "u1"),
         "p_uncertain": _b64(_probability_bytes(rec.frame_rows("p_uncertain")), "u1"),
