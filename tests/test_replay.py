@@ -21,7 +21,7 @@ from benchmark.sweep import EpisodeKey, SweepConfig, run_episode_key
 from guide_env.config import Config
 from guide_env.crowd.kernels import STAND
 from guide_env.viz.recording import GUIDED, KNOWS_ROUTE, SEARCHING, EpisodeRecorder
-from guide_env.viz.replay_page import UNKNOWN, replay_html, replay_payload, write_replay
+from guide_env.viz.replay_page import replay_html, replay_payload, write_replay
 from guide_env.world import build_world
 
 
@@ -84,6 +84,55 @@ def test_recorded_events_and_totals_agree_with_the_report(recorded):
     completed = sum(e["saved"] for e in rec.events if e["kind"] == "completed")
     assert completed == pytest.approx(metrics["saved_time"], abs=0.01 * len(rec.events))
     assert [e["t"] for e in rec.events] == sorted(e["t"] for e in rec.events)
+    starts = {round(step * rec.world.config.dt, 3) for step in rec.steps[:-1]}  # decision starts
+    actions = [e for e in rec.events if e["kind"] in ("initiate", "abort", "invalid")]
+    assert all(e["t"] in starts for e in actions)
+
+
+def test_an_action_at_the_last_decision_is_stamped_at_its_start():
+    """The last frame follows the services carried through after the end; an action taken at
+    the last decision still happened at that decision's start."""
+    world = build_world("I", 1, inflow=0.3, duration=60.0)
+    recorder = EpisodeRecorder()
+    baselines.run_episode(world, [policies.make("now", world)], 0, recorder)
+    rec = recorder.recordings[0]
+    last_start = rec.steps[-2] * world.config.dt
+    assert rec.steps[-1] - rec.steps[-2] > world.config.steps_per_decision  # a drain ran
+    initiated = [e["t"] for e in rec.events if e["kind"] == "initiate"]
+    assert initiated and max(initiated) == pytest.approx(last_start)
+
+
+def test_twins_of_a_robot_that_keeps_course_are_the_pedestrians_themselves():
+    world = build_world("I", 1, inflow=0.1, duration=300.0)
+    recorder = EpisodeRecorder()
+    baselines.run_episode(world, [policies.make("keep", world)], 0, recorder)
+    rec = recorder.recordings[0]
+    twins, _ = rec.twins()
+    tracks = rec.tracks()
+    np.testing.assert_array_equal(np.isfinite(twins), np.isfinite(tracks))  # the same frames
+    np.testing.assert_array_equal(twins, tracks)
+    assert np.isfinite(tracks).sum() > 500
+
+
+def test_one_recorder_on_two_worlds_keeps_each_episode_whole():
+    a = gym.make("GuideInit-DomainI-v0", inflow=0.2, duration=60.0)
+    b = gym.make("GuideInit-DomainI-v0", inflow=0.2, duration=60.0)
+    recorder = EpisodeRecorder().attach(a).attach(b)
+    recorder.attach(a)  # twice: each decision is still recorded once
+    a.reset(options={"episode_seed": 1})
+    b.reset(options={"episode_seed": 2})
+    done = False
+    while not done:
+        done = a.step(0)[2]
+        b.step(0)
+    assert [r.seed for r in recorder.recordings] == [1, 2]
+    n = a.unwrapped.world.n_decisions + 1
+    assert [len(r.steps) for r in recorder.recordings] == [n, n]
+    recorder.detach(a)
+    recorder.detach(b)
+    assert a.unwrapped.world.watchers == [] and b.unwrapped.world.watchers == []
+    with pytest.raises(TypeError, match="GuidanceWorld"):
+        recorder.attach(object())
 
 
 def test_twins_walk_as_long_as_their_unguided_travel_time(recorded):
@@ -96,7 +145,7 @@ def test_twins_walk_as_long_as_their_unguided_travel_time(recorded):
         if seen.size == 0 or seen[-1] == len(steps) - 1:
             continue  # entered after the last frame, or still walking at the end
         walked, gone = (steps[seen[-1] : seen[-1] + 2] - entry[i]) * world.config.dt
-        assert walked <= twin_time[i] + 1e-9 < gone  # seen last on the frame before it left
+        assert walked < twin_time[i] <= gone + 1e-9  # seen last on the frame before it left
         assert np.all(np.diff(seen) == 1)  # in the map on consecutive frames
 
 
@@ -108,11 +157,9 @@ def test_page_data_decodes_to_the_recording(recorded):
     xy = decoded(data, "xy", "<u2").reshape(-1, 2) / data["scale"] + world.spec.bounds[:2]
     assert np.abs(xy - rec.frame_rows("xy")).max() <= 0.5 / data["scale"] + 1e-9
     pu = decoded(data, "p_uncertain", "u1")
-    known = pu != UNKNOWN
-    assert known.mean() > 0.9
-    assert np.abs(pu[known] / 254 - rec.frame_rows("p_uncertain")[known]).max() <= 0.5 / 254
+    assert np.abs(pu / 254 - rec.frame_rows("p_uncertain")).max() <= 0.5 / 254
     pd = decoded(data, "p_destination", "u1").reshape(-1, world.geometry.n_destinations)
-    assert np.all(np.abs(pd[known].sum(axis=1) / 254 - 1) < 0.02)
+    assert np.all(np.abs(pd.sum(axis=1) / 254 - 1) < 0.02)
     assert data["n_frames"] == len(rec.steps) and data["events"] == rec.events
     assert len(data["map"]["destinations"]) == world.geometry.n_destinations
 

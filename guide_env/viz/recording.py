@@ -20,6 +20,7 @@ from guide_env.actions import ABORT, INITIATE, Action, Outcome
 from guide_env.crowd.kernels import ROUTE, STAND
 from guide_env.crowd.population import unguided_trajectories
 from guide_env.env import world_of
+from guide_env.perception.belief import destination_marginal, p_uncertain
 from guide_env.world import GuidanceWorld
 
 SEARCHING, KNOWS_ROUTE, GUIDED = 0, 1, 2  # hidden modes as recorded
@@ -63,8 +64,11 @@ class Recording:
         return rec
 
     def add(self, world: GuidanceWorld, actions: list[Action], outcomes: list[Outcome]) -> None:
-        """Frame the decision that just ran, and mark what the robots did and what ended."""
-        t, began = world.time, world.time - world.config.decision_period  # actions: at its start
+        """Frame the decision that just ran, and mark what the robots did (at its start: the last
+        frame's time) and what ended (at its end, the last one's after the services carried
+        through)."""
+        t = world.time
+        began = self.steps[-1] * world.config.dt if self.steps else t - world.config.decision_period
         for r, (action, out) in enumerate(zip(actions, outcomes, strict=True)):
             services = world.robots[r].services
             last = services[-1].target if services else -1
@@ -86,23 +90,18 @@ class Recording:
                             "target": int(target), **extra})  # fmt: skip
 
     def _frame(self, w: GuidanceWorld, empty: bool = False) -> None:
-        ids = np.zeros(0, dtype=np.int64) if empty else np.flatnonzero(w.present())
+        # the view's rows are the pedestrians in the map, in id order
+        peds = w.view(0).pedestrians if not empty else None
+        ids = peds.ids if peds is not None else np.zeros(0, dtype=np.int64)
+        belief = peds.belief if peds is not None else np.zeros((0, 2 * w.geometry.n_destinations))
         s = w.crowd.state
         mode = np.where(s.mode[ids] == ROUTE, KNOWS_ROUTE, SEARCHING)
         mode[(s.mode[ids] == STAND) | w.served[ids]] = GUIDED
-        n_g = w.geometry.n_destinations
-        belief = np.full((ids.size, 2 * n_g), np.nan)
-        if ids.size:
-            peds = w.view(0).pedestrians
-            rows = np.searchsorted(peds.ids, ids)
-            seen = (rows < len(peds)) & (peds.ids[np.minimum(rows, len(peds) - 1)] == ids)
-            belief[seen] = peds.belief[rows[seen]]
         self.steps.append(0 if empty else int(w.crowd.step_index))
         self.counts.append(int(ids.size))
         for key, value in (
             ("ids", ids), ("xy", np.stack([s.x[ids], s.y[ids]], axis=1)), ("mode", mode),
-            ("p_uncertain", belief[:, n_g:].sum(axis=1)),
-            ("p_destination", belief[:, :n_g] + belief[:, n_g:]),
+            ("p_uncertain", p_uncertain(belief)), ("p_destination", destination_marginal(belief)),
         ):  # fmt: skip
             self.rows[key].append(value)
         self.robots.append(np.array([[int(r.mode), r.target, r.remaining_steps * w.config.dt]
@@ -134,7 +133,9 @@ class Recording:
         walks = unguided_trajectories(w.geometry, w.config, arrivals)  # index: age in steps
         steps = np.asarray(self.steps)
         age = steps[None, :] - arrivals.entry_step[:, None]
-        ok = (age >= 0) & (age < walks.shape[1])
+        # in the map from its first step until the step it arrives or gives up, as the tracks
+        exit_age = np.round(self.parts["twin_time"] / w.config.dt)[:, None]
+        ok = (age >= 1) & (age < walks.shape[1]) & (age < exit_age)
         out = np.full((len(arrivals), steps.size, 2), np.nan)
         rows, cols = np.nonzero(ok)
         out[rows, cols] = walks[rows, age[rows, cols]]
@@ -148,22 +149,32 @@ class Recording:
 
 
 class EpisodeRecorder:
-    """Records every episode of the worlds it watches (see the module's docstring)."""
+    """Records every episode of the worlds it watches (see the module's docstring), each world's
+    apart; ``recordings`` in the order their episodes began."""
 
     def __init__(self, label: str = "") -> None:
         self.label = label
         self.recordings: list[Recording] = []
+        self._current: dict[int, Recording] = {}  # id(world): its episode's recording
 
     def attach(self, target: Any) -> EpisodeRecorder:
-        """Watch a world, or the world of a (wrapped) Gymnasium env or a ParallelEnv; the next
-        decision of a new episode starts a recording."""
+        """Watch a world, or the world of a (wrapped) Gymnasium env or a ParallelEnv (for a
+        vector env: each of ``env.worlds``); the next decision of a new episode starts a
+        recording."""
         world_of(target).watchers.append(self)
         return self
 
+    def detach(self, target: Any) -> None:
+        """Stop watching (the world then runs as many decisions per compiled call as it may)."""
+        watchers = world_of(target).watchers
+        while self in watchers:
+            watchers.remove(self)
+
     def __call__(self, world: GuidanceWorld, actions: list[Action], outcomes: list[Outcome]):
-        rec = self.recordings[-1] if self.recordings else None
-        if rec is None or rec.world is not world or world.decision <= rec.last_decision \
-                or rec.seed != world.seed:  # fmt: skip
-            rec = Recording.start(world, self.label)
+        rec = self._current.get(id(world))
+        if rec is not None and rec.world is world and world.decision == rec.last_decision:
+            return  # attached twice: this decision is recorded
+        if rec is None or rec.world is not world or rec.parts["crowd"] is not world.crowd:
+            rec = self._current[id(world)] = Recording.start(world, self.label)
             self.recordings.append(rec)
         rec.add(world, actions, outcomes)
