@@ -140,9 +140,20 @@ def test_colour_toggle_and_a_clicked_pedestrian(page, recording):
     assert picked in {int(i) for i in recording.rows["ids"][f]}  # the nearest, if others touch
     text = page.find_element(By.ID, "belief").text
     assert f"#{picked}" in text
-    assert "P(uncertain)" in text or "not tracked yet" in text
+    assert "P(uncertain)" in text and "mode: " in text
     js(page, "guideReplay.seek(0)")
     assert "not in the map now" in page.find_element(By.ID, "belief").text
+
+
+@pytest.mark.parametrize("select", ["abc", "99999", "-1", "2.5"])
+def test_a_link_to_a_moment_with_a_bad_pedestrian_still_plays(page, select):
+    url = page.current_url.split("#")[0]
+    page.get("about:blank")  # a new hash alone would not load the page again
+    page.get(f"{url}#t=100&ghosts=1&select={select}")
+    assert js(page, "window.guideReplayErrors") == []
+    assert js(page, "guideReplay.time()") == pytest.approx(100, abs=1.6)
+    assert js(page, "guideReplay.selected()") == -1
+    assert page.find_element(By.ID, "ghosts").is_selected()
 
 
 def test_screenshot_shows_the_map(page, tmp_path: Path):

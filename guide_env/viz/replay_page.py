@@ -22,7 +22,6 @@ from guide_env.robot import RobotMode
 from guide_env.viz.recording import EVENTS, HIDDEN_MODES, Recording
 
 PLACEHOLDER = "/*REPLAY_DATA*/null"
-UNKNOWN = 255  # a probability byte the robot had no belief for (not tracked yet)
 
 
 def _b64(values: np.ndarray, dtype: str) -> str:
@@ -30,10 +29,7 @@ def _b64(values: np.ndarray, dtype: str) -> str:
 
 
 def _probability_bytes(p: np.ndarray) -> np.ndarray:
-    out = np.full(p.shape, UNKNOWN, dtype=np.uint8)
-    known = np.isfinite(p)
-    out[known] = np.clip(np.round(p[known] * 254), 0, 254)
-    return out
+    return np.clip(np.round(p * 254), 0, 254).astype(np.uint8)
 
 
 def _map_payload(rec: Recording) -> dict[str, Any]:
@@ -77,6 +73,7 @@ def replay_payload(rec: Recording) -> dict[str, Any]:
         "map": _map_payload(rec),
         "scale": scale,
         "step_dt": w.config.dt,
+        "decision_period": w.config.decision_period,
         "hidden_modes": list(HIDDEN_MODES),
         "robot_modes": [m.name.lower() for m in RobotMode],
         "event_kinds": list(EVENTS),
@@ -117,7 +114,8 @@ def replay_html(rec: Recording, title: str | None = None) -> str:
     """The replay page of ``rec``, as one HTML document."""
     page = resources.files("guide_env.viz").joinpath("replay.html").read_text(encoding="utf-8")
     payload = {**replay_payload(rec), "title": title or _title(rec)}
-    data = json.dumps(payload, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    # no "<" in the script: names in the data cannot end it or open a comment
+    data = json.dumps(payload, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     if PLACEHOLDER not in page:
         raise RuntimeError("replay.html has lost its data placeholder")
     return page.replace(PLACEHOLDER, data)
