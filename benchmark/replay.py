@@ -93,10 +93,10 @@ def main(argv: list[str] | None = None) -> int:
                              inflows=(key.inflow,), seeds=key.seed + 1, world=world)  # fmt: skip
         with jit.compile_notice():
             recording, metrics = record_key(key, config)
+        path = write_replay(recording, out)
     except (cli.ArgumentError, ValueError, OSError) as exc:
         print(f"python -m benchmark.replay: error: {exc}", file=sys.stderr)
         return 2
-    path = write_replay(recording, out)
     size = path.stat().st_size / 1e6
     print(
         f"{path} ({size:.2f} MB): {len(recording.steps)} frames, saved "

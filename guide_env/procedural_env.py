@@ -164,6 +164,7 @@ class ProceduralVectorEnv(GuidanceVectorEnv):
     def _select_world(self, i: int, options: dict | None) -> tuple[dict | None, dict[str, Any]]:
         k, options = choose_map(self._rngs[i], options, len(self.map_specs))
         world, codec = self._pools[i](k)
+        world.watchers = self.worlds[i].watchers  # watchers follow env i to its next map
         self.worlds[i], self.codecs[i] = world, codec
         self.map_index[i] = k
         return options, {"map": k}

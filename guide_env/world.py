@@ -170,7 +170,7 @@ class GuidanceWorld:
 
     def _one_robot(self) -> None:
         if self.n_robots != 1:
-            raise ValueError(f"only a one-robot world keeps course to a choice: {self.n_robots}")
+            raise ValueError(f"keeping course to a choice needs one robot, not {self.n_robots}")
 
     def has_choice(self, robot: int = 0) -> bool:
         """Whether ``robot`` can offer guidance now: its action mask allows some pedestrian."""

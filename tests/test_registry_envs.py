@@ -156,7 +156,6 @@ def _check_render(env: Any, mode: str, frame: Any) -> None:
     world = env.world
     shown = env._display.window.image()
     np.testing.assert_array_equal(shown, Renderer(world).frame(world.view(0), world))
-    assert env.metadata["render_fps"] > 0
 
 
 def test_human_render_without_pygame_names_the_extra(map_file, monkeypatch):

@@ -34,10 +34,13 @@ class Window:
         self._pygame = _pygame()
         self._screen = None
         self._clock = None
+        self.closed = False  # by the user: the episode runs on without a window
 
     def show(self, frame: np.ndarray, view: RobotView, saved: float) -> None:
         """Draw ``frame`` (an RGB array) and wait out the frame period."""
         pg = self._pygame
+        if self.closed:
+            return
         if self._screen is None:
             pg.init()
             pg.display.init()
@@ -50,7 +53,10 @@ class Window:
             f"GuideInit  t = {view.time:.1f} s  robot {view.mode.name.lower()}{target}  "
             f"saved {saved:.1f} s"
         )
-        pg.event.pump()  # keeps the window responsive
+        if any(event.type == pg.QUIT for event in pg.event.get()):  # keeps it responsive too
+            self.close()
+            self.closed = True
+            return
         pg.display.flip()
         self._clock.tick(self.fps)
 
