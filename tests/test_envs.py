@@ -93,10 +93,10 @@ def test_same_seed_same_episode(env_id):
 
 @pytest.mark.parametrize("mode", ["rgb_array", "human"])
 def test_render_modes(mode, monkeypatch):
-    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     env = gym.make("GuideInit-DomainIII-v0", render_mode=mode, **SHORT)
     env.reset(seed=0)
-    for _ in range(30):
+    for _ in range(30 if mode == "rgb_array" else 3):  # a human frame waits 1 / render_fps
         env.step(0)
     frame = env.render()
     if mode == "rgb_array":

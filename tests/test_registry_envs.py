@@ -139,7 +139,7 @@ def test_every_render_mode(env_id, map_file, monkeypatch):
     for mode in modes:
         env = _make(env_id, map_file, render_mode=mode)
         env.reset(seed=0)
-        for _ in range(10):
+        for _ in range(10 if mode == "rgb_array" else 2):  # a human frame waits 1 / render_fps
             env.step(0)
         _check_render(env.unwrapped, mode, env.render())
         env.close()
