@@ -206,7 +206,7 @@ class GuidanceVectorEnv(VectorEnv):
         return tuple(d(w) for d, w in zip(self._displays, self.worlds, strict=True))
 
     def close_extras(self, **kwargs: Any) -> None:
-        for display in self._displays:
+        for display in getattr(self, "_displays", []):  # none if the constructor refused
             display.close()
 
     # --- internals ---

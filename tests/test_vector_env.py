@@ -130,6 +130,7 @@ def test_same_step_autoreset_reports_the_last_observation() -> None:
 
 
 def test_bad_arguments_are_refused_with_their_values() -> None:
+    GuidanceVectorEnv.__new__(GuidanceVectorEnv).close_extras()  # what __del__ calls after one
     with pytest.raises(ValueError, match="num_envs must be an integer >= 1, got 0"):
         GuidanceVectorEnv(0)
     with pytest.raises(ValueError, match="autoreset_mode must be one of NextStep, SameStep"):
