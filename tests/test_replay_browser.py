@@ -69,6 +69,12 @@ def js(driver, script: str, *args):
     return driver.execute_script(f"return {script}", *args)
 
 
+def text(driver, element_id: str) -> str:
+    """An element's text, read in one call: the page rebuilds its panels at every draw, so an
+    element found first may be gone when its text is asked for."""
+    return js(driver, "document.getElementById(arguments[0]).innerText", element_id)
+
+
 def canvas_image(driver) -> str:
     return js(driver, "document.getElementById('map').toDataURL()")
 
@@ -88,7 +94,7 @@ def test_drawn_pedestrians_are_the_recorded_ones(page, recording):
         js(page, "guideReplay.seek(arguments[0])", f)
         assert js(page, "guideReplay.frame()") == f
         assert js(page, "guideReplay.drawnPedestrians()") == counts[f]
-        assert page.find_element(By.ID, "count").text == str(counts[f])
+        assert text(page, "count") == str(counts[f])
         want = recording.steps[f] * recording.world.config.dt
         assert js(page, "guideReplay.time()") == pytest.approx(want)
     assert counts.max() > 3
@@ -96,7 +102,7 @@ def test_drawn_pedestrians_are_the_recorded_ones(page, recording):
 
 def test_the_scrubber_moves_the_view(page, recording):
     js(page, "guideReplay.seek(0)")
-    before, clock = canvas_image(page), page.find_element(By.ID, "clock").text
+    before, clock = canvas_image(page), text(page, "clock")
     scrubber = page.find_element(By.ID, "scrubber")
     width = scrubber.size["width"]
     ActionChains(page).move_to_element_with_offset(scrubber, int(0.2 * width), 0).click().perform()
@@ -104,7 +110,7 @@ def test_the_scrubber_moves_the_view(page, recording):
     n = len(recording.steps)
     assert abs(frame - 0.7 * (n - 1)) < 0.05 * n  # clicked at 70% of its length
     assert int(scrubber.get_attribute("value")) == frame
-    assert page.find_element(By.ID, "clock").text != clock
+    assert text(page, "clock") != clock
     assert canvas_image(page) != before
 
 
@@ -138,11 +144,11 @@ def test_colour_toggle_and_a_clicked_pedestrian(page, recording):
     ActionChains(page).move_to_element_with_offset(canvas, dx, dy).click().perform()
     picked = js(page, "guideReplay.selected()")
     assert picked in {int(i) for i in recording.rows["ids"][f]}  # the nearest, if others touch
-    text = page.find_element(By.ID, "belief").text
-    assert f"#{picked}" in text
-    assert "P(uncertain)" in text and "mode: " in text
+    panel = text(page, "belief")
+    assert f"#{picked}" in panel
+    assert "P(uncertain)" in panel and "mode: " in panel
     js(page, "guideReplay.seek(0)")
-    assert "not in the map now" in page.find_element(By.ID, "belief").text
+    assert "not in the map now" in text(page, "belief")
 
 
 @pytest.mark.parametrize("select", ["abc", "99999", "-1", "2.5"])
