@@ -30,6 +30,7 @@ from typing import Any
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line; argparse itself exits with code 2 on malformed arguments."""
     from benchmark.sweep import DEFAULT_INFLOWS, DEFAULT_POLICIES
+    from guide_env import cli
 
     parser = argparse.ArgumentParser(prog="python evaluate.py", description=__doc__)
     parser.add_argument(
@@ -66,6 +67,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="also score the robot's belief against the hidden truth on the same seeds, robot "
         "keeping course (belief_quality.json, belief_quality.png)",
     )  # fmt: skip
+    cli.add_env_version(parser)
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument(
         "--replay", type=int, default=0, metavar="K",
@@ -167,7 +169,9 @@ def sweep_config(args: argparse.Namespace, out: Path) -> Any:
     inflows = tuple(dict.fromkeys(args.inflow))
     world = {"duration": args.duration, "kappa": args.kappa}
     worlds = [
-        cli.check_world(**world, observation_model=args.observation_model, inflow=inflow)
+        cli.check_world(
+            args.env_version, **world, observation_model=args.observation_model, inflow=inflow
+        )
         for inflow in inflows
     ]
     return sweep.SweepConfig(

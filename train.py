@@ -65,6 +65,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, help="episode length [s] (default: 1000)")
     parser.add_argument("--out", required=True, type=Path, help="run folder (resumed if it exists)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cli.add_env_version(parser)
     return parser.parse_args(argv)
 
 
@@ -85,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
             vec_env=args.vec_env,
             seed=args.seed,
             hyperparams=args.hyperparams,
-            world=cli.check_world(**world),
+            world=cli.check_world(args.env_version, **world),
             pool=args.pool,
             pool_seed=args.pool_seed,
         )

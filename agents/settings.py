@@ -14,6 +14,7 @@ from agents.algorithms import ALGOS
 from guide_env.config import Config
 from guide_env.maps.builtin import builtin_domain_id
 from guide_env.procedural import parse_domain
+from guide_env.versions import LATEST, env_id, version_of
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 # the run's own settings (environments, budget, evaluation, warm start) and their defaults;
@@ -58,17 +59,20 @@ class TrainSettings:
         return parsed[0] if parsed is not None and parsed[1] is None else None
 
     def env_id(self) -> str:
+        """The registered id of the run's environments, at the version its world runs (the
+        newest if its world is no version's)."""
+        version = version_of(self.world) or LATEST
         if self.family():
-            return "GuideInit-Procedural-v0"
+            return env_id("Procedural", version)
         ident = builtin_domain_id(self.domain)
-        return f"GuideInit-Domain{ident}-v0" if ident else "GuideInit-Custom-v0"
+        return env_id(f"Domain{ident}" if ident else "Custom", version)
 
     def env_kwargs(self) -> dict[str, Any]:
         """What ``gym.make(self.env_id(), ...)`` takes for this run's environments."""
         kwargs: dict[str, Any] = self.world.to_dict()
         if self.family():
             kwargs.update(kind=self.family(), pool=self.pool, seed=self.pool_seed)
-        elif self.env_id() == "GuideInit-Custom-v0":
+        elif builtin_domain_id(self.domain) is None:
             kwargs["domain"] = self.domain
         return kwargs
 

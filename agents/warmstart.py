@@ -1,11 +1,12 @@
 """A warm start for the slot policy from hindsight: every candidate's remaining unguided search.
 
 A policy gradient learns only from the visitor the robot did guide, and what it was worth shows
-40 s later among everything else that happened. Yet in training, and only there, the simulator
-knows what each visitor's unguided walk would have taken (its *twin*, docs/MODEL.md section 2.2),
-so at every choice every candidate's remaining unguided search is a label. Before PPO starts,
-:func:`warm_start` runs pi-Now for a number of training episodes, records each choice's
-observation with those labels and the return that followed, and fits the policy by regression:
+only when the service ends, among everything else that happened. Yet in training, and only
+there, the simulator knows what each visitor's unguided walk would have taken (its *twin*,
+docs/MODEL.md section 2.2), so at every choice every candidate's remaining unguided search is a
+label. Before PPO starts, :func:`warm_start` runs pi-Now for a number of training episodes,
+records each choice's observation with those labels and the return that followed, and fits the
+policy by regression:
 
 - the logit of "initiate to slot k" to the remaining unguided search of slot k's pedestrian,
   in units of ``tau`` seconds (capped at ``CAP``); present slots that cannot be chosen to

@@ -59,7 +59,7 @@ class _ValueAgent(Agent):
         estimate(np.zeros(10), estimator)  # refuse a bad estimator name now, not mid-episode
         self.k = k
         self.estimator: Estimator = estimator
-        self.service_cost = self.config.switch_cost + self.config.guide_cost  # [s] robot time
+        self.service_cost = self.config.service_cost  # [s] robot time of one service
         self.deferral_steps = (
             np.zeros(1, dtype=np.int64) if deferral_steps is None else deferral_steps
         )
@@ -94,7 +94,7 @@ class _ValueAgent(Agent):
 
 class V0Agent(_ValueAgent):
     """pi-V0: guide the candidate with the largest expected saving now, if it beats the robot's
-    cost (kappa times the 40 s of robot time a service takes)."""
+    cost (kappa times the robot time a service takes: ``Config.service_cost``)."""
 
     name = "v0"
 
@@ -137,8 +137,7 @@ class VtAgent(_ValueAgent):
         cfg = world.config
         period = cfg.steps_per_decision
         grid = np.arange(0, round(max_deferral / cfg.dt), period, dtype=np.int64)
-        service = round((cfg.switch_cost + cfg.guide_cost) / cfg.dt)
-        second = -(-service // period) * period  # first decision after one service
+        second = -(-cfg.service_steps // period) * period  # first decision after one service
         self.horizon = horizon
         self.max_deferral = max_deferral
         # A second service is valued on today's belief: only the grid needs future beliefs.
@@ -169,7 +168,7 @@ class VtAgent(_ValueAgent):
         if rows.size == 0:
             return Action.keep()
         v, second = self.values(self.futures(view, rows))
-        # A plan: first candidate c at deferral d, then the best other one 40 s later.
+        # A plan: first candidate c at deferral d, then the best other one a service later.
         others = np.array([np.max(np.delete(second, c), initial=0.0) for c in range(len(rows))])
         plan = v + others[:, None]
         c, d = np.unravel_index(int(np.argmax(plan)), plan.shape)

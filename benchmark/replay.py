@@ -71,6 +71,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     parser.add_argument("--observation-model", choices=["model", "paper"], default="model")
+    cli.add_env_version(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="the HTML file (default: replay_<policy>_<domain>_<inflow>_seed<S>"
                         ".html here)")  # fmt: skip
@@ -87,8 +88,13 @@ def main(argv: list[str] | None = None) -> int:
         if out.is_dir():
             raise cli.ArgumentError(f"argument --out: {out} is a folder; name the HTML file")
         cli.check_out(out.parent if str(out.parent) else Path("."))
-        world = cli.check_world(duration=args.duration, kappa=args.kappa, inflow=key.inflow,
-                                observation_model=args.observation_model)  # fmt: skip
+        world = cli.check_world(
+            args.env_version,
+            duration=args.duration,
+            kappa=args.kappa,
+            inflow=key.inflow,
+            observation_model=args.observation_model,
+        )
         config = SweepConfig(policies=(key.policy,), domains=(key.domain,),
                              inflows=(key.inflow,), seeds=key.seed + 1, world=world)  # fmt: skip
         with jit.compile_notice():

@@ -23,7 +23,7 @@ from typing import Any, NamedTuple, Protocol
 
 import baselines
 from benchmark import policies
-from guide_env.config import Config
+from guide_env.config import FIRST_RELEASE, Config
 from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_domain_id
 from guide_env.procedural import PREFIX, family_domains, parse_domain, procedural_map
 from guide_env.world import GuidanceWorld, build_world
@@ -288,7 +288,7 @@ def config_differences(saved: Any, wanted: dict[str, Any]) -> list[str]:
     """The fields in which a saved ``config.json`` differs from ``wanted`` (a fresh
     :meth:`SweepConfig.to_dict`). The copies of world fields are left out: world_config says
     the same, whichever fields an earlier sweep listed as ``overrides``; a field its
-    world_config lacks (added to ``Config`` since) ran at its default."""
+    world_config lacks (added to ``Config`` since) ran as the first release had it."""
     if not isinstance(saved, dict):
         return ["(not a JSON object)"]
     keys = (set(saved) | set(wanted)) - set(WORLD_ECHOES) - {"world_config"}
@@ -296,7 +296,7 @@ def config_differences(saved: Any, wanted: dict[str, Any]) -> list[str]:
     ours, theirs = wanted["world_config"], saved.get("world_config")
     if not isinstance(theirs, dict):
         return sorted([*diff, "world_config"])
-    defaults = Config().to_dict()
+    defaults = {**Config().to_dict(), **FIRST_RELEASE}  # what a field ran at before it existed
     fields = set(ours) | set(theirs)
     return diff + sorted(
         f"world_config.{f}" for f in fields if theirs.get(f, defaults.get(f)) != ours.get(f)

@@ -3,11 +3,13 @@ made before any work so that a bad argument costs nothing and leaves nothing beh
 
 from __future__ import annotations
 
+import argparse
 import os
 import tempfile
 from pathlib import Path
 
 from guide_env.config import Config, ConfigError
+from guide_env.versions import LATEST, VERSIONS, version_fields
 
 WORLD_ARGUMENTS = {"duration": "--duration", "inflow": "--inflow", "inflow_max": "--inflow-max",
                    "kappa": "--kappa"}  # fmt: skip
@@ -39,11 +41,23 @@ def check_out(out: Path, argument: str = "--out") -> None:
         ) from exc
 
 
-def check_world(**overrides: object) -> Config:
-    """The world ``Config`` of these overrides; a bad field raises :class:`ArgumentError`
-    naming the command-line argument it came from (``Config`` is the one judge of values)."""
+def add_env_version(parser: argparse.ArgumentParser) -> None:
+    """The ``--env-version`` argument: which version of the environment ids a run reproduces."""
+    parser.add_argument(
+        "--env-version",
+        choices=list(VERSIONS),
+        default=LATEST,
+        help=f"the environment's version (default {LATEST}; v0: the first release, the robot "
+        "staying through each guidance): see guide_env.versions",
+    )
+
+
+def check_world(version: str = LATEST, **overrides: object) -> Config:
+    """The world ``Config`` of env ``version`` with these overrides; a bad field raises
+    :class:`ArgumentError` naming the command-line argument it came from (``Config`` is the one
+    judge of values)."""
     try:
-        return Config().replace(**overrides)
+        return Config().replace(**version_fields(version), **overrides)
     except ConfigError as exc:
         raise ArgumentError(config_message(exc)) from exc
 

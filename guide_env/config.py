@@ -14,6 +14,12 @@ from typing import Any, NamedTuple
 import numpy as np
 
 OBSERVATION_MODELS = ("model", "paper")
+# what occupies the robot per service: the switch alone (the paper's tables), or the switch and
+# then the guidance with the robot present (the first release's sequential accounting)
+ROBOT_OCCUPANCIES = ("switch", "switch_and_guide")
+# fields added to Config since the first release, with the value every run before them had: a
+# saved configuration that lacks one ran so
+FIRST_RELEASE = {"robot_occupancy": "switch_and_guide"}
 INFLOW_STREAM = 0x1F10  # the episode-inflow draw's own stream (apart from every crowd stream)
 MAX_ARRIVALS = 100_000  # [-] expected arrivals per episode (inflow * duration): memory and time
 
@@ -145,6 +151,9 @@ class Config:
     # --- robot and guidance (docs/MODEL.md section 3) ---
     switch_cost: float = 20.0  # [s] C_init,P^R: preparing and approaching; the target walks on
     guide_cost: float = 20.0  # [s] C_init,J^HR: grounding and explaining; the target stands
+    robot_occupancy: str = "switch"  # the robot's time per service: "switch" (switch_cost;
+    # the visitor then stands guide_cost while the robot is back at its task) or
+    # "switch_and_guide" (switch_cost, then guide_cost with the robot beside the visitor)
     kappa: float = 0.0  # [-] weight of robot deployed seconds against saved pedestrian seconds
 
     def __post_init__(self) -> None:
@@ -242,6 +251,21 @@ class Config:
         return round(self.guide_cost / self.dt)
 
     @property
+    def robot_guides(self) -> bool:
+        """Whether the robot stays through the guidance (``robot_occupancy="switch_and_guide"``)."""
+        return self.robot_occupancy == "switch_and_guide"
+
+    @property
+    def service_steps(self) -> int:
+        """[-] steps one completed service occupies the robot."""
+        return self.switch_steps + (self.guide_steps if self.robot_guides else 0)
+
+    @property
+    def service_cost(self) -> float:
+        """[s] robot time one completed service takes (what kappa prices)."""
+        return self.switch_cost + (self.guide_cost if self.robot_guides else 0.0)
+
+    @property
     def half_fov_sectors(self) -> int:
         """[-] heading sectors on each side of the current heading inside the field of view."""
         return math.floor(self.fov / 2 / (2 * math.pi / self.n_directions) + 1e-9)
@@ -317,6 +341,7 @@ RULES: dict[str, Number | Choice] = {
     "switch_cost": Number("(0, 600]", "s"),  # forward model's recorded horizon
     "guide_cost": Number("(0, 600]", "s"),
     "observation_model": Choice(OBSERVATION_MODELS),
+    "robot_occupancy": Choice(ROBOT_OCCUPANCIES),
     "kappa": Number("[0, inf)"),
 }
 """Every field's admissible values; :meth:`Config.__post_init__` checks each against its rule."""

@@ -9,9 +9,10 @@ import numpy as np
 
 from guide_env.config import ConfigError
 from guide_env.encoding import ObservationCodec
+from guide_env.reset_options import episode_seed
 from guide_env.view import RobotView
 from guide_env.viz.render import Display
-from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, Outcome, build_world, episode_seed
+from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, Outcome, build_world
 
 
 class GuidanceInitiationEnv(gym.Env):
@@ -21,12 +22,14 @@ class GuidanceInitiationEnv(gym.Env):
     A service robot with a background task (cleaning, say) shares a public building with
     visitors who search for their destinations by looking around and walking towards open views
     (an isovist-driven exploration model after Turner & Penn). Every 1.5 s the robot may offer
-    wayfinding guidance to one visitor. Offering costs 20 s of preparing and approaching, during
-    which the visitor walks on, then 20 s of explaining while the visitor stands; after that the
-    visitor walks the shortest path. Guiding someone about to find their goal wastes both their
-    time; waiting to observe a visitor first tells the robot more but leaves less time to save.
-    The robot sees only noisy tracks of the visitors and its belief over each one's destination
-    and certainty, never their true goals.
+    wayfinding guidance to one visitor. Offering costs the robot 20 s of preparing and
+    approaching, during which the visitor walks on; then the visitor stands 20 s being told the
+    way, while the robot is back at its own task, and walks the shortest path after that (the
+    paper's accounting; `robot_occupancy="switch_and_guide"`, the `-v0` ids, keeps the robot
+    beside the visitor for those 20 s too). Guiding someone about to find their goal wastes both
+    their time; waiting to observe a visitor first tells the robot more but leaves less time to
+    save. The robot sees only noisy tracks of the visitors and its belief over each one's
+    destination and certainty, never their true goals.
 
     ## Action Space
 
@@ -53,7 +56,7 @@ class GuidanceInitiationEnv(gym.Env):
     |---|---|---|
     | 0 | `available`: the robot is doing its own task | 0 or 1 |
     | 1 | `switching`: preparing and approaching a target | 0 or 1 |
-    | 2 | `guiding`: explaining the route to its target | 0 or 1 |
+    | 2 | `guiding`: explaining the route to its target (only with `"switch_and_guide"`) | 0 or 1 |
     | 3 | `remaining`: share of the current switch or guidance left (0 if available) | [0, 1] |
     | 4 | `time`: share of the episode's decisions taken | [0, 1] |
 
@@ -105,11 +108,11 @@ class GuidanceInitiationEnv(gym.Env):
 
     ## Arguments
 
-    `gym.make("GuideInit-DomainII-v0", render_mode=None, n_slots=24, **config)`:
+    `gym.make("GuideInit-DomainII-v1", render_mode=None, n_slots=24, **config)`:
 
     | argument | default | meaning |
     |---|---|---|
-    | `domain` | set by the id | `"I"`, `"II"`, `"III"`, a map file or a `MapSpec` (`-Custom-v0`) |
+    | `domain` | set by the id | `"I"`, `"II"`, `"III"`, a map file or a `MapSpec` (`-Custom-v1`) |
     | `render_mode` | `None` | `"rgb_array"`, or `"human"`: a live window (the `render` extra) |
     | `n_slots` | 24 | pedestrian slots of the observation and the action |
     | `choices_only` | `False` | a step keeps course on through the decisions that offer no choice |
@@ -117,7 +120,7 @@ class GuidanceInitiationEnv(gym.Env):
 
     e.g. `inflow=0.1`, `kappa=0.5`, `switch_cost=30.0`, `observation_model="paper"`.
 
-    `gym.make("GuideInit-Custom-v0", domain="my_map.json")` runs a map file of your own, and
+    `gym.make("GuideInit-Custom-v1", domain="my_map.json")` runs a map file of your own, and
     `gym.make_vec(id, num_envs=N)` the native vector env (`guide_env.vector`).
 
     With `choices_only=True` a step runs the chosen decision, then keeps course through every
@@ -128,8 +131,14 @@ class GuidanceInitiationEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial release. The belief in the observation is the `model` observation model's
-      (every entrant starts searching); the first release's is `observation_model="paper"`.
+    * v1: the robot's time per service is the switch alone (`robot_occupancy="switch"`, 20 s),
+      as the paper's tables imply; the visitor's 20 s stand follows with the robot back at its
+      task. Rewards at kappa > 0, deployed and undeployed time, the `guiding` feature (never
+      set) and the planners' cost of a service change with it; the visitors' walks do not.
+    * v0: initial release: the robot stays through the guidance (`"switch_and_guide"`, 40 s of
+      its time per service). Still registered, and its episodes are unchanged. The belief in
+      the observation is the `model` observation model's (every entrant starts searching); the
+      first release's is `observation_model="paper"`.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
@@ -150,7 +159,7 @@ class GuidanceInitiationEnv(gym.Env):
         if domain is None:
             raise ConfigError(
                 "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
-                "gym.make('GuideInit-Custom-v0', domain='my_map.json')"
+                "gym.make('GuideInit-Custom-v1', domain='my_map.json')"
             )
         self.domain = domain
         self.choices_only = bool(choices_only)

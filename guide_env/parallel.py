@@ -3,7 +3,7 @@
 | | |
 |---|---|
 | Import | `guide_env.parallel_env(domain="II", n_robots=2)` |
-| API | Parallel (`pettingzoo.ParallelEnv`), metadata name `guide_init_v0` |
+| API | Parallel (`pettingzoo.ParallelEnv`), metadata name `guide_init_<version>` |
 | Agents | `agents = ["robot_0", ..., "robot_{n_robots - 1}"]` |
 | Agents count | `n_robots` (default 2), fixed for the episode |
 | Action shape | `Discrete(n_slots + 2)` per agent |
@@ -44,9 +44,11 @@ services under way are carried through and paid in that step's rewards. Nothing 
 
 ``domain`` (``"I"``, ``"II"``, ``"III"``, a map file or a ``MapSpec``), ``n_robots`` (2),
 ``n_slots`` (24), ``render_mode`` (``None``, ``"rgb_array"`` or ``"human"``: a live window, the
-``render`` extra) and any field of
-``guide_env.config.Config`` (docs/MODEL.md section 9). ``reset(seed=...)`` seeds the generator
-that draws each episode's seed (``infos[agent]["episode_seed"]``);
+``render`` extra), ``version`` (``"v1"``; ``"v0"`` runs the first release, as the Gymnasium ids
+of that version do: :mod:`guide_env.versions`) and any field of
+``guide_env.config.Config`` (docs/MODEL.md section 9), which overrides the version's.
+``reset(seed=...)`` seeds the generator that draws each episode's seed
+(``infos[agent]["episode_seed"]``);
 ``reset(options={"episode_seed": s})`` runs episode ``s`` itself, the one ``evaluate.py`` runs
 as seed ``s``.
 """
@@ -61,14 +63,16 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from guide_env.encoding import ObservationCodec
+from guide_env.reset_options import episode_seed
+from guide_env.versions import LATEST, version_fields
 from guide_env.viz.render import Display
-from guide_env.world import DEFAULT_SLOTS, build_world, episode_seed
+from guide_env.world import DEFAULT_SLOTS, build_world
 
 
 class GuidanceParallelEnv(ParallelEnv):
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["rgb_array", "human"],
-        "name": "guide_init_v0",
+        "name": f"guide_init_{LATEST}",
         "render_fps": 4,
     }
 
@@ -78,12 +82,15 @@ class GuidanceParallelEnv(ParallelEnv):
         n_robots: int = 2,
         n_slots: int = DEFAULT_SLOTS,
         render_mode: str | None = None,
+        version: str = LATEST,
         **config: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be 'rgb_array', 'human' or None, got {render_mode!r}"
             )
+        config = {**version_fields(version), **config}
+        self.metadata = {**self.metadata, "name": f"guide_init_{version}"}
         self.world = build_world(domain, n_robots=n_robots, n_slots=n_slots, **config)
         self.config = self.world.config
         self.codec = ObservationCodec(self.world.geometry, self.config, n_slots)

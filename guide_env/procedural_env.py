@@ -1,6 +1,6 @@
 """The guidance environment over a pool of generated buildings of one kind.
 
-``gym.make("GuideInit-Procedural-v0", kind="corridors", pool=200, seed=0)`` generates (or reads
+``gym.make("GuideInit-Procedural-v1", kind="corridors", pool=200, seed=0)`` generates (or reads
 from the cache) the calibrated maps of pool ``seed`` (:func:`guide_env.procedural.pool_maps`)
 and draws one per episode at reset: from the env's own generator, or, for a reset given
 ``options={"episode_seed": e}``, the map that episode names
@@ -127,7 +127,7 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
 
 class ProceduralVectorEnv(GuidanceVectorEnv):
     """The native vector env over a pool of generated maps (``gym.make_vec(
-    "GuideInit-Procedural-v0", num_envs=16, kind=..., pool=..., seed=...)``): env ``i`` runs
+    "GuideInit-Procedural-v1", num_envs=16, kind=..., pool=..., seed=...)``): env ``i`` runs
     exactly the episodes, maps included, of a :class:`ProceduralGuidanceEnv` seeded as it is,
     every world of every map in one compiled call per decision. ``info["map"]`` at a reset holds
     each env's map (and ``map_index`` the maps now)."""
@@ -171,6 +171,6 @@ class ProceduralVectorEnv(GuidanceVectorEnv):
 
 
 def make_procedural_vector_env(num_envs: int = 1, **kwargs: Any) -> ProceduralVectorEnv:
-    """The registry's ``vector_entry_point`` for ``GuideInit-Procedural-v0``."""
+    """The registry's ``vector_entry_point`` for ``GuideInit-Procedural-v*``."""
     kwargs.pop("vectorization_mode", None)
     return ProceduralVectorEnv(num_envs=num_envs, **kwargs)

@@ -1,9 +1,12 @@
 """The robot's task switching (docs/MODEL.md section 3): available, switching, guiding.
 
 The robot's own background task runs while it is AVAILABLE. Initiating guidance costs a switch
-(``switch_cost``: preparing and approaching, the target keeps walking) and then the joint
-grounding and route explanation (``guide_cost``: the target stands still). A switch fails if the
-target leaves (arrives or gives up) before it completes; the robot may also abort it.
+(``switch_cost``: preparing and approaching, the target keeps walking); the target then stands
+for the joint grounding and route explanation (``guide_cost``). With ``robot_occupancy`` at
+``"switch"`` (the paper's accounting) the robot is back at its task when the switch ends; with
+``"switch_and_guide"`` it is GUIDING beside the target until the explanation ends. A switch
+fails if the target leaves (arrives or gives up) before it completes; the robot may also abort
+it.
 """
 
 from __future__ import annotations
@@ -44,11 +47,17 @@ class Robot:
 
     def __post_init__(self) -> None:
         self.switch_steps = self.config.switch_steps
-        self.guide_steps = self.config.guide_steps
+        self.guide_steps = self.config.guide_steps  # the target's stand
+        self.guides = self.config.robot_guides  # the robot stays through the stand
 
     @property
     def attempted_switches(self) -> int:
         return len(self.services)
+
+    @property
+    def failed_switches(self) -> int:
+        """Switches that ended because the target left first."""
+        return sum(s.outcome == "failed" for s in self.services)
 
     def can_initiate(self) -> bool:
         return self.mode == RobotMode.AVAILABLE
@@ -68,7 +77,7 @@ class Robot:
     def steps_to_release(self) -> int:
         """Model steps until the service under way completes (0 if available), unless the
         target leaves during the switch."""
-        if self.mode == RobotMode.SWITCHING:
+        if self.mode == RobotMode.SWITCHING and self.guides:
             return self.remaining_steps + self.guide_steps
         return self.remaining_steps
 
@@ -85,8 +94,9 @@ class Robot:
         in the stretch (``"completed"``, ``"failed"`` or None) and the step it ended at.
 
         A switch fails at the first step the target is gone, also the step it would complete;
-        guidance then begins, its ``guide_steps`` with the target standing, and the service
-        completes at its last."""
+        else the target's stand begins there. A robot that guides is GUIDING through the stand
+        (``guide_steps``) and the service completes at its last step; otherwise the service
+        completes as the switch does, the stand still ahead of the target."""
         if self.mode == RobotMode.AVAILABLE:
             self.idle(n_steps)
             return 0, None, -1
@@ -99,11 +109,14 @@ class Robot:
                 return self._end(step, gone, last, "failed")
             if switched > last:
                 return self._busy(n_steps)
+            self.services[-1].guide_step = switched
+            if not self.guides:
+                self.services[-1].outcome = "completed"
+                return self._end(step, switched, last, "completed")
             self.deployed_steps += switched - step
             self.mode = RobotMode.GUIDING
             self.remaining_steps = self.guide_steps
             self.services[-1].outcome = "guiding"
-            self.services[-1].guide_step = switched
             deployed, event, at = self.advance(switched, last - switched, leave_step)
             return switched - step + deployed, event, at
         done = step + self.remaining_steps  # the step the guidance completes

@@ -1,6 +1,6 @@
 """The native vector environment: N worlds of one map stepped together.
 
-``gym.make_vec("GuideInit-DomainII-v0", num_envs=16)`` builds it (the registry's
+``gym.make_vec("GuideInit-DomainII-v1", num_envs=16)`` builds it (the registry's
 ``vector_entry_point``). Every world is the one :class:`~guide_env.env.GuidanceInitiationEnv`
 runs, and each decision advances all of them in one compiled call that spreads the worlds over
 numba's threads; worlds share nothing, so env ``i`` seeded ``s`` runs exactly the episodes a
@@ -22,9 +22,10 @@ from guide_env.config import ConfigError
 from guide_env.encoding import ObservationCodec
 from guide_env.env import choice_step_info
 from guide_env.episode_kernel import advance_worlds
+from guide_env.reset_options import episode_seed
 from guide_env.view import RobotView
 from guide_env.viz.render import Display
-from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome, build_world, episode_seed
+from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome, build_world
 
 try:  # Gymnasium 1.1 and later name the modes; 1.0 knows next-step autoreset only
     from gymnasium.vector import AutoresetMode
@@ -253,7 +254,7 @@ class GuidanceVectorEnv(VectorEnv):
         if domain is None:
             raise ConfigError(
                 "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
-                "gym.make_vec('GuideInit-Custom-v0', num_envs=8, domain='my_map.json')"
+                "gym.make_vec('GuideInit-Custom-v1', num_envs=8, domain='my_map.json')"
             )
         first = build_world(domain, n_robots=1, n_slots=n_slots, **config)
         worlds = [first] + [

@@ -19,6 +19,7 @@ from guide_env.crowd.kernels import (
     WAITING,
     empty_state,
     kernel_params,
+    start_guidance,
     walk_to_exit,
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
@@ -273,6 +274,8 @@ class GuidanceWorld:
         walker = self._walker  # every field is overwritten from the target's row
         for src, dst in zip(s, walker, strict=True):
             dst[0] = src[pedestrian]
+        if self.stand_at[pedestrian] >= self.crowd.step_index:  # its stand is still ahead
+            start_guidance(walker, 0, self.config.guide_steps)
         walk_to_exit(self._g, self._p, walker, 0)
         self.actual_time[pedestrian] = walker.exit_age[0] * self.config.dt
         self.actual_censored[pedestrian] = walker.mode[0] == GAVE_UP
@@ -347,9 +350,7 @@ class GuidanceWorld:
             "saved_time": saved,
             "guided": int(guided.sum()),
             "attempted_switches": sum(r.attempted_switches for r in self.robots),
-            "failed_switches": sum(
-                sum(s.outcome == "failed" for s in r.services) for r in self.robots
-            ),
+            "failed_switches": sum(r.failed_switches for r in self.robots),
             "undeployed_time": sum(r.undeployed_steps for r in self.robots) * cfg.dt,
             "deployed_time": deployed,
             "net_value": saved - cfg.kappa * deployed,
@@ -361,18 +362,6 @@ class GuidanceWorld:
             "actual_mean": float(actual.mean()) if actual.size else 0.0,
             "actual_std": float(actual.std()) if actual.size else 0.0,
         }
-
-
-def episode_seed(rng: np.random.Generator, options: dict | None) -> int:
-    """The episode a reset runs: ``options["episode_seed"]`` if given (evaluate.py's seed ``s``
-    is episode ``s``), else one drawn from the environment's generator."""
-    drawn = int(rng.integers(0, 2**63 - 1))  # drawn either way: later resets do not depend on it
-    if not options or "episode_seed" not in options:
-        return drawn
-    seed = options["episode_seed"]
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**63:
-        raise ValueError(f"options['episode_seed'] must be an int in [0, 2**63), got {seed!r}")
-    return int(seed)
 
 
 def world_config(**overrides: object) -> Config:

@@ -11,7 +11,7 @@ Packages, from the bottom (a package imports only those below it):
 
 Layers inside guide_env, from the bottom (a module imports only its own layer or those below):
 
-    base        guide_env.paths, .jit, .numba_cache, .config
+    base        guide_env.paths, .jit, .numba_cache, .config, .versions (what each env id runs)
     maps        guide_env.maps.*
     geometry    guide_env.geometry.*
     crowd       guide_env.crowd.*
@@ -21,7 +21,7 @@ Layers inside guide_env, from the bottom (a module imports only its own layer or
     world       guide_env.world, .episode_kernel
     encoding    guide_env.encoding
     env         guide_env (the package: registers the ids), .env, .parallel, .vector, .viz.*
-                (drawing and rendering)
+                (drawing and rendering), .reset_options
     cli         guide_env.cli, .travel_times, .belief_quality (command lines and statistics)
 
 A guide_env module in none of these layers fails the test: place it in the table.
@@ -43,7 +43,16 @@ PACKAGE_ORDER = (*PACKAGES, *SCRIPTS)
 # (layer name, modules or packages in it), from the bottom. "guide_env" itself matches only the
 # package's own __init__; every other entry also matches the modules below it.
 GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("base", ("guide_env.paths", "guide_env.jit", "guide_env.numba_cache", "guide_env.config")),
+    (
+        "base",
+        (
+            "guide_env.paths",
+            "guide_env.jit",
+            "guide_env.numba_cache",
+            "guide_env.config",
+            "guide_env.versions",
+        ),
+    ),
     ("maps", ("guide_env.maps",)),
     ("geometry", ("guide_env.geometry",)),
     ("crowd", ("guide_env.crowd",)),
@@ -61,6 +70,7 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "guide_env.vector",
             "guide_env.viz",
             "guide_env.procedural_env",
+            "guide_env.reset_options",
         ),
     ),
     (

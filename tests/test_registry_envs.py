@@ -1,7 +1,8 @@
 """Every GuideInit id in Gymnasium's registry, and the PettingZoo env, through the same checks:
 the peers' checkers, same seed same episode (observations, rewards, infos with their masks and
 metrics), every render mode, and pickling. The ids come from the registry itself, so an id
-registered later is checked too; ``GuideInit-Custom-v0`` runs a small map file."""
+registered later is checked too, at every version; ``GuideInit-Custom-v*`` runs a small map
+file."""
 
 from __future__ import annotations
 
@@ -27,8 +28,9 @@ from guide_env.viz.render import Renderer
 
 ENV_IDS = sorted(env_id for env_id in gym.registry if env_id.startswith("GuideInit"))
 QUICK = {"duration": 60.0, "inflow": 0.2}  # 40 decisions, a dozen visitors
-# Our episodes end by themselves at `duration`: no TimeLimit wrapper is needed.
-ALLOWED_WARNINGS = ("max_episode_steps",)
+# Our episodes end by themselves at `duration`: no TimeLimit wrapper is needed; and Gymnasium
+# tells whoever makes an older version's id that a newer one exists.
+ALLOWED_WARNINGS = ("max_episode_steps", "is out of date. You should consider upgrading")
 
 
 @pytest.fixture(scope="module")
@@ -97,9 +99,11 @@ def _lockstep(env_a: Any, env_b: Any, first: tuple, n_steps: int, seed: int = 0)
     return acted
 
 
-def test_registry_holds_every_id():
-    assert set(ENV_IDS) == set(guide_env.ENV_IDS) | {guide_env.PROCEDURAL_ID}
-    assert "GuideInit-Custom-v0" in ENV_IDS
+def test_registry_holds_every_id_at_every_version():
+    assert set(ENV_IDS) == set(guide_env.ENV_IDS) | set(guide_env.PROCEDURAL_IDS)
+    names = ("DomainI", "DomainII", "DomainIII", "Custom", "Procedural")
+    assert set(ENV_IDS) == {f"GuideInit-{n}-{v}" for n in names for v in ("v0", "v1")}
+    assert guide_env.PROCEDURAL_ID == "GuideInit-Procedural-v1"
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -44,3 +44,15 @@ GuideInit-DomainIII-v0:
 
 GuideInit-Custom-v0:
   <<: *default
+
+GuideInit-DomainI-v1:
+  <<: *default
+
+GuideInit-DomainII-v1:
+  <<: *default
+
+GuideInit-DomainIII-v1:
+  <<: *default
+
+GuideInit-Custom-v1:
+  <<: *default

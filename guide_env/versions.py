@@ -1,0 +1,49 @@
+"""Versions of the environment ids: what each one runs, so that a published number stays
+reproducible (Gymnasium's rule: a change that can change results is a new version, and the old
+one stays registered).
+
+A version is a set of ``Config`` fields; every other field is at its default. The ids are
+``GuideInit-<name>-<version>`` for the names of :data:`ENV_NAMES`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from guide_env.config import Config
+
+VERSIONS: dict[str, dict[str, Any]] = {
+    # the first release: the robot stays through the guidance, 40 s of its time per service
+    "v0": {"robot_occupancy": "switch_and_guide"},
+    # the paper's accounting: the robot's 20 s switch, the visitor's 20 s stand on its own
+    "v1": {"robot_occupancy": "switch"},
+}
+LATEST = "v1"
+ENV_NAMES = ("DomainI", "DomainII", "DomainIII", "Custom", "Procedural")
+
+
+def check_version(version: str) -> str:
+    """``version`` if it is one of :data:`VERSIONS`, else a ``ValueError`` listing them."""
+    if version not in VERSIONS:
+        raise ValueError(f"env version must be one of {', '.join(VERSIONS)}, got {version!r}")
+    return version
+
+
+def version_fields(version: str) -> dict[str, Any]:
+    """The ``Config`` fields that ``version`` sets (a copy)."""
+    return dict(VERSIONS[check_version(version)])
+
+
+def version_of(config: Config) -> str | None:
+    """The newest version whose fields ``config`` has, or None if it has no version's."""
+    for version in reversed(VERSIONS):
+        if all(getattr(config, k) == v for k, v in VERSIONS[version].items()):
+            return version
+    return None
+
+
+def env_id(name: str, version: str = LATEST) -> str:
+    """The Gymnasium id of env ``name`` (one of :data:`ENV_NAMES`) at ``version``."""
+    if name not in ENV_NAMES:
+        raise ValueError(f"env name must be one of {', '.join(ENV_NAMES)}, got {name!r}")
+    return f"GuideInit-{name}-{check_version(version)}"
