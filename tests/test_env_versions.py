@@ -75,7 +75,7 @@ def test_vector_and_pettingzoo_envs_follow_the_version():
 
 
 def test_bad_versions_and_names_are_refused():
-    with pytest.raises(ValueError, match="v0, v1.*'v7'"):
+    with pytest.raises(ValueError, match=r"v0, v1.*'v7'"):
         check_version("v7")
     with pytest.raises(ValueError, match="env version"):
         guide_env.parallel_env(domain="II", version="1")

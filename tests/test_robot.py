@@ -1,4 +1,5 @@
-"""The robot's task-switch state machine: every transition and its accounting."""
+"""The robot's task-switch state machine: every transition and its accounting, under both
+accountings of its time (the robot away for the switch alone, or through the guidance too)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from hypothesis import strategies as st
 from guide_env.config import Config
 from guide_env.robot import Robot, RobotMode
 
-CFG = Config()
+CFG = Config(robot_occupancy="switch_and_guide")  # the robot stays through the guidance
+PAPER = Config()  # the default: the robot is back at its task when the switch ends
 SWITCH = round(CFG.switch_cost / CFG.dt)
 GUIDE = round(CFG.guide_cost / CFG.dt)
 
@@ -81,7 +83,7 @@ def test_robot__cannot_abort_guidance_or_initiate_while_busy():
 
 
 def test_robot__costs_follow_the_config():
-    r = Robot(Config(switch_cost=10.0, guide_cost=5.0))
+    r = Robot(CFG.replace(switch_cost=10.0, guide_cost=5.0))
     r.initiate(0, step=0)
     events = _run(r, 20 + 10)
     assert events.index("guide") == 19 and events.index("completed") == 29
@@ -115,11 +117,14 @@ def _state(r: Robot) -> tuple:
     leave=st.integers(1, 120),
     switch=st.integers(1, 40),
     guide=st.integers(1, 40),
+    occupancy=st.sampled_from(["switch", "switch_and_guide"]),
 )
-def test_a_stretch_accounts_as_its_steps_one_by_one(start, cuts, leave, switch, guide) -> None:
+def test_a_stretch_accounts_as_its_steps_one_by_one(
+    start, cuts, leave, switch, guide, occupancy
+) -> None:
     """Advancing in stretches of any lengths gives what advancing one step at a time does:
     the same state, deployed steps, and service end at the same step."""
-    cfg = Config(switch_cost=switch * CFG.dt, guide_cost=guide * CFG.dt)
+    cfg = Config(switch_cost=switch * CFG.dt, guide_cost=guide * CFG.dt, robot_occupancy=occupancy)
     whole, single = Robot(cfg), Robot(cfg)
     for r in (whole, single):
         r.initiate(4, step=0)
@@ -138,3 +143,34 @@ def test_a_stretch_accounts_as_its_steps_one_by_one(start, cuts, leave, switch, 
         assert ([(event, at)] if event else []) == ends
         assert _state(whole) == _state(single)
         step += n
+
+
+def test_robot__the_papers_accounting_frees_the_robot_when_the_switch_ends():
+    r = Robot(PAPER)
+    r.initiate(7, step=0)
+    assert r.steps_to_release() == SWITCH  # no guidance to wait for
+    events = _run(r, SWITCH)  # steps 0 .. SWITCH - 1 (the switch's steps 1 .. SWITCH)
+    assert events[-1] == "completed" and set(events[:-1]) == {None}
+    assert r.mode == RobotMode.AVAILABLE and r.target == -1
+    assert r.deployed_steps == SWITCH and r.services[0].guide_step == SWITCH - 1
+    assert r.services[0].outcome == "completed" and "guide" not in events
+    _run(r, GUIDE)  # the visitor's stand is not the robot's time
+    assert r.deployed_steps == SWITCH and r.undeployed_steps == GUIDE
+
+
+def test_robot__the_papers_accounting_still_fails_a_switch_whose_target_leaves():
+    r = Robot(PAPER)
+    r.initiate(2, step=10)
+    deployed, event, at = r.advance(10, 100, leave_step=10 + SWITCH)
+    assert (deployed, event, at) == (SWITCH, "failed", 10 + SWITCH)
+    r.initiate(2, step=200)
+    deployed, event, at = r.advance(200, 100, leave_step=200 + SWITCH + 1)
+    assert (deployed, event, at) == (SWITCH, "completed", 200 + SWITCH)
+    assert r.failed_switches == 1 and r.attempted_switches == 2
+
+
+@pytest.mark.parametrize("occupancy, steps", [("switch", SWITCH), ("switch_and_guide", 80)])
+def test_a_services_robot_time_follows_the_occupancy(occupancy, steps):
+    cfg = Config(robot_occupancy=occupancy)
+    assert cfg.service_steps == steps and cfg.service_cost == steps * cfg.dt
+    assert cfg.robot_guides == (occupancy == "switch_and_guide")
