@@ -20,6 +20,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from agents.seeds import validation_seeds
 from agents.settings import WORLD_ECHOES, TrainError, TrainSettings
 from agents.worlds import EpisodeWorlds
+from guide_env.config import as_ran
 
 RUN_CONFIG = "run_config.json"
 CHECKPOINT = re.compile(r"^model_(\d+)_steps\.zip$")
@@ -68,6 +69,8 @@ def run_config_differences(saved: dict[str, Any], wanted: dict[str, Any]) -> lis
     diff = []
     for key in sorted((set(saved) | set(wanted)) - {"versions"}):
         ours, theirs = wanted.get(key), saved.get(key)
+        if key == "world_config" and isinstance(theirs, dict):
+            theirs = as_ran(theirs)  # a field added since ran as the first release had it
         if key == "settings" and isinstance(ours, dict) and isinstance(theirs, dict):
             ours = {k: v for k, v in ours.items() if k not in WORLD_ECHOES}
             theirs = {k: v for k, v in theirs.items() if k not in WORLD_ECHOES}

@@ -23,7 +23,7 @@ from typing import Any, NamedTuple, Protocol
 
 import baselines
 from benchmark import policies
-from guide_env.config import FIRST_RELEASE, Config
+from guide_env.config import Config, as_ran
 from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_domain_id
 from guide_env.procedural import PREFIX, family_domains, parse_domain, procedural_map
 from guide_env.world import GuidanceWorld, build_world
@@ -296,11 +296,9 @@ def config_differences(saved: Any, wanted: dict[str, Any]) -> list[str]:
     ours, theirs = wanted["world_config"], saved.get("world_config")
     if not isinstance(theirs, dict):
         return sorted([*diff, "world_config"])
-    defaults = {**Config().to_dict(), **FIRST_RELEASE}  # what a field ran at before it existed
-    fields = set(ours) | set(theirs)
-    return diff + sorted(
-        f"world_config.{f}" for f in fields if theirs.get(f, defaults.get(f)) != ours.get(f)
-    )
+    ran = as_ran(theirs)
+    changed = (f for f in set(ours) | set(theirs) if ran.get(f) != ours.get(f))
+    return diff + sorted(f"world_config.{f}" for f in changed)
 
 
 def write_atomic(path: Path, text: str) -> None:

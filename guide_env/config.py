@@ -314,6 +314,12 @@ class Config:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
+def as_ran(saved: dict[str, Any]) -> dict[str, Any]:
+    """A saved configuration's fields as its run had them: a field it lacks (added to
+    ``Config`` since) at the value runs had before the field existed, else at its default."""
+    return {**Config().to_dict(), **FIRST_RELEASE, **saved}
+
+
 RULES: dict[str, Number | Choice] = {
     "dt": Number("[0.01, 10]", "s"),  # finer steps multiply every step count; coarser outrun rooms
     "duration": Number("(0, 86400]", "s"),  # at most a day

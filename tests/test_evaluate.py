@@ -139,6 +139,31 @@ def test_config_differences_name_the_world_field() -> None:
     assert config_differences({**saved, "seeds": 3}, base.to_dict()) == ["seeds"]
 
 
+def test_a_sweep_saved_before_the_robot_time_field_ran_as_v0() -> None:
+    """A config.json without ``robot_occupancy`` is the first release's: the robot stayed through
+    each guidance. It resumes as ``--env-version v0``, never as the new default."""
+    from benchmark.sweep import SweepConfig, config_differences
+    from guide_env.config import Config
+
+    old = SweepConfig(policies=("now",), world=Config(robot_occupancy="switch_and_guide"))
+    saved = old.to_dict()
+    del saved["world_config"]["robot_occupancy"]
+    assert config_differences(saved, old.to_dict()) == []
+    new = SweepConfig(policies=("now",), world=Config())
+    assert config_differences(saved, new.to_dict()) == ["world_config.robot_occupancy"]
+
+
+def test_env_version_sets_the_worlds_fields(tmp_path: Path) -> None:
+    evaluate = _evaluate_module()
+    for version, occupancy in (("v0", "switch_and_guide"), ("v1", "switch")):
+        args = evaluate.parse_args(["--env-version", version, "--policy", "now"])
+        config = evaluate.sweep_config(args, tmp_path / version)
+        assert config.world.robot_occupancy == occupancy
+    assert evaluate.parse_args([]).env_version == "v1"
+    proc = run_cli("--env-version", "v9", "--out", tmp_path / "bad")
+    assert proc.returncode == 2 and "--env-version" in proc.stderr
+
+
 def test_workers_do_not_change_results(tmp_path: Path) -> None:
     args = ["--policy", "now", "uncertainty", "--domain", "II", "--inflow", "0.05", "0.1"]
     args += ["--seeds", "2", "--duration", "60"]
