@@ -65,7 +65,7 @@ def main() -> None:
     raw = GuidanceInitiationEnv(domain=args.domain, inflow=args.inflow)
     steps_per_second(raw, 1, first_seed=10_000)  # warm-up: compile or load the kernels
     rate = steps_per_second(raw, args.episodes, first_seed=0)
-    wrapped = gym.make(f"GuideInit-Domain{args.domain}-v0", inflow=args.inflow)
+    wrapped = gym.make(f"GuideInit-Domain{args.domain}-v1", inflow=args.inflow)
     wrapped_rate = steps_per_second(wrapped, args.episodes, first_seed=0)
     paper = GuidanceInitiationEnv(domain=args.domain, inflow=args.inflow, observation_model="paper")
     steps_per_second(paper, 1, first_seed=10_000)

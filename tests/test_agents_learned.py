@@ -245,7 +245,7 @@ def _acts_as_sb3(path: Path, env: gym.Env, algo: type, seeds: tuple[int, ...] = 
 @pytest.mark.parametrize("domain", ["I", "II", "III"])
 def test_the_shipped_models_act_exactly_as_with_sb3s_loader(domain: str) -> None:
     path = PRETRAINED_DIR / f"domain_{domain}.zip"
-    env = ChoicesOnly(gym.make(f"GuideInit-Domain{domain}-v0", inflow=0.1, duration=600.0))
+    env = ChoicesOnly(gym.make(f"GuideInit-Domain{domain}-v1", inflow=0.1, duration=600.0))
     assert _acts_as_sb3(path, env, MaskablePPO, seeds=(0, 1)) > 20
     # the description is what describe_trusted derives from the file and its run's map hash
     data, _, _ = load_from_zip_file(path, device="cpu")
@@ -258,7 +258,7 @@ def test_the_shipped_models_act_exactly_as_with_sb3s_loader(domain: str) -> None
 
 def _crossing_env(files: dict[str, str]) -> gym.Env:
     """The run's map, in episodes long enough for a few dozen choices."""
-    env = gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1, duration=600.0)
+    env = gym.make("GuideInit-Custom-v1", domain=files["map"], inflow=0.1, duration=600.0)
     return ChoicesOnly(env)
 
 

@@ -87,7 +87,7 @@ def test_the_loaded_agent_acts_exactly_as_the_model_on_the_environment(trained, 
     """The agent sees only views; the model sees the env's observations and masks. Same
     episode, same decisions: the same metrics."""
     model = MaskablePPO.load(trained / "final_model.zip", device="cpu")
-    env = ChoicesOnly(gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1, **WORLD))
+    env = ChoicesOnly(gym.make("GuideInit-Custom-v1", domain=files["map"], inflow=0.1, **WORLD))
     obs, _ = env.reset(options={"episode_seed": 5})
     done = False
     while not done:
@@ -140,7 +140,7 @@ def test_training_validation_and_benchmark_seeds_are_disjoint(files) -> None:
 
 def test_the_choices_only_env_passes_the_gymnasium_checker(files) -> None:
     # (EpisodeSeeds deliberately ignores reset(seed=): it runs its own episode stream)
-    env = gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1, **WORLD)
+    env = gym.make("GuideInit-Custom-v1", domain=files["map"], inflow=0.1, **WORLD)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", ".*is different from the unwrapped")
         gym_check_env(ChoicesOnly(env, reward_scale=0.01), skip_render_check=True)
@@ -151,7 +151,7 @@ def test_choices_only_is_the_bare_env_with_keep_at_forced_decisions(files, kappa
     """Skipping forced decisions changes nothing but who presses 'keep': the bare env given
     the same actions at the choices, and keep elsewhere, shows the same observation at every
     choice, and the rewards between two choices add up (in order) to the step's reward."""
-    make = lambda: gym.make("GuideInit-Custom-v0", domain=files["map"], inflow=0.1,  # noqa: E731
+    make = lambda: gym.make("GuideInit-Custom-v1", domain=files["map"], inflow=0.1,  # noqa: E731
                             kappa=kappa, **WORLD)  # fmt: skip
     wrapped, bare = ChoicesOnly(make(), reward_scale=0.5), make()
     rng = np.random.default_rng(1)
@@ -341,7 +341,7 @@ def test_a_model_trained_on_a_pool_runs_on_held_out_maps_and_a_builtin_domain(fi
     out = tmp_path / "run"
     best = train(settings, out, progress_bar=False)
     saved = json.loads((out / "run_config.json").read_text())
-    assert saved["env_id"] == "GuideInit-Procedural-v0" and saved["map_hash"] is None
+    assert saved["env_id"] == "GuideInit-Procedural-v1" and saved["map_hash"] is None
     assert saved["hyperparameters"]["vec_env"] == "native"  # each world draws its own maps
     assert (saved["settings"]["pool"], saved["settings"]["pool_seed"]) == (3, 1)
     for domain in ("procedural:corridors:5", "II"):  # pool 0's sixth map, and a built-in one

@@ -38,7 +38,7 @@ def _native(n: int, **kw: object) -> NativeVecEnv:
 
 def _dummy(n: int, **kw: object) -> DummyVecEnv:
     def make(stream) -> gym.Env:
-        env = gym.make("GuideInit-DomainII-v0", **WORLD, **kw)
+        env = gym.make("GuideInit-DomainII-v1", **WORLD, **kw)
         return ChoicesOnly(EpisodeSeeds(env, stream), reward_scale=SCALE)
 
     return DummyVecEnv([lambda s=s: make(s) for s in _streams(n)])

@@ -210,7 +210,7 @@ def test_registry__names_in_registration_order():
 
 
 def test_registry__make_from_env_wrapped_env_parallel_env_and_world(maps):
-    env = gym.make("GuideInit-Custom-v0", domain=maps["two_rooms"], **SHORT)
+    env = gym.make("GuideInit-Custom-v1", domain=maps["two_rooms"], **SHORT)
     world = env.unwrapped.world
     for source in (env, env.unwrapped, world):
         agent = baselines.make("now", source, seed=3)
@@ -251,7 +251,7 @@ def test_registry__register_checks_names_and_classes(monkeypatch):
 
 
 def test_action_of__maps_kinds_and_unslotted_pedestrians(maps):
-    env = gym.make("GuideInit-Custom-v0", domain=maps["two_rooms"], n_slots=1, **SHORT)
+    env = gym.make("GuideInit-Custom-v1", domain=maps["two_rooms"], n_slots=1, **SHORT)
     env.reset(seed=1)
     world, codec = env.unwrapped.world, env.unwrapped.codec
     while np.count_nonzero(world.present()) < 2:
@@ -269,7 +269,7 @@ def test_action_of__maps_kinds_and_unslotted_pedestrians(maps):
 
 @pytest.mark.parametrize("name", ["now", "uncertainty"])
 def test_action_of__gymnasium_episode_equals_world_episode(maps, name):
-    env = gym.make("GuideInit-Custom-v0", domain=maps["two_rooms"], **SHORT)
+    env = gym.make("GuideInit-Custom-v1", domain=maps["two_rooms"], **SHORT)
     agent = baselines.make(name, env, seed=2)
     _, info = env.reset(seed=11)
     episode_seed = info["episode_seed"]

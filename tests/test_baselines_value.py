@@ -219,10 +219,11 @@ def test_vt_matches_v0_where_observations_tell_nothing():
 
 def test_vt_parameters_are_one_argument_away(world):
     vt = baselines.make("vt", world)
-    # every decision (1.5 s = 3 steps) below 20 s, then the first decision after a 40 s service
-    np.testing.assert_array_equal(vt.deferral_steps, [*range(0, 40, 3), 81])
+    # every decision (1.5 s = 3 steps) below 20 s, then the first decision after a service (the
+    # robot's 20 s switch)
+    np.testing.assert_array_equal(vt.deferral_steps, [*range(0, 40, 3), 42])
     short = baselines.make("vt", world, k=20, max_deferral=6.0, horizon=1, estimator="median")
-    np.testing.assert_array_equal(short.deferral_steps, [0, 3, 6, 9, 81])
+    np.testing.assert_array_equal(short.deferral_steps, [0, 3, 6, 9, 42])
     v, second = short.values(short.futures(_view([LOST_FAR]), np.array([0])))
     assert v.shape == (1, 4) and np.all(second == 0)  # one service planned: no second term
     with pytest.raises(ValueError, match="horizon"):
@@ -230,8 +231,9 @@ def test_vt_parameters_are_one_argument_away(world):
 
 
 def test_vt_serves_first_the_candidate_whose_value_decays_faster(world):
-    """Given futures where A's saving is larger now but lasts, and B's is smaller but gone in
-    40 s, pi-Vt serves B first (then A, 40 s later, still worth it); greedy pi-V0 takes A."""
+    """Given futures where A's saving is larger now but lasts, and B's is smaller but falls
+    fast, pi-Vt serves B first (then A, a service later, still worth it); greedy pi-V0 takes
+    A."""
     from baselines.forward import Futures
 
     vt = baselines.make("vt", world, seed=0)

@@ -148,7 +148,7 @@ def test_evaluate_names_a_map_file_with_a_duplicated_key(
 
 
 def test_an_inflow_of_zero_is_accepted_by_the_cli_as_by_gym_make(tmp_path: Path) -> None:
-    gym.make("GuideInit-DomainII-v0", inflow=0.0).close()
+    gym.make("GuideInit-DomainII-v1", inflow=0.0).close()
     validate(SweepConfig(policies=("now",), domains=("II",), inflows=(0.0,), seeds=1))
     out = tmp_path / "run"
     argv = [*SWEEP, "--inflow", "0", "--duration", "3", "--no-plots", "--out", str(out)]
@@ -159,7 +159,7 @@ def test_an_inflow_of_zero_is_accepted_by_the_cli_as_by_gym_make(tmp_path: Path)
 
 def test_the_cli_and_gym_make_refuse_a_negative_inflow_with_the_same_words() -> None:
     with pytest.raises(ConfigError) as made:
-        gym.make("GuideInit-DomainII-v0", inflow=-0.05)
+        gym.make("GuideInit-DomainII-v1", inflow=-0.05)
     with pytest.raises(cli.ArgumentError) as argued:
         cli.check_world(inflow=-0.05)
     assert str(argued.value) == f"argument --inflow: {made.value}"

@@ -20,7 +20,8 @@ NUMERIC = sorted(name for name, rule in RULES.items() if isinstance(rule, Number
 
 def test_every_field_has_a_rule_and_the_defaults_pass_them() -> None:
     assert set(RULES) == {f.name for f in fields(Config)}
-    assert "observation_model" not in NUMERIC and len(NUMERIC) == len(RULES) - 1
+    choices = {"observation_model", "robot_occupancy"}  # the fields that name an option
+    assert not choices & set(NUMERIC) and len(NUMERIC) == len(RULES) - len(choices)
     Config()
 
 
@@ -87,7 +88,7 @@ def test_every_value_outside_a_fields_interval_is_refused(data: st.DataObject, n
 )
 def test_gym_make_refuses_bad_fields_naming_them(overrides: dict, named: str) -> None:
     with pytest.raises(ConfigError) as info:
-        gym.make("GuideInit-DomainII-v0", **overrides)
+        gym.make("GuideInit-DomainII-v1", **overrides)
     message = str(info.value)
     assert f"config field {named!r}" in message and repr(overrides[named]) in message
     assert "\n" not in message
@@ -127,7 +128,7 @@ def test_numpy_scalars_are_stored_as_python_numbers() -> None:
 
 
 def test_an_inflow_of_zero_is_an_episode_without_arrivals() -> None:
-    env = gym.make("GuideInit-DomainII-v0", inflow=0, duration=15.0)
+    env = gym.make("GuideInit-DomainII-v1", inflow=0, duration=15.0)
     env.reset(seed=0)
     terminated = False
     while not terminated:

@@ -94,7 +94,7 @@ def test_same_seed_same_episode(env_id):
 @pytest.mark.parametrize("mode", ["rgb_array", "human"])
 def test_render_modes(mode, monkeypatch):
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    env = gym.make("GuideInit-DomainIII-v0", render_mode=mode, **SHORT)
+    env = gym.make("GuideInit-DomainIII-v1", render_mode=mode, **SHORT)
     env.reset(seed=0)
     for _ in range(30 if mode == "rgb_array" else 3):  # a human frame waits 1 / render_fps
         env.step(0)
@@ -109,7 +109,7 @@ def test_render_modes(mode, monkeypatch):
 
 
 def test_pickling_keeps_the_episode():
-    env = gym.make("GuideInit-DomainII-v0", **SHORT)
+    env = gym.make("GuideInit-DomainII-v1", **SHORT)
     env.reset(seed=3)
     for _ in range(10):
         env.step(0)
@@ -123,24 +123,24 @@ def test_pickling_keeps_the_episode():
 
 
 def test_spec_json_round_trip():
-    env = gym.make("GuideInit-DomainI-v0", inflow=0.1)
+    env = gym.make("GuideInit-DomainI-v1", inflow=0.1)
     spec = EnvSpec.from_json(env.spec.to_json())
     again = gym.make(spec)
     assert again.unwrapped.config.inflow == 0.1
 
 
 def test_config_overrides_and_clear_errors(tmp_path):
-    env = gym.make("GuideInit-DomainII-v0", inflow=0.025, kappa=0.5, switch_cost=30.0)
+    env = gym.make("GuideInit-DomainII-v1", inflow=0.025, kappa=0.5, switch_cost=30.0)
     cfg = env.unwrapped.config
     assert (cfg.inflow, cfg.kappa, cfg.switch_cost) == (0.025, 0.5, 30.0)
     with pytest.raises(ConfigError, match="inflow"):
-        gym.make("GuideInit-DomainII-v0", inflow=-1.0)
+        gym.make("GuideInit-DomainII-v1", inflow=-1.0)
     with pytest.raises(ConfigError, match="unknown config field"):
-        gym.make("GuideInit-DomainII-v0", inflw=0.1)
+        gym.make("GuideInit-DomainII-v1", inflw=0.1)
     with pytest.raises(ConfigError, match="no map given"):
-        gym.make("GuideInit-Custom-v0")
+        gym.make("GuideInit-Custom-v1")
     with pytest.raises(ValueError, match="neither a built-in domain"):
-        gym.make("GuideInit-Custom-v0", domain=str(tmp_path / "missing.json"))
+        gym.make("GuideInit-Custom-v1", domain=str(tmp_path / "missing.json"))
 
 
 def test_custom_map_file_passes_both_checkers(tmp_path, two_rooms):
@@ -148,7 +148,7 @@ def test_custom_map_file_passes_both_checkers(tmp_path, two_rooms):
 
     path = tmp_path / "rooms.json"
     save_map(two_rooms, path)
-    env = gym.make("GuideInit-Custom-v0", domain=str(path), **SHORT)
+    env = gym.make("GuideInit-Custom-v1", domain=str(path), **SHORT)
     env.reset(seed=0)
     assert env.unwrapped.world.geometry.n_destinations == 3
     with warnings.catch_warnings(record=True) as records:
@@ -161,8 +161,8 @@ def test_custom_map_file_passes_both_checkers(tmp_path, two_rooms):
 
 def test_fresh_subprocess_vector_envs_match_a_sync_one():
     kwargs = dict(SHORT)
-    sync = gym.vector.SyncVectorEnv([lambda: gym.make("GuideInit-DomainII-v0", **kwargs)] * 2)
-    fns = [lambda: gym.make("guide_env:GuideInit-DomainII-v0", **kwargs)] * 2
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("GuideInit-DomainII-v1", **kwargs)] * 2)
+    fns = [lambda: gym.make("guide_env:GuideInit-DomainII-v1", **kwargs)] * 2
     asyn = gym.vector.AsyncVectorEnv(fns, context="spawn")
     try:
         so, _ = sync.reset(seed=[1, 2])
@@ -182,7 +182,7 @@ def test_sb3_subproc_vec_env_matches_dummy():
     vec = pytest.importorskip("stable_baselines3.common.vec_env")
 
     def make():
-        return gym.make("guide_env:GuideInit-DomainI-v0", **SHORT)
+        return gym.make("guide_env:GuideInit-DomainI-v1", **SHORT)
 
     dummy = vec.DummyVecEnv([make, make])
     sub = vec.SubprocVecEnv([make, make], start_method="spawn")
@@ -201,7 +201,7 @@ def test_sb3_subproc_vec_env_matches_dummy():
 
 def test_observation_ignores_hidden_state():
     """Shuffling destinations and route knowledge behind identical tracks changes nothing seen."""
-    env = gym.make("GuideInit-DomainIII-v0", **SHORT).unwrapped
+    env = gym.make("GuideInit-DomainIII-v1", **SHORT).unwrapped
     env.reset(seed=8)
     while np.count_nonzero(env.world.present()) < 3:
         env.step(0)
@@ -220,7 +220,7 @@ def test_observation_ignores_hidden_state():
 @pytest.mark.parametrize("domain", ["I", "II", "III"])
 @pytest.mark.parametrize("inflow", [0.025, 0.05, 0.1])
 def test_random_valid_agent_runs_full_episodes(domain, inflow):
-    env = gym.make(f"GuideInit-Domain{domain}-v0", inflow=inflow)
+    env = gym.make(f"GuideInit-Domain{domain}-v1", inflow=inflow)
     rng = np.random.default_rng(0)
     env.reset(seed=1)
     steps, done, info = 0, False, {}
@@ -237,7 +237,7 @@ def test_random_valid_agent_runs_full_episodes(domain, inflow):
 
 
 def test_saved_time_is_twin_minus_actual():
-    env = gym.make("GuideInit-DomainIII-v0").unwrapped
+    env = gym.make("GuideInit-DomainIII-v1").unwrapped
     env.reset(seed=2)
     done = False
     while not done:
@@ -259,7 +259,7 @@ def test_saved_time_is_twin_minus_actual():
 
 
 def test_invalid_actions_are_reported_noops():
-    env = gym.make("GuideInit-DomainII-v0", **SHORT).unwrapped
+    env = gym.make("GuideInit-DomainII-v1", **SHORT).unwrapped
     env.reset(seed=0)
     n_slots = env.codec.n_slots
     _, _, _, _, info = env.step(n_slots + 1)  # abort with nothing to abort
@@ -272,7 +272,7 @@ def test_invalid_actions_are_reported_noops():
 
 def test_observation_encodes_the_robot_view():
     """The flat observation holds exactly the view's fields, slot by slot (one source)."""
-    env = gym.make("GuideInit-DomainIII-v0", **SHORT).unwrapped
+    env = gym.make("GuideInit-DomainIII-v1", **SHORT).unwrapped
     env.reset(seed=4)
     while np.count_nonzero(env.world.present()) < 3:
         env.step(_eager(env))
@@ -296,7 +296,7 @@ def test_observation_encodes_the_robot_view():
 def test_views_encode_to_the_environment_observations():
     """A codec built from the public model and fed only views (as a learned agent is)
     reproduces every observation and mask of an episode bit for bit, overflowing slots too."""
-    env = gym.make("GuideInit-DomainII-v0", duration=200.0, inflow=0.2, n_slots=6).unwrapped
+    env = gym.make("GuideInit-DomainII-v1", duration=200.0, inflow=0.2, n_slots=6).unwrapped
     obs, info = env.reset(seed=8)
     codec = ObservationCodec(env.world.geometry, env.config, n_slots=6)
     rng = np.random.default_rng(0)
@@ -315,7 +315,7 @@ def test_views_encode_to_the_environment_observations():
 
 
 def test_info_mask_is_int8_and_samples_only_valid_actions():
-    env = gym.make("GuideInit-DomainII-v0", duration=120.0, inflow=0.1)
+    env = gym.make("GuideInit-DomainII-v1", duration=120.0, inflow=0.1)
     _, info = env.reset(seed=4)
     done = False
     while not done:
@@ -353,7 +353,7 @@ def test_view_mask_agrees_with_what_the_world_accepts():
 
 
 def test_the_view_guards_what_actions_mean():
-    env = gym.make("GuideInit-DomainII-v0", duration=60.0, inflow=0.1).unwrapped
+    env = gym.make("GuideInit-DomainII-v1", duration=60.0, inflow=0.1).unwrapped
     with pytest.raises(RuntimeError, match="reset"):
         env.view()
     env.reset(seed=1)

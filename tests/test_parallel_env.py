@@ -27,7 +27,7 @@ def test_spaces_are_the_same_object_each_call():
 
 def test_one_robot_is_the_gymnasium_env():
     par = guide_env.parallel_env(domain="III", n_robots=1, duration=200.0, inflow=0.1)
-    gym_env = gym.make("GuideInit-DomainIII-v0", duration=200.0, inflow=0.1).unwrapped
+    gym_env = gym.make("GuideInit-DomainIII-v1", duration=200.0, inflow=0.1).unwrapped
     obs_p, _ = par.reset(seed=12)
     obs_g, _ = gym_env.reset(seed=12)
     np.testing.assert_array_equal(obs_p["robot_0"], obs_g)
@@ -85,7 +85,7 @@ def test_reset_options_replay_an_episode_and_bad_calls_say_what_is_wrong():
         env.step({"robot_9": 0})
     with pytest.raises(ValueError, match="episode_seed"):
         env.reset(options={"episode_seed": -1})
-    gym_env = gym.make("GuideInit-DomainII-v0", duration=60.0, inflow=0.1)
+    gym_env = gym.make("GuideInit-DomainII-v1", duration=60.0, inflow=0.1)
     obs, _ = gym_env.reset(options={"episode_seed": 7})
     ours, _ = env.reset(options={"episode_seed": 7})
     np.testing.assert_array_equal(ours["robot_0"], obs)  # the same episode as the Gymnasium env's
@@ -95,4 +95,4 @@ def test_render_before_reset_is_a_clear_error():
     with pytest.raises(RuntimeError, match="reset"):
         GuidanceParallelEnv(domain="II", n_robots=1, render_mode="rgb_array").render()
     with pytest.raises(RuntimeError, match="reset"):
-        gym.make("GuideInit-DomainII-v0", render_mode="rgb_array").unwrapped.render()
+        gym.make("GuideInit-DomainII-v1", render_mode="rgb_array").unwrapped.render()

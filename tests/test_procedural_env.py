@@ -38,7 +38,7 @@ def _episode_hash(env: gym.Env, seed: int) -> str:
 
 
 def test_procedural_env__maps_are_drawn_per_episode_and_can_be_chosen():
-    env = gym.make("GuideInit-Procedural-v0", kind="corridors", pool=3, seed=0, **QUICK)
+    env = gym.make("GuideInit-Procedural-v1", kind="corridors", pool=3, seed=0, **QUICK)
     maps = {env.reset(seed=s)[1]["map"] for s in range(12)}
     assert maps == {0, 1, 2}
     inner = env.unwrapped
@@ -51,8 +51,8 @@ def test_procedural_env__maps_are_drawn_per_episode_and_can_be_chosen():
 
 
 def test_procedural_env__an_episode_seed_names_its_map_whatever_the_env_drew_before():
-    env = gym.make("GuideInit-Procedural-v0", kind="corridors", pool=3, seed=0, **QUICK)
-    other = gym.make("GuideInit-Procedural-v0", kind="corridors", pool=3, seed=0, **QUICK)
+    env = gym.make("GuideInit-Procedural-v1", kind="corridors", pool=3, seed=0, **QUICK)
+    other = gym.make("GuideInit-Procedural-v1", kind="corridors", pool=3, seed=0, **QUICK)
     other.reset(seed=99)
     for e in range(12):
         _, info = env.reset(options={"episode_seed": e})
@@ -92,13 +92,13 @@ def test_procedural_env__one_observation_space_for_maps_with_different_destinati
 
 
 def test_procedural_env__two_processes_give_the_same_maps_and_episodes():
-    env = gym.make("GuideInit-Procedural-v0", kind="open", pool=2, seed=1, **QUICK)
+    env = gym.make("GuideInit-Procedural-v1", kind="open", pool=2, seed=1, **QUICK)
     here = [_episode_hash(env, s) for s in (0, 1)]
     maps = [m.content_hash() for m in env.unwrapped.map_specs]
     code = (
         "import gymnasium as gym, guide_env, sys; sys.path.insert(0, 'tests');"
         "from test_procedural_env import _episode_hash, QUICK;"
-        "env = gym.make('GuideInit-Procedural-v0', kind='open', pool=2, seed=1, **QUICK);"
+        "env = gym.make('GuideInit-Procedural-v1', kind='open', pool=2, seed=1, **QUICK);"
         "print([m.content_hash() for m in env.unwrapped.map_specs]);"
         "print([_episode_hash(env, s) for s in (0, 1)])"
     )
@@ -125,7 +125,7 @@ def test_the_native_vector_env_over_a_pool_is_n_single_envs(choices_only: bool) 
     """Every world draws its own maps, as a single env seeded alike does: the same maps,
     observations, rewards, episode ends and infos for the same seeds and actions."""
     kw = {"kind": "corridors", "pool": 3, "seed": 0, "choices_only": choices_only, **SHORT}
-    native = gym.make_vec("GuideInit-Procedural-v0", num_envs=3,
+    native = gym.make_vec("GuideInit-Procedural-v1", num_envs=3,
                           vectorization_mode="vector_entry_point", **kw)  # fmt: skip
     assert isinstance(native, ProceduralVectorEnv)
     sync = gym.vector.SyncVectorEnv([lambda: ProceduralGuidanceEnv(**kw)] * 3)

@@ -115,8 +115,8 @@ def test_twins_of_a_robot_that_keeps_course_are_the_pedestrians_themselves():
 
 
 def test_one_recorder_on_two_worlds_keeps_each_episode_whole():
-    a = gym.make("GuideInit-DomainI-v0", inflow=0.2, duration=60.0)
-    b = gym.make("GuideInit-DomainI-v0", inflow=0.2, duration=60.0)
+    a = gym.make("GuideInit-DomainI-v1", inflow=0.2, duration=60.0)
+    b = gym.make("GuideInit-DomainI-v1", inflow=0.2, duration=60.0)
     recorder = EpisodeRecorder().attach(a).attach(b)
     recorder.attach(a)  # twice: each decision is still recorded once
     a.reset(options={"episode_seed": 1})
@@ -167,8 +167,8 @@ def test_page_data_decodes_to_the_recording(recorded):
 def test_watching_changes_no_episode_and_records_choices_only_steps():
     """A recorder on the Gymnasium env (choices-only: a step runs many decisions) records every
     decision, and the episode is the one an unwatched env runs."""
-    watched = gym.make("GuideInit-DomainI-v0", inflow=0.1, duration=200.0, choices_only=True)
-    plain = gym.make("GuideInit-DomainI-v0", inflow=0.1, duration=200.0, choices_only=True)
+    watched = gym.make("GuideInit-DomainI-v1", inflow=0.1, duration=200.0, choices_only=True)
+    plain = gym.make("GuideInit-DomainI-v1", inflow=0.1, duration=200.0, choices_only=True)
     recorder = EpisodeRecorder().attach(watched)
     rng = np.random.default_rng(0)
     for env in (watched, plain):
@@ -256,7 +256,7 @@ def test_evaluate_writes_replays_of_the_first_seeds(tmp_path: Path, capsys):
 
 
 def test_a_recorder_follows_the_procedural_env_to_every_map():
-    env = gym.make("GuideInit-Procedural-v0", kind="corridors", pool=3, seed=0, duration=30.0,
+    env = gym.make("GuideInit-Procedural-v1", kind="corridors", pool=3, seed=0, duration=30.0,
                    inflow=0.3)  # fmt: skip
     recorder = EpisodeRecorder().attach(env)
     names = set()

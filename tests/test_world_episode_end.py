@@ -10,11 +10,13 @@ from guide_env.robot import RobotMode
 from guide_env.world import Action, build_world
 
 
-def _last_decision_initiations(seed: int, n_robots: int, late: int, soonest: bool):
+def _last_decision_initiations(
+    seed: int, n_robots: int, late: int, soonest: bool, occupancy: str = "switch"
+):
     """A world whose robots keep course until ``late`` decisions before the end, then each
     initiates to a different present pedestrian: those who would leave soonest unguided
     (switches that may fail), or those who would stay longest."""
-    world = build_world("II", n_robots, duration=240.0, inflow=0.1)
+    world = build_world("II", n_robots, duration=240.0, inflow=0.1, robot_occupancy=occupancy)
     world.reset(seed)
     while world.n_decisions - world.decision > late:
         world.decide([Action.keep()] * n_robots)
@@ -30,14 +32,17 @@ def _last_decision_initiations(seed: int, n_robots: int, late: int, soonest: boo
     return world, t0, outcomes
 
 
+@pytest.mark.parametrize("occupancy", ["switch", "switch_and_guide"])
 @pytest.mark.parametrize("soonest", [True, False])
 @pytest.mark.parametrize("n_robots", [1, 2])
 @pytest.mark.parametrize(("seed", "late"), [(0, 1), (1, 2), (2, 20), (3, 2)])
-def test_world__services_at_the_end_run_to_their_end_and_stop_there(seed, late, n_robots, soonest):
-    world, t0, last = _last_decision_initiations(seed, n_robots, late, soonest)
+def test_world__services_at_the_end_run_to_their_end_and_stop_there(
+    seed, late, n_robots, soonest, occupancy
+):
+    world, t0, last = _last_decision_initiations(seed, n_robots, late, soonest, occupancy)
     cfg = world.config
     spd = cfg.steps_per_decision
-    service = cfg.switch_steps + cfg.guide_steps
+    service = cfg.service_steps  # the robot's steps of a completed service
     deployed = [r.deployed_steps for r in world.robots]
     for robot in world.robots:
         assert robot.mode == RobotMode.AVAILABLE
