@@ -19,16 +19,19 @@ The model file is read as data, never run (:mod:`agents.model_file`).
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import ClassVar
 
 import torch as th
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 
-from agents.model_file import PRETRAINED_DIR, load_model, model_path, shipped_model
+from agents.model_file import PRETRAINED_DIR, load_model, model_path, run_config, shipped_model
 from agents.wrappers import has_choice
 from baselines.agent import Agent
+from guide_env.config import Config, as_ran
 from guide_env.encoding import ROBOT_FEATURES, SLOT_FEATURES, ObservationCodec
+from guide_env.versions import VERSION_FIELDS, version_of
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 
@@ -72,6 +75,7 @@ class LearnedAgent(Agent):
                 f"{self.path} was trained on another map than {world.spec.name!r} (map hash "
                 f"{trained_on}, this one {world.spec.content_hash()})"
             )
+        _warn_of_another_version(self.path, world.config)
 
     @classmethod
     def argument_files(cls, value: str) -> list[Path]:
@@ -93,3 +97,22 @@ class LearnedAgent(Agent):
 
     def __repr__(self) -> str:
         return f"LearnedAgent(model={str(self.path)!r})"
+
+
+def _warn_of_another_version(path: Path, config: Config) -> None:
+    """A model trained on another version of the environment still runs (its observations
+    fit), but what it learned may not hold: say so, naming the fields that differ."""
+    saved = run_config(path).get("world_config")
+    if not isinstance(saved, dict):
+        return  # no run configuration beside the model: nothing to compare
+    trained = as_ran(saved)
+    differ = sorted(f for f in VERSION_FIELDS if trained.get(f) != getattr(config, f))
+    if differ:
+        ran = ", ".join(f"{f}={trained.get(f)!r}" for f in differ)
+        now = ", ".join(f"{f}={getattr(config, f)!r}" for f in differ)
+        then, here = version_of(trained) or "none", version_of(config) or "none"
+        warnings.warn(
+            f"{path} was trained with {ran} (env version {then}); this world has {now} (env "
+            f"version {here}): what it learned may not hold here",
+            stacklevel=3,
+        )

@@ -8,6 +8,7 @@ A version is a set of ``Config`` fields; every other field is at its default. Th
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from guide_env.config import Config
@@ -19,6 +20,7 @@ VERSIONS: dict[str, dict[str, Any]] = {
     "v1": {"robot_occupancy": "switch"},
 }
 LATEST = "v1"
+VERSION_FIELDS = tuple(sorted({k for fields in VERSIONS.values() for k in fields}))
 ENV_NAMES = ("DomainI", "DomainII", "DomainIII", "Custom", "Procedural")
 
 
@@ -34,10 +36,12 @@ def version_fields(version: str) -> dict[str, Any]:
     return dict(VERSIONS[check_version(version)])
 
 
-def version_of(config: Config) -> str | None:
-    """The newest version whose fields ``config`` has, or None if it has no version's."""
+def version_of(config: Config | Mapping[str, Any]) -> str | None:
+    """The newest version whose fields ``config`` (a ``Config`` or its fields as a mapping)
+    has, or None if it has no version's."""
+    fields = config if isinstance(config, Mapping) else config.to_dict()
     for version in reversed(VERSIONS):
-        if all(getattr(config, k) == v for k, v in VERSIONS[version].items()):
+        if all(fields.get(k) == v for k, v in VERSIONS[version].items()):
             return version
     return None
 

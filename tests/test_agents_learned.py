@@ -10,6 +10,7 @@ import re
 import shutil
 import subprocess
 import sys
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -320,3 +321,23 @@ def test_the_describe_command_runs_as_a_module() -> None:
     done = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "python -m agents.model_file" in done.stdout
+
+
+def test_a_model_of_another_env_version_warns_and_runs(tmp_path: Path) -> None:
+    """A model whose run configuration predates the robot-time field was trained on -v0 (the
+    robot staying through each guidance): on a -v1 world it runs, with a warning that names the
+    field; on a -v0 world it runs silently."""
+    shipped = PRETRAINED_DIR / "domain_II.zip"
+    model = tmp_path / "old.zip"
+    shutil.copy(shipped, model)
+    saved = json.loads(shipped.with_suffix(".json").read_text())
+    saved["world_config"].pop("robot_occupancy", None)
+    model.with_suffix(".json").write_text(json.dumps(saved))
+    world = build_world("II", 1, duration=60.0)
+    with pytest.warns(UserWarning, match=r"robot_occupancy='switch_and_guide' \(env version v0\)"):
+        agent = policies.make(f"ppo:{model}", world)
+    assert baselines.run_episode(world, [agent], seed=0)["invalid_actions"] == 0
+    old = build_world("II", 1, robot_occupancy="switch_and_guide")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        policies.make(f"ppo:{model}", old)
