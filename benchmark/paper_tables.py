@@ -9,8 +9,8 @@ only on its policy, domain, inflow and seed, so their seeds pair) and prints Mar
 - Table II: undeployed time [attempted switches], and the robot seconds per attempt and per
   guided visitor, beside the same read off the paper's tables (its deployed time is 1000 s minus
   the undeployed; ours is the recorded deployed time, services carried past the end included);
-- ``--pairs vt-now ppo-vt``: paired differences in saved time, bold where the interval
-  excludes 0.
+- ``--pairs vt-now ppo-vt``: each named policy's mean saved time [guided] (``--metric
+  net_value``: net value) and the paired differences, bold where the interval excludes 0.
 
 The paper's figures are its Tables I and II (1000 s runs, the robot's own belief filter).
 """
@@ -142,26 +142,34 @@ def table_two(summary: dict[str, Any], domain: str = "III") -> str:
 def paired_table(
     records: list[dict[str, Any]], pairs: Sequence[str], metric: str = "saved_time"
 ) -> str:
-    """``a - b`` of ``metric`` paired on seed, per cell, for each pair ``"a-b"``."""
-    by_cell: dict[tuple[str, float, str], dict[int, float]] = {}
+    """Per cell: the mean of ``metric`` [guided] of every policy the pairs name, then ``a - b``
+    paired on seed for each pair ``"a-b"`` (bold where the interval excludes 0)."""
+    by_cell: dict[tuple[str, float, str], dict[int, dict[str, Any]]] = {}
     for r in records:
-        by_cell.setdefault((r["domain"], float(r["inflow"]), r["policy"]), {})[int(r["seed"])] = (
-            float(r[metric])
-        )
+        by_cell.setdefault((r["domain"], float(r["inflow"]), r["policy"]), {})[int(r["seed"])] = r
+    split = [pair.split("-", 1) for pair in pairs]
+    named = list(dict.fromkeys(p for pair in split for p in pair))
     grid = sorted({(d, f) for d, f, _ in by_cell}, key=lambda x: (len(x[0]), x[0], x[1]))
     rows = []
     for d, f in grid:
+        cells = {p: by_cell.get((d, f, p), {}) for p in named}
         row = [d, f"{f}"]
-        for pair in pairs:
-            a, b = pair.split("-", 1)
-            diff = paired_differences(by_cell.get((d, f, a), {}), by_cell.get((d, f, b), {}))
+        for p in named:
+            runs = list(cells[p].values())
+            mean = sum(float(r[metric]) for r in runs) / max(len(runs), 1)
+            guided = sum(r["guided"] for r in runs) / max(len(runs), 1)
+            row.append(f"{mean:.0f} [{guided:.1f}]" if runs else "")
+        for a, b in split:
+            of = {p: {s: float(r[metric]) for s, r in cells[p].items()} for p in (a, b)}
+            diff = paired_differences(of[a], of[b])
             if diff is None:
                 row.append("")
                 continue
             text = f"{diff['mean']:+.0f} ({diff['ci_low']:+.0f}, {diff['ci_high']:+.0f})"
             row.append(f"**{text}**" if diff["ci_low"] > 0 or diff["ci_high"] < 0 else text)
         rows.append(row)
-    return _markdown(["domain", "inflow", *(p.replace("-", " - ") for p in pairs)], rows)
+    head = ["domain", "inflow", *named, *(f"{a} - {b}" for a, b in split)]
+    return _markdown(head, rows)
 
 
 def _markdown(head: list[str], rows: list[list[str]]) -> str:
@@ -175,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("outs", nargs="+", type=Path, help="evaluate.py run folders")
     parser.add_argument("--pairs", nargs="*", default=[], help="paired differences, e.g. vt-now")
+    parser.add_argument("--metric", default="saved_time", help="of the pairs (or net_value, ...)")
     args = parser.parse_args(argv)
     try:
         records = merged_records(args.outs)
@@ -189,7 +198,8 @@ def main(argv: list[str] | None = None) -> int:
             + table_two(summary)
         )
     if args.pairs:
-        print("\n## Paired differences in saved time\n\n" + paired_table(records, args.pairs))
+        table = paired_table(records, args.pairs, args.metric)
+        print(f"\n## {args.metric} [guided] and paired differences\n\n{table}")
     return 0
 
 

@@ -63,7 +63,7 @@ def test_runs_merge_when_their_worlds_agree_and_pair_on_seed(tmp_path):
     records = paper_tables.merged_records([a, b, a])  # a run given twice counts once
     assert len(records) == 10
     text = paper_tables.paired_table(records, ["vt-now"])
-    assert "| II | 0.05 | **+7 (+7, +7)** |" in text
+    assert "| II | 0.05 | 27 [20.0] | 20 [20.0] | **+7 (+7, +7)** |" in text
     c = _run(tmp_path / "c", [_record("v0", "II", 0.05, 0)], world={"kappa": 0.5})
     with pytest.raises(ValueError, match="worlds differ"):
         paper_tables.merged_records([a, c])
