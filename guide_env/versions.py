@@ -11,11 +11,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from guide_env.config import Config
+from guide_env.config import FIRST_RELEASE, Config
 
 VERSIONS: dict[str, dict[str, Any]] = {
     # the first release: the robot stays through the guidance, 40 s of its time per service
-    "v0": {"robot_occupancy": "switch_and_guide"},
+    "v0": dict(FIRST_RELEASE),
     # the paper's accounting: the robot's 20 s switch, the visitor's 20 s stand on its own
     "v1": {"robot_occupancy": "switch"},
 }
