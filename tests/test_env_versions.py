@@ -84,3 +84,18 @@ def test_bad_versions_and_names_are_refused():
     assert version_fields("v0") == {"robot_occupancy": "switch_and_guide"}
     version_fields("v0")["robot_occupancy"] = "x"  # a copy: the table stays
     assert VERSIONS["v0"]["robot_occupancy"] == "switch_and_guide"
+
+
+def test_the_command_lines_run_the_version_they_are_told():
+    from agents.settings import TrainSettings
+    from benchmark import replay
+    from guide_env.cli import check_world
+
+    old = check_world("v0", inflow=0.1)
+    assert (old.robot_occupancy, old.inflow) == ("switch_and_guide", 0.1)
+    assert check_world().robot_occupancy == "switch"
+    assert TrainSettings(domain="II", world=old).env_id() == "GuideInit-DomainII-v0"
+    assert TrainSettings(domain="procedural:rooms").env_id() == "GuideInit-Procedural-v1"
+    assert TrainSettings(domain="my_map.json", world=old).env_id() == "GuideInit-Custom-v0"
+    assert replay.parse_args(["--env-version", "v0"]).env_version == "v0"
+    assert replay.parse_args([]).env_version == LATEST
