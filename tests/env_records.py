@@ -59,7 +59,8 @@ def episode_digest(env_id: str, kwargs: dict[str, Any], policy: str, seed: int) 
 
 
 def vector_digest(env_id: str, kwargs: dict[str, Any], n_envs: int, seed: int) -> dict[str, Any]:
-    """The native vector env under random valid actions, until every world has ended once."""
+    """The native vector env under random valid actions that never abort (so services run to
+    their end), until every world has ended once."""
     envs = gym.make_vec(env_id, num_envs=n_envs, **kwargs)
     rng = np.random.default_rng(seed)
     digest = hashlib.sha256()
@@ -70,7 +71,7 @@ def vector_digest(env_id: str, kwargs: dict[str, Any], n_envs: int, seed: int) -
         masks = envs.action_masks()
         digest.update(obs.tobytes())
         digest.update(masks.tobytes())
-        actions = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+        actions = np.array([rng.choice(np.flatnonzero(m[:-1])) for m in masks])  # no abort
         obs, rewards, terminated, truncated, _ = envs.step(actions)
         digest.update(np.asarray(rewards, dtype=np.float64).tobytes())
         ended |= terminated | truncated
