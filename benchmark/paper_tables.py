@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from benchmark.report import md_table
 from benchmark.stats import paired_differences, summarise
 from benchmark.sweep import CONFIG_FILE, EPISODES_FILE, load_records, record_key
 
@@ -107,7 +108,7 @@ def table_one(summary: dict[str, Any]) -> str:
                 ratio = _mean(c, "guided") / guided
                 row.append(f"{ours} / {saved:.0f} [{guided}] / {ratio:.2f}")
             rows.append(row)
-    return _markdown(head, rows)
+    return md_table(head, rows)
 
 
 def robot_seconds(deployed: float, attempts: float, guided: float) -> tuple[float, float]:
@@ -136,7 +137,7 @@ def table_two(summary: dict[str, Any], domain: str = "III") -> str:
             ours = f"{_mean(c, 'undeployed_time'):.0f} [{_mean(c, 'attempted_switches'):.1f}]"
             rows.append([p, f"{f}", ours, f"{per_attempt:.1f}", f"{per_guided:.1f}"])
             rows[-1] += [f"{undeployed:.0f} [{attempts}]", f"{paper[0]:.1f}", f"{paper[1]:.1f}"]
-    return _markdown(head, rows)
+    return md_table(head, rows)
 
 
 def paired_table(
@@ -169,12 +170,7 @@ def paired_table(
             row.append(f"**{text}**" if diff["ci_low"] > 0 or diff["ci_high"] < 0 else text)
         rows.append(row)
     head = ["domain", "inflow", *named, *(f"{a} - {b}" for a, b in split)]
-    return _markdown(head, rows)
-
-
-def _markdown(head: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    return "\n".join([*lines, *("| " + " | ".join(r) + " |" for r in rows)])
+    return md_table(head, rows)
 
 
 def main(argv: list[str] | None = None) -> int:

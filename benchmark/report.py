@@ -77,7 +77,8 @@ def paired_rows(summary: dict[str, Any], metric: str) -> tuple[list[str], list[l
     return header, rows
 
 
-def _md_table(header: list[str], rows: list[list[str]]) -> str:
+def md_table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table of these columns and rows."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines)
@@ -94,14 +95,14 @@ def markdown(summary: dict[str, Any]) -> str:
         f"({boot['n_resamples']} resamples, rng seed {boot['seed']}).",
     ]
     for table in ("table_1", "table_2"):
-        parts += ["", f"## {summary[table]['title']}", "", _md_table(*table_rows(summary, table))]
+        parts += ["", f"## {summary[table]['title']}", "", md_table(*table_rows(summary, table))]
     if "buildings" in summary:
-        table = _md_table(*buildings_table(summary["buildings"], summary["policies"]))
+        table = md_table(*buildings_table(summary["buildings"], summary["policies"]))
         parts += ["", f"## {BUILDINGS_TITLE}", "", BUILDINGS_NOTE, "", table]
     for metric in ("saved_time", "undeployed_time"):
         header, rows = paired_rows(summary, metric)
         if rows:
-            parts += ["", f"## Paired differences: {metric}", "", _md_table(header, rows)]
+            parts += ["", f"## Paired differences: {metric}", "", md_table(header, rows)]
     return "\n".join(parts) + "\n"
 
 
