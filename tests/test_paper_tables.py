@@ -13,8 +13,8 @@ from benchmark.sweep import CONFIG_FILE, EPISODES_FILE
 
 
 def _record(policy: str, domain: str, inflow: float, seed: int, **metrics: float) -> dict:
-    base = {"saved_time": 100.0, "guided": 20, "deployed_time": 500.0, "undeployed_time": 500.0,
-            "attempted_switches": 25, "net_value": 100.0}  # fmt: skip
+    base = {"saved_time": 100.0, "guided": 20, "deployed_time": 500.0, "net_value": 100.0}
+    base |= {"undeployed_time": 500.0, "attempted_switches": 25}
     return {"policy": policy, "domain": domain, "inflow": inflow, "seed": seed, **base, **metrics}
 
 

@@ -34,8 +34,8 @@ def _first_service(world: GuidanceWorld, seed: int) -> tuple[int, list[np.ndarra
 def test_the_visitor_walks_alike_under_both_accountings(switch_cost):
     runs = {}
     for occupancy in OCCUPANCIES:
-        world = build_world("III", inflow=0.05, duration=300.0, switch_cost=switch_cost,
-                            robot_occupancy=occupancy)  # fmt: skip
+        kwargs = {"switch_cost": switch_cost, "robot_occupancy": occupancy}
+        world = build_world("III", inflow=0.05, duration=300.0, **kwargs)
         target, positions = _first_service(world, seed=3)
         runs[occupancy] = (world, target, positions)
     (w_paper, t, x_paper), (w_seq, t_seq, x_seq) = runs["switch"], runs["switch_and_guide"]
