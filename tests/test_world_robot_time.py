@@ -15,14 +15,20 @@ from guide_env.world import Action, GuidanceWorld, build_world
 OCCUPANCIES = ("switch", "switch_and_guide")
 
 
-def _first_service(world: GuidanceWorld, seed: int) -> tuple[int, list[np.ndarray]]:
-    """Reset, keep course until someone is in the map, initiate to the first of them, then keep
-    course to the end; returns the target and its tracked position at every later decision."""
+def _initiate_first(world: GuidanceWorld, seed: int) -> int:
+    """Reset, keep course until someone is in the map and initiate to the first of them."""
     world.reset(seed)
     while not world.view(0).pedestrians.ids.size:
         world.decide([Action.keep()])
     target = int(world.view(0).pedestrians.ids[0])
     world.decide([Action.initiate(target)])
+    return target
+
+
+def _first_service(world: GuidanceWorld, seed: int) -> tuple[int, list[np.ndarray]]:
+    """:func:`_initiate_first`, then keep course to the end; returns the target and its tracked
+    position at every later decision."""
+    target = _initiate_first(world, seed)
     positions = []
     while not world.done:
         positions.append(world.crowd.state.x[target].copy())
@@ -52,11 +58,7 @@ def test_the_visitor_walks_alike_under_both_accountings(switch_cost):
 
 def test_the_robot_is_back_at_its_task_while_the_visitor_stands():
     world = build_world("III", inflow=0.05, duration=300.0)
-    world.reset(3)
-    while not world.view(0).pedestrians.ids.size:
-        world.decide([Action.keep()])
-    target = int(world.view(0).pedestrians.ids[0])
-    world.decide([Action.initiate(target)])
+    target = _initiate_first(world, seed=3)
     modes = []
     while world.robots[0].mode != RobotMode.AVAILABLE:
         modes.append(world.view(0).mode)
