@@ -3,7 +3,9 @@
 Policies are registered agent names: the scripted ``keep``, ``now``, ``uncertainty``, ``v0``,
 ``vt``, and trained models as ``ppo:PATH.zip`` (from ``train.py``), ``ppo:I``/``ppo:II``/``ppo:III``
 (the shipped ones) or ``ppo`` (the shipped one for each domain); trained models need the ``rl``
-extra.
+extra. A scripted agent's settings follow a colon, ``vt:horizon=1,k=20``, so that variants run
+side by side; ``--validation`` runs them on held-out episodes, to choose settings there rather
+than on the benchmark's seeds.
 
 ``--domain procedural:rooms --maps 30`` runs the first 30 generated buildings of the kind (the
 same maps for every policy) and adds a table across buildings: per kind, means over maps and
@@ -13,7 +15,7 @@ Runs every (policy, domain, inflow, seed) episode into ``--out`` (``config.json`
 per episode in ``episodes.jsonl``; an interrupted run resumes from the same ``--out``), then
 writes Table I / II shaped summaries with 95% bootstrap confidence intervals and paired
 differences (``summary.md``, ``summary.csv``, ``summary.json``) and prints the tables.
-``--replay K`` also writes an HTML replay of seeds 0..K-1 of every cell (``replays/``: open
+``--replay K`` also writes an HTML replay of the first K seeds of every cell (``replays/``: open
 one in a browser). Bad arguments exit with code 2 before any episode runs.
 """
 
@@ -53,6 +55,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--inflow", nargs="+", type=float, default=list(DEFAULT_INFLOWS), help="[1/s]"
     )
     parser.add_argument("--seeds", type=int, default=10, help="episodes per cell: seeds 0..N-1")
+    parser.add_argument(
+        "--validation",
+        action="store_true",
+        help="run N held-out validation episodes (seeds 2**31 .. 2**31+N-1) instead of the "
+        "benchmark's, for choosing an agent's settings (policy:key=value) without touching them",
+    )
     parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     parser.add_argument("--out", type=Path, default=None, help="default: out/eval-<timestamp>")
@@ -71,7 +79,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument(
         "--replay", type=int, default=0, metavar="K",
-        help="also write an HTML replay of seeds 0..K-1 of every cell (replays/ in --out)",
+        help="also write an HTML replay of the first K seeds of every cell (replays/ in --out)",
     )  # fmt: skip
     parser.add_argument(
         "--backend", choices=["local", "ray"], default="local",
@@ -179,6 +187,7 @@ def sweep_config(args: argparse.Namespace, out: Path) -> Any:
         domains=sweep.canonical_domains(args.domain, args.maps, args.pool),
         inflows=inflows,
         seeds=args.seeds,
+        first_seed=sweep.VALIDATION_SEED if args.validation else 0,
         world=worlds[0],  # each episode's inflow is its key's
     )
 
@@ -207,7 +216,7 @@ def write_belief_quality(config: Any, out: Path, plot: bool) -> None:
             world = world_for(config, domain, inflow)
             key = f"{domain} {inflow}"
             try:
-                rows = belief_quality.collect_rows(world, list(range(config.seeds)))
+                rows = belief_quality.collect_rows(world, list(config.seed_range()))
             except ValueError:  # nobody entered in any of the episodes
                 print(f"belief, {key}: no pedestrian entered, nothing to score")
                 continue

@@ -5,17 +5,21 @@ keep registration order, so tables and benchmarks list agents in a stable order.
 module is heavy to import (a learned policy needs torch) is registered by a ``"module:Class"``
 path and imported on first use. An agent class with an ``argument`` (a constructor keyword) is
 named with its value after a colon, ``make("name:value", env)``: the learned ``ppo``, which
-``benchmark.policies`` registers, takes its model so (``ppo:runs/x/best_model.zip``).
+``benchmark.policies`` registers, takes its model so (``ppo:runs/x/best_model.zip``). Any other
+agent takes constructor keywords there, ``make("vt:horizon=1,k=20", env)``, so that a variant
+is a name a sweep can run beside the default.
 """
 
 from __future__ import annotations
 
 import importlib
+import inspect
 from typing import Any
 
 from baselines.agent import Agent
 from guide_env.env import world_of
 
+_FIXED = ("self", "world", "seed", "robot")  # set by make and its caller, not by name
 _REGISTRY: dict[str, type[Agent] | str] = {}  # a class, or "module:Class" to import on use
 
 
@@ -71,9 +75,37 @@ def make(name: str, env_or_world: Any, seed: int = 0, **params: Any) -> Agent:
     constructor (e.g. ``robot=1``, ``threshold=0.95``). ``"name:value"`` passes ``value`` as the
     class's ``argument`` (e.g. ``"ppo:II"``: the model)."""
     cls = agent_class(name)
-    base, colon, value = name.partition(":")
+    _, colon, value = name.partition(":")
     if colon:
-        if cls.argument is None:
-            raise ValueError(f"agent {base!r} takes no ':' argument, got {name!r}")
-        params = {cls.argument: value, **params}
+        named = {cls.argument: value} if cls.argument else keywords(name, cls)
+        params = {**named, **params}
     return cls(world_of(env_or_world), seed=seed, **params)
+
+
+def keywords(name: str, cls: type[Agent]) -> dict[str, int | float | str]:
+    """The constructor keywords of ``"name:key=value,key=value"`` for agent class ``cls``: each
+    value an int, else a float, else the text itself."""
+    _, _, text = name.partition(":")
+    accepted = [p for p in inspect.signature(cls.__init__).parameters if p not in _FIXED]
+    out: dict[str, int | float | str] = {}
+    for item in text.split(","):
+        key, eq, raw = item.partition("=")
+        if not (eq and key.strip().isidentifier() and raw.strip()):
+            raise ValueError(
+                f"agent {name!r}: parameters must be key=value[,key=value], got {item!r}"
+            )
+        if key.strip() not in accepted:
+            raise ValueError(
+                f"agent {name!r}: no parameter {key.strip()!r}; it takes {', '.join(accepted)}"
+            )
+        out[key.strip()] = _number(raw.strip())
+    return out
+
+
+def _number(text: str) -> int | float | str:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text

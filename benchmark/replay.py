@@ -41,11 +41,11 @@ def replay_name(key: EpisodeKey) -> str:
 
 
 def write_replays(config: SweepConfig, count: int, folder: Path) -> list[Path]:
-    """The replays of seeds ``0 .. count - 1`` of every (policy, domain, inflow) of the sweep
+    """The replays of the first ``count`` seeds of every (policy, domain, inflow) of the sweep
     into ``folder``, with a progress bar; returns their paths."""
     from tqdm import tqdm
 
-    keys = [k for k in config.keys() if k.seed < count]
+    keys = [k for k in config.keys() if k.seed < config.first_seed + count]
     written = []
     for key in tqdm(keys, unit="replay", file=sys.stderr, disable=len(keys) < 2):
         recording, _ = record_key(key, config)

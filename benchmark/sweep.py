@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, NamedTuple, Protocol
 
 import baselines
+from agents.seeds import VALIDATION_END, VALIDATION_START
 from benchmark import policies
 from guide_env.config import Config, as_ran
 from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_domain_id
@@ -35,6 +36,7 @@ EPISODES_FILE = "episodes.jsonl"
 KEY_FIELDS: tuple[str, ...] = ("policy", "domain", "inflow", "seed")
 WALL_FIELDS: tuple[str, ...] = ("wall_time",)
 MAX_SEEDS = 10_000  # per cell; every key of a sweep is held in memory
+VALIDATION_SEED = VALIDATION_START  # the first held-out episode, apart from benchmark and training
 DEFAULT_MAPS = 30  # generated buildings per family (procedural:KIND) in a sweep
 # config.json's copies of world fields that its world_config holds too (kept for its readers)
 WORLD_ECHOES: tuple[str, ...] = ("duration", "kappa", "overrides")
@@ -58,7 +60,9 @@ class SweepConfig:
     """Everything a sweep's results depend on (the number of workers is deliberately absent).
 
     ``world`` is every episode's world ``Config`` but for its inflow, which is the episode
-    key's; ``agent_seed`` is the seed every agent is built with.
+    key's; ``agent_seed`` is the seed every agent is built with. The episodes are seeds
+    ``first_seed .. first_seed + seeds - 1``: the benchmark's from 0, held-out validation ones
+    (for choosing an agent's settings) from :data:`VALIDATION_SEED`.
     """
 
     policies: tuple[str, ...] = DEFAULT_POLICIES
@@ -67,6 +71,7 @@ class SweepConfig:
     seeds: int = 10
     agent_seed: int = 0
     world: Config = field(default_factory=Config)
+    first_seed: int = 0
 
     def keys(self) -> list[EpisodeKey]:
         """All episode keys of the sweep, sorted."""
@@ -75,8 +80,12 @@ class SweepConfig:
             for p in self.policies
             for d in self.domains
             for f in self.inflows
-            for s in range(self.seeds)
+            for s in self.seed_range()
         )
+
+    def seed_range(self) -> range:
+        """The episode seeds of every cell."""
+        return range(self.first_seed, self.first_seed + self.seeds)
 
     def world_at(self, inflow: float) -> Config:
         """The world ``Config`` of an episode at ``inflow``."""
@@ -108,6 +117,8 @@ class SweepConfig:
             },
             "policy_files": {str(f): _sha256(f) for p in self.policies for f in _argument_files(p)},
         }
+        if self.first_seed:  # written only when set, so earlier sweeps' configs still compare
+            base["first_seed"] = self.first_seed
         # JSON round trip: tuples become lists, so a saved config compares equal to a new one
         return json.loads(json.dumps(base, sort_keys=True))
 
@@ -167,6 +178,8 @@ def validate(config: SweepConfig) -> None:
             raise SweepError(f"policy {p!r}: {exc}") from exc
     if not 1 <= config.seeds <= MAX_SEEDS:
         raise SweepError(f"argument --seeds: must be in [1, {MAX_SEEDS}], got {config.seeds}")
+    if not 0 <= config.first_seed <= VALIDATION_END - config.seeds:
+        raise SweepError(f"the first seed must be in [0, 2**32 - seeds], got {config.first_seed}")
     if not config.inflows:
         raise SweepError("no inflow given")
     if not config.domains:
