@@ -284,7 +284,7 @@ def future_tracks(
     return tracks
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _posteriors(
     G: KernelGeometry,
     BP: BeliefParams,
@@ -295,18 +295,20 @@ def _posteriors(
 ) -> np.ndarray:
     """The robot's belief at each deferral: the robot's own perception (tracker, then the
     observation model, step by step and at decisions) run on the sample's path from ``R``
-    (:func:`future_tracks`), which it updates."""
+    (:func:`future_tracks`), which it updates. Samples are independent rows, filtered in
+    parallel, each with its own work space."""
     n = path.shape[0]
     n_b = R.belief.shape[1]
     last = deferrals.max()
     out = np.empty((n, deferrals.shape[0], n_b))
-    for i in range(n):
+    for i in nb.prange(n):
+        scratch = np.zeros_like(R.scratch)
         j = 0
         for step in range(last + 1):
             if step > 0:
                 x = path[i, step, 0]
                 y = path[i, step, 1]
-                perceive_row(G, BP, R, i, step, x, y, not np.isnan(x))
+                perceive_row(G, BP, R, i, step, x, y, not np.isnan(x), scratch)
                 if step % per_decision == 0 and R.present[i]:
                     update_if_due(G, BP, R, i)
             while j < deferrals.shape[0] and deferrals[j] == step:

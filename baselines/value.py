@@ -110,10 +110,30 @@ class V0Agent(_ValueAgent):
         return Action.keep()
 
 
+Valuation = Literal["mean", "realized"]
+SecondAt = Literal["one_service", "after_first"]
+
+
 class VtAgent(_ValueAgent):
-    """pi-Vt: the value of deciding at each deferral d with what will be known then,
-    ``V(d) = mean_k max(0, D(d | o^k))``, planned over two services; initiates only when
-    deciding now is best. Receding horizon: the plan is remade at every decision."""
+    """pi-Vt: the value of deciding at each deferral d with what will be known then, planned
+    over two services; initiates only when deciding now is best. Receding horizon: the plan is
+    remade at every decision.
+
+    ``value`` says how deciding at d is valued from the K sampled futures:
+
+    - ``"mean"``, the literal reading: ``V(d) = mean_k max(0, D(d | o^k))``, where ``D(d | o^k)``
+      is the saving of all samples re-weighted by the belief that future k's observations give.
+      Its maximum inside the mean turns the estimate's noise into value: with nothing to learn,
+      ``V(d)`` still exceeds ``V(0) = max(0, mean_k D_k(0))``, so waiting wins by construction.
+    - ``"realized"``: the decision at d is taken on an estimate from the *other* samples still in
+      the map, re-weighted by future k's observations, and paid what future k itself would save.
+      Deciding now is valued the same way, so deciding later is compared like for like, and a
+      deferral that learns nothing is worth no more than deciding now.
+
+    ``second_at`` says when the planned second service starts: ``"one_service"`` after now
+    whatever the first's deferral (waiting costs the plan nothing), or ``"after_first"``: one
+    service after the deferred first, so that deferring by d delays the second by d.
+    """
 
     name = "vt"
 
@@ -126,55 +146,114 @@ class VtAgent(_ValueAgent):
         estimator: Estimator = "mean",
         max_deferral: float = 20.0,
         horizon: int = 2,
+        value: Valuation = "mean",
+        second_at: SecondAt = "one_service",
     ) -> None:
         """``max_deferral`` [s]: the deferral grid is every decision before it; ``horizon``:
-        services planned (1: the first only; 2: also the best second, which starts at the first
-        decision after the first service)."""
+        services planned (1: the first only; 2: also the best second)."""
         if horizon not in (1, 2):
             raise ValueError(f"horizon must be 1 or 2 services, got {horizon}")
         if max_deferral <= 0:
             raise ValueError(f"max_deferral must be > 0 s, got {max_deferral}")
+        if value not in ("mean", "realized"):
+            raise ValueError(f"value must be 'mean' or 'realized', got {value!r}")
+        if second_at not in ("one_service", "after_first"):
+            raise ValueError(f"second_at must be 'one_service' or 'after_first', got {second_at!r}")
         cfg = world.config
         period = cfg.steps_per_decision
         grid = np.arange(0, round(max_deferral / cfg.dt), period, dtype=np.int64)
-        second = -(-cfg.service_steps // period) * period  # first decision after one service
+        service = -(-cfg.service_steps // period) * period  # first decision after one service
+        second = grid + service if second_at == "after_first" else np.array([service])
         self.horizon = horizon
         self.max_deferral = max_deferral
+        self.value = value
+        self.second_at = second_at
         # A second service is valued on today's belief: only the grid needs future beliefs.
         super().__init__(
-            world, seed=seed, robot=robot, k=k, estimator=estimator,
-            deferral_steps=np.r_[grid, second], observed=len(grid),
-        )  # fmt: skip
+            world,
+            seed=seed,
+            robot=robot,
+            k=k,
+            estimator=estimator,
+            deferral_steps=np.r_[grid, second],
+            observed=len(grid),
+        )
 
     def values(self, f: Futures) -> tuple[np.ndarray, np.ndarray]:
-        """``V[c, d]`` for the deferral grid, and each candidate's value as a second service."""
-        gain = f.unguided[:, :, None] - f.guided  # (C, K, D) saving of sample i at deferral d
-        c_n, _, d_n = gain.shape
-        v = np.zeros((c_n, d_n - 1))
-        for c in range(c_n):
-            h = f.hypothesis[c]
-            # Importance weights of the samples under each sample's updated belief.
-            w = f.posterior[c][:, :, h] / np.maximum(f.prior[c, h], 1e-300)  # (K, D-1, K)
-            w /= np.maximum(w.sum(axis=-1, keepdims=True), 1e-300)
-            decided = np.einsum("kdi,id->kd", w, gain[c, :, :-1])  # (K, D-1): D(d | o^k)
-            decided[f.gone[c, :, :-1]] = 0.0  # that future left before the decision
-            v[c] = estimate(np.maximum(0.0, decided), self.estimator, axis=0)
-        v[:, 0] = np.maximum(0.0, estimate(gain[:, :, 0], self.estimator))
-        second = np.maximum(0.0, estimate(gain[:, :, -1], self.estimator))
+        """``V[c, d]`` of the first service at each deferral of the grid, net of its robot cost,
+        and each candidate's net value as the second service: ``(C, 1)`` one service after now,
+        or ``(C, D)`` one service after each deferral (``second_at``)."""
+        gain = f.unguided[:, :, None] - f.guided  # (C, K, D) saving of sample k at deferral d
+        n = self.observed
+        if self.value == "mean":  # as first published: the robot's cost only where it initiates
+            cost = 0.0
+            v = _mean_value(f, gain[:, :, :n], self.estimator)
+        else:
+            cost = self.config.kappa * self.service_cost
+            v = _realized_value(f, gain[:, :, :n], cost, self.estimator)
+        second = np.maximum(0.0, estimate(gain[:, :, n:], self.estimator, axis=1) - cost)
         return v, second if self.horizon == 2 else np.zeros_like(second)
 
     def act(self, view: RobotView) -> Action:
         rows = self.candidates(view)
         if rows.size == 0:
             return Action.keep()
-        v, second = self.values(self.futures(view, rows))
-        # A plan: first candidate c at deferral d, then the best other one a service later.
-        others = np.array([np.max(np.delete(second, c), initial=0.0) for c in range(len(rows))])
-        plan = v + others[:, None]
+        f = self.futures(view, rows)
+        v, second = self.values(f)
+        # A plan: candidate c first at deferral d, then the best other one a service later.
+        plan = v + best_other(second)
         c, d = np.unravel_index(int(np.argmax(plan)), plan.shape)
-        if d == 0 and v[c, 0] > self.config.kappa * self.service_cost and v[c, 0] > 0:
+        if d > 0 or v[c, 0] <= 0:
+            return Action.keep()
+        now = estimate(f.unguided[c] - f.guided[c, :, 0], self.estimator)
+        if now > self.config.kappa * self.service_cost and now > 0:
             return Action.initiate(int(view.pedestrians.ids[rows[c]]))
         return Action.keep()
+
+
+def best_other(second: np.ndarray) -> np.ndarray:
+    """``(C, D)``: for each first candidate c, the best second service among the others
+    (``second`` is ``(C, D)``, or ``(C, 1)`` when the second's start does not depend on d)."""
+    if second.shape[0] < 2:
+        return np.zeros_like(second)
+    top = np.sort(second, axis=0)
+    first, runner_up = top[-1], top[-2]
+    return np.where(second == first[None, :], runner_up[None, :], first[None, :])
+
+
+def _mean_value(f: Futures, gain: np.ndarray, how: Estimator) -> np.ndarray:
+    """The literal ``V(d) = mean_k max(0, D(d | o^k))`` on the deferral grid, gain (C, K, D)."""
+    c_n, _, d_n = gain.shape
+    v = np.zeros((c_n, d_n))
+    for c in range(c_n):
+        h = f.hypothesis[c]
+        # Importance weights of the samples under each sample's updated belief.
+        w = f.posterior[c][:, :, h] / np.maximum(f.prior[c, h], 1e-300)  # (K, D, K)
+        w /= np.maximum(w.sum(axis=-1, keepdims=True), 1e-300)
+        decided = np.einsum("kdi,id->kd", w, gain[c])  # (K, D): D(d | o^k)
+        decided[f.gone[c, :, :d_n]] = 0.0  # that future left before the decision
+        v[c] = estimate(np.maximum(0.0, decided), how, axis=0)
+    v[:, 0] = np.maximum(0.0, estimate(gain[:, :, 0], how))
+    return v
+
+
+def _realized_value(f: Futures, gain: np.ndarray, cost: float, how: Estimator) -> np.ndarray:
+    """``V(d) = mean_k [future k present and D_-k(d | o^k) > cost] (gain_k(d) - cost)`` on the
+    deferral grid, gain (C, K, D): the decision from the other samples still in the map,
+    re-weighted by future k's observations; the payoff future k's own."""
+    k_n, d_n = gain.shape[1:]
+    h = f.hypothesis
+    # w[c, k, d, i]: sample i's weight under future k's belief at deferral d
+    at_h = np.take_along_axis(f.posterior, h[:, None, None, :], axis=3)
+    prior_h = np.take_along_axis(f.prior, h, axis=1)  # (C, K)
+    w = at_h / np.maximum(prior_h, 1e-300)[:, None, None, :]
+    present = ~f.gone[:, :, :d_n]  # (C, K, D)
+    w *= present.transpose(0, 2, 1)[:, None, :, :]  # only the samples still in the map
+    w[:, np.arange(k_n), :, np.arange(k_n)] = 0.0  # never future k itself
+    total = w.sum(axis=-1)
+    decided = np.einsum("ckdi,cid->ckd", w, gain) / np.maximum(total, 1e-300)
+    act = present & (total > 0) & (decided > cost)
+    return estimate(np.where(act, gain - cost, 0.0), how, axis=1)
 
 
 register("v0", V0Agent)

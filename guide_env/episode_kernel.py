@@ -82,7 +82,7 @@ def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present
             walk(G, P, S, i, step, 1, no_record)
             m = S.mode[i]
             here = m == EXPLORE or m == ROUTE or m == STAND
-            perceive_row(G, BP, R, i, step + 1, S.x[i], S.y[i], here)
+            perceive_row(G, BP, R, i, step + 1, S.x[i], S.y[i], here, R.scratch)
         m = S.mode[i]
         present[i] = m == EXPLORE or m == ROUTE or m == STAND
         if update and present[i]:

@@ -114,21 +114,21 @@ def perceive_row(
     x: float,
     y: float,
     present: bool,
+    scratch: np.ndarray,
 ) -> None:
     """One model step of the robot's perception of row i: track it and, under the ``model``
-    observation model, score the tracked step (the ``paper`` model waits for the decision)."""
+    observation model, score the tracked step (the ``paper`` model waits for the decision);
+    ``scratch`` is the filter's work space (``R.scratch``, or a thread's own)."""
     track_row(R, i, step, x, y, present)
     if not (P.model and present):
         return
     h = R.window.shape[1] - 1
     w = R.window
     if R.count[i] >= 2:
-        filter_step(
-            T, P, R.belief, R.heading, i, w[i, h - 1, 0], w[i, h - 1, 1], w[i, h, 0], w[i, h, 1],
-            R.scratch,
-        )  # fmt: skip
+        x0, y0 = w[i, h - 1, 0], w[i, h - 1, 1]
+        filter_step(T, P, R.belief, R.heading, i, x0, y0, w[i, h, 0], w[i, h, 1], scratch)
     elif R.count[i] == 1:
-        enter_row(T, P, R.belief, R.heading, i, w[i, h, 0], w[i, h, 1], R.scratch)
+        enter_row(T, P, R.belief, R.heading, i, w[i, h, 0], w[i, h, 1], scratch)
 
 
 @hot
