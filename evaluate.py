@@ -65,11 +65,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     parser.add_argument("--out", type=Path, default=None, help="default: out/eval-<timestamp>")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    parser.add_argument(
-        "--observation-model", choices=["model", "paper"], default="model",
-        help="how the robot's belief scores tracks: the pedestrian model's own likelihood "
-        "(default) or the paper's straight/turn detector windows",
-    )  # fmt: skip
+    cli.add_observation_model(parser)
     parser.add_argument(
         "--belief-quality", action="store_true",
         help="also score the robot's belief against the hidden truth on the same seeds, robot "

@@ -108,17 +108,7 @@ class ForwardModel:
             cfg.speed,
             cfg.arrival_radius,
         )
-        tracks = future_tracks(
-            cfg,
-            keys[n:],
-            np.repeat(np.ascontiguousarray(position, np.float64), k, axis=0),
-            np.repeat(np.ascontiguousarray(belief, np.float64), k, axis=0),
-            np.repeat(np.ascontiguousarray(heading, np.float64), k, axis=0),
-        )
-        posterior = _posteriors(
-            self._g, self._bp, path, tracks, self.deferrals[: self.observed],
-            cfg.steps_per_decision,
-        )  # fmt: skip
+        posterior = self._beliefs(keys[n:], path, position, belief, heading, k)
         gone = gone_at[:, None] <= self.deferrals[None, :]
         return Futures(
             hypothesis=hyp.reshape(c_n, k),
@@ -128,6 +118,32 @@ class ForwardModel:
             prior=np.asarray(belief, dtype=np.float64),
             gone=gone.reshape(c_n, k, -1),
         )
+
+    def _beliefs(
+        self,
+        keys: np.ndarray,
+        path: np.ndarray,
+        position: np.ndarray,
+        belief: np.ndarray,
+        heading: np.ndarray,
+        k: int,
+    ) -> np.ndarray:
+        """(n, D', 2G): the belief the robot would hold of each sampled future at the first D'
+        deferrals, from its perception of the future's ``path`` with tracker noise from ``keys``;
+        under the ``oracle`` diagnostic, today's (the truth: observing adds nothing)."""
+        rows = np.repeat(np.ascontiguousarray(belief, np.float64), k, axis=0)
+        if self._bp.oracle:
+            return np.repeat(rows[:, None, :], self.observed, axis=1)
+        tracks = future_tracks(
+            self.config,
+            keys,
+            np.repeat(np.ascontiguousarray(position, np.float64), k, axis=0),
+            rows,
+            np.repeat(np.ascontiguousarray(heading, np.float64), k, axis=0),
+        )
+        deferrals = self.deferrals[: self.observed]
+        per_decision = self.config.steps_per_decision
+        return _posteriors(self._g, self._bp, path, tracks, deferrals, per_decision)
 
     def _roll_out(
         self,

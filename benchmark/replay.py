@@ -70,7 +70,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0, help="the episode (evaluate.py's seed)")
     parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
-    parser.add_argument("--observation-model", choices=["model", "paper"], default="model")
+    cli.add_observation_model(parser)
     cli.add_env_version(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="the HTML file (default: replay_<policy>_<domain>_<inflow>_seed<S>"

@@ -8,7 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from guide_env.config import Config, ConfigError
+from guide_env.config import OBSERVATION_MODELS, Config, ConfigError
 from guide_env.versions import LATEST, VERSIONS, version_fields
 
 WORLD_ARGUMENTS = {"duration": "--duration", "inflow": "--inflow", "inflow_max": "--inflow-max",
@@ -49,6 +49,18 @@ def add_env_version(parser: argparse.ArgumentParser) -> None:
         default=LATEST,
         help=f"the environment's version (default {LATEST}; v0: the first release, the robot "
         "staying through each guidance): see guide_env.versions",
+    )
+
+
+def add_observation_model(parser: argparse.ArgumentParser) -> None:
+    """The ``--observation-model`` argument: how the robot's belief is formed."""
+    parser.add_argument(
+        "--observation-model",
+        choices=list(OBSERVATION_MODELS),
+        default="model",
+        help="how the robot's belief scores tracks: the pedestrian model's own likelihood "
+        "(default) or the paper's straight/turn detector windows; oracle, a diagnostic: each "
+        "pedestrian's true destination and certainty (an upper bound, not a perception)",
     )
 
 

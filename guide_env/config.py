@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-OBSERVATION_MODELS = ("model", "paper")
+OBSERVATION_MODELS = ("model", "paper", "oracle")
 # what occupies the robot per service: the switch alone (the paper's tables), or the switch and
 # then the guidance with the robot present (the first release's sequential accounting)
 ROBOT_OCCUPANCIES = ("switch", "switch_and_guide")
@@ -147,7 +147,8 @@ class Config:
     # (calibrated, docs/MODEL.md section 4.5: about 10 degrees of spread; tracking error 2-5 deg)
     decision_period: float = 1.5  # [s] between belief updates and robot decisions
     observation_model: str = "model"  # how the belief scores tracks: "model" (the pedestrian
-    # model's own likelihood, per step) or "paper" (the paper's straight/turn detector windows)
+    # model's own likelihood, per step) or "paper" (the paper's straight/turn detector windows);
+    # "oracle", a diagnostic: every belief is each pedestrian's true destination and certainty
     # --- robot and guidance (docs/MODEL.md section 3) ---
     switch_cost: float = 20.0  # [s] C_init,P^R: preparing and approaching; the target walks on
     guide_cost: float = 20.0  # [s] C_init,J^HR: grounding and explaining; the target stands

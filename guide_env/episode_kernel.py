@@ -22,7 +22,7 @@ from guide_env.crowd.kernels import (
     walk,
 )
 from guide_env.geometry.tables import KernelGeometry
-from guide_env.perception.belief import BeliefParams
+from guide_env.perception.belief import BeliefParams, true_row
 from guide_env.perception.model_filter import guided_row
 from guide_env.perception.state import Perception, PerceptionState, perceive_row, update_if_due
 from guide_env.view import assign_slots, offerable
@@ -87,6 +87,8 @@ def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present
         present[i] = m == EXPLORE or m == ROUTE or m == STAND
         if update and present[i]:
             update_if_due(G, BP, R, i)
+            if BP.oracle:  # the diagnostic reads the truth the robot never sees otherwise
+                true_row(R.belief, i, S.dest[i], m == EXPLORE)
 
 
 @nb.njit(cache=True)

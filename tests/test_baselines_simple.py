@@ -236,6 +236,21 @@ def test_registry__unknown_name_lists_known_ones(maps):
         assert name in str(info.value)
 
 
+def test_registry__settings_follow_the_name(maps):
+    world = build_world(maps["two_rooms"], n_robots=1, **SHORT)
+    strict = baselines.make("uncertainty:threshold=0.99", world)
+    assert strict.threshold == 0.99
+    vt = baselines.make("vt:horizon=1,k=20,value=realized", world)
+    assert (vt.horizon, vt.k, vt.value) == (1, 20, "realized")
+    assert baselines.make("vt:k=5", world, k=7).k == 7  # a keyword of the caller wins
+    with pytest.raises(ValueError, match=r"agent 'vt:hor=1': no parameter 'hor'; it takes k"):
+        baselines.make("vt:hor=1", world)
+    with pytest.raises(ValueError, match="key=value"):
+        baselines.make("vt:horizon", world)
+    with pytest.raises(ValueError, match="no parameter 'seed'"):
+        baselines.make("now:seed=3", world)  # set by the harness, never by name
+
+
 def test_registry__register_checks_names_and_classes(monkeypatch):
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     baselines.register("now", NowAgent)  # the same class again: a no-op

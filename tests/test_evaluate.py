@@ -164,6 +164,21 @@ def test_env_version_sets_the_worlds_fields(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "--env-version" in proc.stderr
 
 
+def test_validation_runs_held_out_seeds(tmp_path: Path) -> None:
+    """--validation runs seeds from 2**31 (apart from the benchmark's and training's); config.json
+    records the first seed only then, so the configs of earlier sweeps still compare equal."""
+    evaluate = _evaluate_module()
+    config = evaluate.sweep_config(evaluate.parse_args(["--seeds", "3"]), tmp_path / "a")
+    assert "first_seed" not in config.to_dict()
+    out = tmp_path / "validation"
+    args = ["--policy", "now", "vt:horizon=1", "--domain", "II", "--inflow", "0.05"]
+    proc = run_cli(*args, "--seeds", "2", "--duration", "60", "--validation", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    seeds = {(r["policy"], r["seed"]) for r in comparable(out)}
+    assert seeds == {(p, 2**31 + s) for p in ("now", "vt:horizon=1") for s in (0, 1)}
+    assert json.loads((out / "config.json").read_text())["first_seed"] == 2**31
+
+
 def test_workers_do_not_change_results(tmp_path: Path) -> None:
     args = ["--policy", "now", "uncertainty", "--domain", "II", "--inflow", "0.05", "0.1"]
     args += ["--seeds", "2", "--duration", "60"]
@@ -288,7 +303,7 @@ def test_observation_model_and_belief_quality_options(tmp_path: Path, capsys) ->
     each cell's belief on the sweep's seeds: the paper's windows rule truths out, the model's
     does not."""
     reports = {}
-    for model in ("paper", "model"):
+    for model in ("paper", "model", "oracle"):
         out = tmp_path / model
         args = ["--policy", "now", "--domain", "II", "--inflow", "0.1", "--seeds", "2"]
         args += ["--duration", "150", "--workers", "1", "--no-plots", "--out", str(out)]
@@ -303,3 +318,6 @@ def test_observation_model_and_belief_quality_options(tmp_path: Path, capsys) ->
     assert reports["paper"]["rows"] == reports["model"]["rows"] > 100
     assert reports["model"]["ruled_out"] < 0.01 < reports["paper"]["ruled_out"]
     assert reports["model"]["gain_over_uniform"] > reports["paper"]["gain_over_uniform"]
+    # the diagnostic's belief is the truth: nothing ruled out, more gained than any perception
+    assert reports["oracle"]["ruled_out"] == 0
+    assert reports["oracle"]["gain_over_uniform"] > reports["model"]["gain_over_uniform"]

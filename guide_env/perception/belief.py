@@ -4,7 +4,10 @@ both observation models share, and the ``paper`` observation model.
 A belief row has ``2G`` columns: ``[0:G]`` are (g, certain), ``[G:2G]`` are (g, uncertain).
 ``Config.observation_model`` chooses how tracks update it: ``"model"`` (the default,
 :mod:`guide_env.perception.model_filter`) scores every tracked step with the pedestrian model;
-``"paper"`` is the literal reading of the paper's detector-based update, below. It keeps the
+``"paper"`` is the literal reading of the paper's detector-based update, below; ``"oracle"`` is
+a diagnostic, not a perception: the model's filter runs, and at every decision each tracked
+row's belief is set to its true destination and certainty (an upper bound on what a better
+belief could give a planner). The ``paper`` model keeps the
 paper's even prior ``1 / (2G)`` and updates once per detector window (``h + 1`` tracked
 positions), at decisions:
 
@@ -82,6 +85,7 @@ class BeliefParams(NamedTuple):
     waypoint_reached: float  # [m]
     # --- the "model" observation model (guide_env.perception.model_filter) ---
     model: bool  # score tracks with the pedestrian model (else the paper's detector windows)
+    oracle: bool  # a diagnostic: at decisions the belief is set to the hidden truth
     look_p: float  # [-] chance of a voluntary look per step
     step: float  # [m] walked per step
     margin: float  # [m] free distance a step needs beyond its length
@@ -120,7 +124,8 @@ def belief_params(config: Config, geometry: Geometry) -> BeliefParams:
         math.ceil(SNAP_RADIUS / config.cell_size),
         SNAP_RADIUS,
         WAYPOINT_REACHED,
-        config.observation_model == "model",
+        config.observation_model != "paper",
+        config.observation_model == "oracle",
         config.look_probability,
         config.step_length,
         config.body_margin,
@@ -148,6 +153,15 @@ def prior_belief(geometry: Geometry, config: Config) -> np.ndarray:
     if config.observation_model == "paper":
         return uniform_belief(1, n_g)[0]
     return np.concatenate([np.zeros(n_g), geometry.dest_weight])
+
+
+@hot
+def true_row(belief: np.ndarray, i: int, g: int, uncertain: bool) -> None:
+    """The ``oracle`` diagnostic's belief of row i: all mass on its true (g, certainty)."""
+    n_g = belief.shape[1] // 2
+    for j in range(belief.shape[1]):
+        belief[i, j] = 0.0
+    belief[i, g + n_g if uncertain else g] = 1.0
 
 
 def p_uncertain(belief: np.ndarray) -> np.ndarray:
