@@ -130,6 +130,10 @@ class VtAgent(_ValueAgent):
       Deciding now is valued the same way, so deciding later is compared like for like, and a
       deferral that learns nothing is worth no more than deciding now.
 
+    ``margin``: with ``"realized"``, a deferral is credited its value less ``margin`` standard
+    errors of its gain over deciding now, paired over the samples: the best of many noisy
+    deferrals otherwise beats deciding now by luck alone (the winner's curse).
+
     ``second_at`` says when the planned second service starts: ``"one_service"`` after now
     whatever the first's deferral (waiting costs the plan nothing), or ``"after_first"``: one
     service after the deferred first, so that deferring by d delays the second by d.
@@ -148,6 +152,7 @@ class VtAgent(_ValueAgent):
         horizon: int = 2,
         value: Valuation = "mean",
         second_at: SecondAt = "one_service",
+        margin: float = 0.0,
     ) -> None:
         """``max_deferral`` [s]: the deferral grid is every decision before it; ``horizon``:
         services planned (1: the first only; 2: also the best second)."""
@@ -157,6 +162,8 @@ class VtAgent(_ValueAgent):
             raise ValueError(f"max_deferral must be > 0 s, got {max_deferral}")
         if value not in ("mean", "realized"):
             raise ValueError(f"value must be 'mean' or 'realized', got {value!r}")
+        if not margin >= 0 or (margin and value != "realized"):
+            raise ValueError(f"margin must be >= 0, and is for value 'realized', got {margin!r}")
         if second_at not in ("one_service", "after_first"):
             raise ValueError(f"second_at must be 'one_service' or 'after_first', got {second_at!r}")
         cfg = world.config
@@ -168,6 +175,7 @@ class VtAgent(_ValueAgent):
         self.max_deferral = max_deferral
         self.value = value
         self.second_at = second_at
+        self.margin = float(margin)
         # A second service is valued on today's belief: only the grid needs future beliefs.
         super().__init__(
             world,
@@ -190,7 +198,11 @@ class VtAgent(_ValueAgent):
             v = _mean_value(f, gain[:, :, :n], self.estimator)
         else:
             cost = self.config.kappa * self.service_cost
-            v = _realized_value(f, gain[:, :, :n], cost, self.estimator)
+            paid = _realized_payoffs(f, gain[:, :, :n], cost)
+            v = estimate(paid, self.estimator, axis=1)
+            if self.margin:
+                gained = paid - paid[:, :, :1]  # (C, K, D) paired gain over deciding now
+                v -= self.margin * gained.std(axis=1, ddof=1) / np.sqrt(self.k)
         second = np.maximum(0.0, estimate(gain[:, :, n:], self.estimator, axis=1) - cost)
         return v, second if self.horizon == 2 else np.zeros_like(second)
 
@@ -237,10 +249,11 @@ def _mean_value(f: Futures, gain: np.ndarray, how: Estimator) -> np.ndarray:
     return v
 
 
-def _realized_value(f: Futures, gain: np.ndarray, cost: float, how: Estimator) -> np.ndarray:
-    """``V(d) = mean_k [future k present and D_-k(d | o^k) > cost] (gain_k(d) - cost)`` on the
-    deferral grid, gain (C, K, D): the decision from the other samples still in the map,
-    re-weighted by future k's observations; the payoff future k's own."""
+def _realized_payoffs(f: Futures, gain: np.ndarray, cost: float) -> np.ndarray:
+    """(C, K, D): what deciding at each deferral of the grid pays in future k,
+    ``[future k present and D_-k(d | o^k) > cost] (gain_k(d) - cost)`` for gain (C, K, D): the
+    decision from the other samples still in the map, re-weighted by future k's observations;
+    the payoff future k's own. ``V(d)`` is their mean over k."""
     k_n, d_n = gain.shape[1:]
     h = f.hypothesis
     # w[c, k, d, i]: sample i's weight under future k's belief at deferral d
@@ -253,7 +266,7 @@ def _realized_value(f: Futures, gain: np.ndarray, cost: float, how: Estimator) -
     total = w.sum(axis=-1)
     decided = np.einsum("ckdi,cid->ckd", w, gain) / np.maximum(total, 1e-300)
     act = present & (total > 0) & (decided > cost)
-    return estimate(np.where(act, gain - cost, 0.0), how, axis=1)
+    return np.where(act, gain - cost, 0.0)
 
 
 register("v0", V0Agent)
