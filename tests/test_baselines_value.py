@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import baselines
-from baselines.forward import ForwardModel
+from baselines.forward import ForwardModel, Futures
 from guide_env.maps import map_from_dict
 from guide_env.robot import RobotMode
 from guide_env.view import PedestriansView, RobotView
@@ -192,14 +192,32 @@ def test_vt_waits_before_a_fork_that_will_separate_the_hypotheses():
     assert later_better >= 6
 
 
-def test_vt_matches_v0_where_observations_tell_nothing():
-    """In a one-way corridor with a single outlet, pi-Vt planning one service decides as pi-V0
-    on 90% of the decisions where no observation within its horizon can tell the goals apart.
-    Both draw the same futures (one seed, asked at the same decisions), so what differs is only
-    the value of waiting; the keep-course episodes leave the robot free at every decision."""
-    world = _world(ONE_WAY, inflow=0.05)
+# The same corridor twice as long: more decisions far from anything that tells the goals apart.
+LONG_ONE_WAY = {
+    **ONE_WAY,
+    "name": "long one-way corridor",
+    "free_space": [
+        [[0, 4], [140, 4], [140, 6], [0, 6]],
+        [[140, 0], [152, 0], [152, 10], [140, 10]],
+    ],
+    "destinations": [
+        {"name": d["name"], "position": [d["position"][0] + 70, d["position"][1]]}
+        for d in ONE_WAY["destinations"]
+    ],
+}
+
+
+@pytest.mark.parametrize(("corridor", "hall_x"), [(ONE_WAY, 70.0), (LONG_ONE_WAY, 140.0)])
+def test_vt_matches_v0_where_observations_tell_nothing(corridor, hall_x):
+    """In a one-way corridor with a single outlet, pi-Vt at its default settings decides as
+    pi-V0 on 90% of the decisions where no observation within its horizon can tell the goals
+    apart. Both draw the same futures (one seed, asked at the same decisions), so what differs
+    is only the value of waiting; the keep-course episodes leave the robot free at every
+    decision."""
+    world = _world(corridor, inflow=0.05)
     v0 = baselines.make("v0", world, seed=0)
-    vt = baselines.make("vt", world, seed=0, horizon=1)
+    vt = baselines.make("vt", world, seed=0)
+    uninformative_x = hall_x - 20.0 * 1.2 - 5.0  # [m] see ONE_WAY
     agree = total = 0
     for episode in range(3):
         world.reset(episode)
@@ -208,13 +226,101 @@ def test_vt_matches_v0_where_observations_tell_nothing():
         while not world.done:
             view = world.view(0)
             peds = view.pedestrians
-            if len(peds) and np.all(peds.position[:, 0] < UNINFORMATIVE_X):
+            if len(peds) and np.all(peds.position[:, 0] < uninformative_x):
                 a, b = v0.act(view), vt.act(view)
                 total += 1
                 agree += (a.kind, a.target) == (b.kind, b.target)
             world.decide([Action.keep()])
     assert total > 200
     assert agree / total >= 0.9, (agree, total)
+
+
+def _uninformative_futures(rng, vt, gain: np.ndarray) -> Futures:
+    """Futures of one candidate with savings ``gain`` (K,) at every deferral, whose simulated
+    observations are noise: each future's belief at each deferral is a random draw, whatever
+    the future holds."""
+    k, n_d, n = gain.shape[0], len(vt.deferral_steps), vt.observed
+    prior = np.full((1, 2 * G), 1 / (2 * G))
+    posterior = rng.dirichlet(np.ones(2 * G), size=(1, k, n))
+    posterior[:, :, 0] = prior  # deciding now: today's belief
+    return Futures(
+        hypothesis=rng.integers(0, 2 * G, size=(1, k)),
+        unguided=np.full((1, k), 100.0),
+        guided=np.repeat(100.0 - gain[None, :, None], n_d, axis=2),
+        posterior=posterior,
+        prior=prior,
+        gone=np.zeros((1, k, n_d), dtype=bool),
+    )
+
+
+@pytest.mark.parametrize(
+    ("settings", "least", "most"),
+    [
+        ({"value": "mean"}, 0.9, 1.0),  # the literal value: noise is value, it always waits
+        ({"value": "realized"}, 0.3, 0.7),  # like for like: the max inside the mean is gone
+        ({"value": "realized", "margin": 2.0}, 0.0, 0.2),  # and the luckiest deferral too
+    ],
+)
+def test_vt_noise_that_tells_nothing_is_no_reason_to_wait(world, settings, least, most):
+    """Futures whose observations say nothing about them, savings equal at every deferral and
+    worth a guidance now: waiting can only lose. The share of such decisions on which pi-Vt
+    still prefers to wait, for 200 random draws (kappa 0)."""
+    rng = np.random.default_rng(7)
+    vt = baselines.make("vt", world, seed=0, **settings)
+    waits = draws = 0
+    while draws < 200:
+        gain = rng.normal(rng.uniform(-10.0, 10.0), 20.0, size=vt.k)
+        if gain.mean() <= 0:
+            continue
+        v, _ = vt.values(_uninformative_futures(rng, vt, gain))
+        waits += int(np.argmax(v[0]) > 0)
+        draws += 1
+    assert least <= waits / draws <= most, waits / draws
+
+
+def _flat_futures(c: int) -> Futures:
+    """Futures of ``c`` candidates worth 30 s each now (for plans whose values are given)."""
+    return Futures(
+        hypothesis=np.zeros((c, 1), dtype=int),
+        unguided=np.full((c, 1), 100.0),
+        guided=np.full((c, 1, 1), 70.0),
+        posterior=np.zeros((c, 1, 1, 2 * G)),
+        prior=np.tile(LOST, (c, 1)),
+        gone=np.zeros((c, 1, 1), dtype=bool),
+    )
+
+
+def test_vt_deferring_the_first_service_delays_the_second(world):
+    """A is worth 30 s now and 31 s after a little waiting; B, worth 25 s, can be guided one
+    service from now but leaves right after. Planning the second service one service after now
+    whatever the deferral, waiting costs nothing and pi-Vt waits; planning it after the
+    deferred first, waiting loses B and pi-Vt guides now."""
+    view = _view([LOST_FAR, LOST_FAR])
+    actions = {}
+    for second_at in ("one_service", "after_first"):
+        vt = baselines.make("vt", world, seed=0, second_at=second_at)
+        n = vt.observed
+        v = np.array([[30.0] + [31.0] * (n - 1), [25.0] * n])
+        if second_at == "one_service":
+            second = np.array([[30.0], [25.0]])
+        else:
+            second = np.array([[30.0] * n, [25.0] + [0.0] * (n - 1)])
+        vt.values = lambda f, v=v, second=second: (v, second)
+        vt.futures = lambda view, rows: _flat_futures(2)
+        actions[second_at] = vt.act(view).kind
+    assert actions == {"one_service": "keep", "after_first": "initiate"}
+
+
+def test_vt_values_the_second_service_after_each_deferral(world):
+    vt = baselines.make("vt", world, seed=0, second_at="after_first")
+    n = vt.observed
+    service = vt.deferral_steps[n]
+    np.testing.assert_array_equal(vt.deferral_steps[n:], vt.deferral_steps[:n] + service)
+    f = vt.futures(_view([LOST_FAR, NEAR_GOALS]), np.array([0, 1]))
+    _, second = vt.values(f)
+    gain = (f.unguided[:, :, None] - f.guided)[:, :, n:]
+    np.testing.assert_allclose(second, np.maximum(0.0, gain.mean(axis=1)))
+    assert second.shape == (2, n)
 
 
 def test_vt_parameters_are_one_argument_away(world):
