@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from test_paper_tables import _record, _run
+
 from benchmark import variants
-from tests.test_paper_tables import _record, _run
 
 
 def _cells(text: str, policy: str) -> list[str]:
