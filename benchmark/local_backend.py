@@ -19,6 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numba
+
 from benchmark.sweep import EpisodeKey, SweepConfig, SweepError, run_episode_key
 from guide_env.jit import forward_compiles, relay_compiles
 
@@ -61,10 +63,17 @@ class LocalBackend:
             return
         ctx = multiprocessing.get_context("spawn")
         compiles = ctx.SimpleQueue()
-        with relay_compiles(compiles), cf.ProcessPoolExecutor(
-            min(self.workers, len(rest)), mp_context=ctx, initializer=start_worker,
-            initargs=(os.getpid(), compiles),
-        ) as pool:  # fmt: skip
+        n = min(self.workers, len(rest))
+        threads = max(1, (os.cpu_count() or 1) // n)  # the cores shared out, never oversubscribed
+        with (
+            relay_compiles(compiles),
+            cf.ProcessPoolExecutor(
+                n,
+                mp_context=ctx,
+                initializer=start_worker,
+                initargs=(os.getpid(), compiles, threads),
+            ) as pool,
+        ):
             futures = [pool.submit(run_episode_key, key, config) for key in rest]
             try:
                 for future in cf.as_completed(futures):
@@ -75,9 +84,12 @@ class LocalBackend:
                 raise
 
 
-def start_worker(parent: int, compiles: Any) -> None:
+def start_worker(parent: int, compiles: Any, threads: int) -> None:
     """Pool worker initializer: report numba compilations to the parent (which says so on a
-    cold cache) and end with the parent."""
+    cold cache), run the parallel kernels on at most ``threads`` threads (every worker running
+    one per core slows them all several times over; results do not depend on it) and end with
+    the parent."""
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     forward_compiles(compiles)
     end_with_parent(parent)
 
