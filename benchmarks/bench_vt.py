@@ -1,10 +1,11 @@
 """pi-Vt decision latency with 10 tracked pedestrians, K = 10 samples each, on domain III.
 
 Views come from a real episode (inflow 0.2 so that ten pedestrians are in the map at once); the
-robot is available, so every call plans. The first call (compilation) is excluded. The last line
+robot is available, so every call plans. The first call (compilation) is excluded. The literal
+reading of the paper's plan runs on the same views, interleaved, as the reference. The last line
 is one JSON object.
 
-    python benchmarks/bench_vt.py [--calls 300]
+    python benchmarks/bench_vt.py [--calls 300] [--agent vt:k=20]
 """
 
 from __future__ import annotations
@@ -35,32 +36,44 @@ def views_with(world, n_peds: int, count: int, seed: int) -> list:
     return out
 
 
+LITERAL = "vt:value=mean,second_at=one_service"  # the reference: the paper's literal reading
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=300)
     parser.add_argument("--pedestrians", type=int, default=10)
     parser.add_argument("--k", type=int, default=10)
+    parser.add_argument("--agent", default="vt", help="the agent measured (vt:key=value too)")
     args = parser.parse_args()
+    if args.agent == LITERAL:
+        parser.error(f"--agent {LITERAL} is the reference itself")
     world = build_world("III", n_robots=1, inflow=0.2)
     views = views_with(world, args.pedestrians, args.calls, seed=0)
-    agent = baselines.make("vt", world, seed=0, k=args.k)
-    agent.act(views[0])  # compile or load the kernels
-    times = []
-    for i in range(args.calls):
+    agents = {name: baselines.make(name, world, seed=0, k=args.k) for name in (args.agent, LITERAL)}
+    times: dict[str, list[float]] = {name: [] for name in agents}
+    for agent in agents.values():
+        agent.act(views[0])  # compile or load the kernels
+    for i in range(args.calls):  # interleaved, so that both meet the same machine
         v = views[i % len(views)]
-        start = time.perf_counter()
-        agent.act(v)
-        times.append((time.perf_counter() - start) * 1e3)
-    p50, p99 = np.percentile(times, [50, 99])
+        for name, agent in agents.items():
+            start = time.perf_counter()
+            agent.act(v)
+            times[name].append((time.perf_counter() - start) * 1e3)
+    (p50, p99), (ref50, ref99) = (np.percentile(times[n], [50, 99]) for n in agents)
     print(
-        f"pi-Vt decision with {args.pedestrians} pedestrians, K = {args.k}: "
-        f"p50 {p50:.1f} ms, p99 {p99:.1f} ms over {args.calls} calls ({len(views)} views)"
+        f"{args.agent} decision with {args.pedestrians} pedestrians, K = {args.k}: "
+        f"p50 {p50:.1f} ms, p99 {p99:.1f} ms over {args.calls} calls ({len(views)} views); "
+        f"the literal reading {LITERAL}: p50 {ref50:.1f} ms, p99 {ref99:.1f} ms"
     )
     print(
         json.dumps(
             {
                 "vt_decision_ms_p50": round(float(p50), 2),
                 "vt_decision_ms_p99": round(float(p99), 2),
+                "literal_decision_ms_p50": round(float(ref50), 2),
+                "literal_decision_ms_p99": round(float(ref99), 2),
+                "agent": args.agent,
                 "pedestrians": args.pedestrians,
                 "k": args.k,
             }
