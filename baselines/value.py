@@ -9,7 +9,7 @@ it initiates only if deciding now is best, planning over sequences of at most tw
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -206,21 +206,40 @@ class VtAgent(_ValueAgent):
         second = np.maximum(0.0, estimate(gain[:, :, n:], self.estimator, axis=1) - cost)
         return v, second if self.horizon == 2 else np.zeros_like(second)
 
-    def act(self, view: RobotView) -> Action:
+    def plan(self, view: RobotView) -> Plan | None:
+        """The best plan of this decision (None without candidates): candidate c first at
+        deferral d, then the best other one a service later."""
         rows = self.candidates(view)
         if rows.size == 0:
-            return Action.keep()
+            return None
         f = self.futures(view, rows)
         v, second = self.values(f)
-        # A plan: candidate c first at deferral d, then the best other one a service later.
         plan = v + best_other(second)
         c, d = np.unravel_index(int(np.argmax(plan)), plan.shape)
-        if d > 0 or v[c, 0] <= 0:
-            return Action.keep()
         now = estimate(f.unguided[c] - f.guided[c, :, 0], self.estimator)
-        if now > self.config.kappa * self.service_cost and now > 0:
-            return Action.initiate(int(view.pedestrians.ids[rows[c]]))
+        pid = int(view.pedestrians.ids[rows[c]])
+        return Plan(pid, int(d), float(plan[c, d]), float(v[c, 0]), float(now))
+
+    def act(self, view: RobotView) -> Action:
+        return self.act_on(self.plan(view))
+
+    def act_on(self, best: Plan | None) -> Action:
+        """Initiate if the best plan serves its first now, and that pays."""
+        if best is None or best.deferral > 0 or best.first_now <= 0:
+            return Action.keep()
+        if best.saving_now > self.config.kappa * self.service_cost and best.saving_now > 0:
+            return Action.initiate(best.target)
         return Action.keep()
+
+
+class Plan(NamedTuple):
+    """pi-Vt's best plan at one decision."""
+
+    target: int  # the pedestrian id served first
+    deferral: int  # index on the deferral grid (0: now)
+    value: float  # [s] the plan's value: the first service at that deferral, then the second
+    first_now: float  # [s] the first service's value if decided now
+    saving_now: float  # [s] its expected saving if guided now
 
 
 def best_other(second: np.ndarray) -> np.ndarray:

@@ -86,3 +86,24 @@ def test_remaining_time_oracle_picks_the_longest_search(world: GuidanceWorld) ->
     assert action.kind == INITIATE and action.target == peds.ids[np.argmax(remaining)]
     above = float(remaining.max())
     assert headroom.RemainingTimeOracle(world, above).act(view).kind == KEEP
+
+
+vt_decisions = _script("vt_decisions")
+
+
+def test_vt_decisions_classifies_each_way_of_parting() -> None:
+    classify = vt_decisions.classify
+    assert classify(3, 3, 3) == "agree" == classify(None, None, 5)
+    assert classify(3, None, 3) == "defers the same"
+    assert classify(3, None, 4) == "defers another"
+    assert classify(3, 4, 4) == "reorders"
+    assert classify(None, 4, 4) == "initiates where pi-V0 keeps"
+
+
+def test_vt_decisions_counts_every_free_decision() -> None:
+    """pi-Vt planning one service with nothing but "now" on its grid is pi-V0: it agrees on
+    every decision, and the counts cover a whole episode; the default parts ways somewhere."""
+    same = vt_decisions.decisions("vt:horizon=1,max_deferral=1.5", "II", 0.05, 1)
+    assert sum(same.values()) == same["agree"] > 100
+    default = vt_decisions.decisions("vt", "II", 0.05, 1)
+    assert sum(default.values()) > default["agree"]
