@@ -12,6 +12,8 @@ All candidates and samples go through the kernels in one batch.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba as nb
@@ -43,6 +45,8 @@ class Futures:
     posterior: np.ndarray  # (C, K, D', 2G) the robot's belief at the first D' deferrals
     prior: np.ndarray  # (C, 2G) the belief the samples were drawn from
     gone: np.ndarray  # (C, K, D) bool: sample k has left before deferral d
+    observed: np.ndarray | None = None  # (C,) bool: whose posteriors exist (None: everyone's;
+    # the others' are NaN)
 
 
 class ForwardModel:
@@ -81,9 +85,14 @@ class ForwardModel:
         belief: np.ndarray,
         heading: np.ndarray,
         k: int,
+        observe: Callable[[Futures], np.ndarray] | None = None,
     ) -> Futures:
         """Futures of C candidates: tracked ``position`` (C, 2), ``velocity`` (C, 2), time in
-        map (C,) [s], ``belief`` (C, 2G) and heading belief (C, D), each with ``k`` samples."""
+        map (C,) [s], ``belief`` (C, 2G) and heading belief (C, D), each with ``k`` samples.
+        ``observe``, given the futures without posteriors, says whose posteriors are needed
+        ((C,) bool): simulating the robot's perception is most of the cost, and a candidate
+        whose later decisions cannot matter needs none. Each sample's posterior is the same
+        whoever else is observed."""
         cfg = self.config
         c_n = position.shape[0]
         n_g = self.geometry.n_destinations
@@ -108,16 +117,23 @@ class ForwardModel:
             cfg.speed,
             cfg.arrival_radius,
         )
-        posterior = self._beliefs(keys[n:], path, position, belief, heading, k)
         gone = gone_at[:, None] <= self.deferrals[None, :]
-        return Futures(
+        futures = Futures(
             hypothesis=hyp.reshape(c_n, k),
             unguided=unguided.reshape(c_n, k),
             guided=guided.reshape(c_n, k, -1),
-            posterior=posterior.reshape(c_n, k, self.observed, 2 * n_g),
+            posterior=np.full((c_n, k, self.observed, 2 * n_g), np.nan),
             prior=np.asarray(belief, dtype=np.float64),
             gone=gone.reshape(c_n, k, -1),
         )
+        need = np.ones(c_n, dtype=bool) if observe is None else np.asarray(observe(futures))
+        rows = np.repeat(need, k)  # sample i is candidate i // k's
+        if need.any():
+            beliefs = self._beliefs(
+                keys[n:][rows], path[rows], position[need], belief[need], heading[need], k
+            )
+            futures.posterior[need] = beliefs.reshape(-1, k, self.observed, 2 * n_g)
+        return dataclasses.replace(futures, observed=None if need.all() else need)
 
     def _beliefs(
         self,

@@ -9,6 +9,7 @@ it initiates only if deciding now is best, planning over sequences of at most tw
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -80,7 +81,13 @@ class _ValueAgent(Agent):
         peds = view.pedestrians
         return np.flatnonzero(~peds.served & ~peds.other_target)
 
-    def futures(self, view: RobotView, rows: np.ndarray) -> Futures:
+    def futures(
+        self,
+        view: RobotView,
+        rows: np.ndarray,
+        observe: Callable[[Futures], np.ndarray] | None = None,
+    ) -> Futures:
+        """The sampled futures of the view's ``rows``; ``observe``: see ``ForwardModel.sample``."""
         p = view.pedestrians
         return self.model.sample(
             p.position[rows],
@@ -89,6 +96,7 @@ class _ValueAgent(Agent):
             p.belief[rows],
             p.heading[rows],
             self.k,
+            observe=observe,
         )
 
 
@@ -111,6 +119,7 @@ class V0Agent(_ValueAgent):
 
 
 Valuation = Literal["mean", "realized"]
+MARGIN = 2.0  # [standard errors] the default margin of a deferral's gain (value "realized")
 SecondAt = Literal["one_service", "after_first"]
 
 
@@ -131,8 +140,12 @@ class VtAgent(_ValueAgent):
       deferral that learns nothing is worth no more than deciding now.
 
     ``margin``: with ``"realized"``, a deferral is credited its value less ``margin`` standard
-    errors of its gain over deciding now, paired over the samples: the best of many noisy
-    deferrals otherwise beats deciding now by luck alone (the winner's curse).
+    errors (default :data:`MARGIN`) of its gain over deciding now, paired over the samples: the
+    best of many noisy deferrals otherwise beats deciding now by luck alone (the winner's curse).
+
+    The defaults (``realized``, ``after_first``, a margin of 2, K = 20 samples) were chosen on
+    held-out validation episodes (docs/RESULTS.md); ``value="mean", second_at="one_service",
+    k=10`` is the literal reading as first released.
 
     ``second_at`` says when the planned second service starts: ``"one_service"`` after now
     whatever the first's deferral (waiting costs the plan nothing), or ``"after_first"``: one
@@ -146,13 +159,13 @@ class VtAgent(_ValueAgent):
         world: GuidanceWorld,
         seed: int = 0,
         robot: int = 0,
-        k: int = 10,
+        k: int = 20,
         estimator: Estimator = "mean",
         max_deferral: float = 20.0,
         horizon: int = 2,
-        value: Valuation = "mean",
-        second_at: SecondAt = "one_service",
-        margin: float = 0.0,
+        value: Valuation = "realized",
+        second_at: SecondAt = "after_first",
+        margin: float | None = None,
     ) -> None:
         """``max_deferral`` [s]: the deferral grid is every decision before it; ``horizon``:
         services planned (1: the first only; 2: also the best second)."""
@@ -162,8 +175,8 @@ class VtAgent(_ValueAgent):
             raise ValueError(f"max_deferral must be > 0 s, got {max_deferral}")
         if value not in ("mean", "realized"):
             raise ValueError(f"value must be 'mean' or 'realized', got {value!r}")
-        if not margin >= 0 or (margin and value != "realized"):
-            raise ValueError(f"margin must be >= 0, and is for value 'realized', got {margin!r}")
+        if margin is not None and (value != "realized" or not margin >= 0):
+            raise ValueError(f"margin is >= 0 and for value 'realized' only, got {margin!r}")
         if second_at not in ("one_service", "after_first"):
             raise ValueError(f"second_at must be 'one_service' or 'after_first', got {second_at!r}")
         cfg = world.config
@@ -175,7 +188,7 @@ class VtAgent(_ValueAgent):
         self.max_deferral = max_deferral
         self.value = value
         self.second_at = second_at
-        self.margin = float(margin)
+        self.margin = (MARGIN if value == "realized" else 0.0) if margin is None else float(margin)
         # A second service is valued on today's belief: only the grid needs future beliefs.
         super().__init__(
             world,
@@ -194,38 +207,81 @@ class VtAgent(_ValueAgent):
         gain = f.unguided[:, :, None] - f.guided  # (C, K, D) saving of sample k at deferral d
         n = self.observed
         if self.value == "mean":  # as first published: the robot's cost only where it initiates
-            cost = 0.0
-            v = _mean_value(f, gain[:, :, :n], self.estimator)
-        else:
-            cost = self.config.kappa * self.service_cost
-            paid = _realized_payoffs(f, gain[:, :, :n], cost)
-            v = estimate(paid, self.estimator, axis=1)
-            if self.margin:
-                gained = paid - paid[:, :, :1]  # (C, K, D) paired gain over deciding now
-                v -= self.margin * gained.std(axis=1, ddof=1) / np.sqrt(self.k)
-        second = np.maximum(0.0, estimate(gain[:, :, n:], self.estimator, axis=1) - cost)
-        return v, second if self.horizon == 2 else np.zeros_like(second)
+            return _mean_value(f, gain[:, :, :n], self.estimator), self._second(gain, 0.0)
+        cost = self.config.kappa * self.service_cost
+        paid = np.zeros(gain[:, :, :n].shape)
+        paid[:, :, :1] = self._paid_now(f, gain, cost)
+        seen = np.ones(len(gain), dtype=bool) if f.observed is None else f.observed
+        later = (f.hypothesis[seen], f.prior[seen], f.posterior[seen][:, :, 1:])
+        paid[seen, :, 1:] = _realized_payoffs(
+            *later, f.gone[seen, :, 1:n], gain[seen, :, 1:n], cost
+        )
+        v = estimate(paid, self.estimator, axis=1)
+        if self.margin:
+            gained = paid - paid[:, :, :1]  # (C, K, D) paired gain over deciding now
+            v -= self.margin * gained.std(axis=1, ddof=1) / np.sqrt(self.k)
+        v[~seen, 1:] = -np.inf  # never observed: deciding later cannot be the best plan
+        return v, self._second(gain, cost)
+
+    def _second(self, gain: np.ndarray, cost: float) -> np.ndarray:
+        second = np.maximum(
+            0.0, estimate(gain[:, :, self.observed :], self.estimator, axis=1) - cost
+        )
+        return second if self.horizon == 2 else np.zeros_like(second)
+
+    def _paid_now(self, f: Futures, gain: np.ndarray, cost: float) -> np.ndarray:
+        """(C, K, 1): what deciding now pays in each future (today's belief: no posterior)."""
+        today = np.broadcast_to(f.prior[:, None, None, :], (*gain.shape[:2], 1, f.prior.shape[1]))
+        return _realized_payoffs(
+            f.hypothesis, f.prior, today, f.gone[:, :, :1], gain[:, :, :1], cost
+        )
+
+    def _worth_observing(self, f: Futures) -> np.ndarray:
+        """(C,) whose deferrals could make the best plan: the candidates whose bound on
+        deciding later (every future that gains paid, none that loses) beats the best plan that
+        decides now. The others' posteriors need not be simulated; the plan is the same."""
+        gain = f.unguided[:, :, None] - f.guided
+        n = self.observed
+        if n == 1:  # nothing but now on the grid
+            return np.zeros(len(gain), dtype=bool)
+        cost = self.config.kappa * self.service_cost
+        second = self._second(gain, cost)
+        now = estimate(self._paid_now(f, gain, cost), self.estimator, axis=1)
+        best_now = np.max(self._plans(now, second[:, :1]))
+        bound = estimate(np.maximum(0.0, gain[:, :, 1:n] - cost), self.estimator, axis=1)
+        return np.max(bound + best_other(second)[:, -bound.shape[1] :], axis=1) >= best_now
 
     def plan(self, view: RobotView) -> Plan | None:
         """The best plan of this decision (None without candidates): candidate c first at
-        deferral d, then the best other one a service later."""
+        deferral d, then the best other one a service later. With no plan worth anything, the
+        plan is pi-V0's: the largest expected saving now."""
         rows = self.candidates(view)
         if rows.size == 0:
             return None
-        f = self.futures(view, rows)
+        worth = self._worth_observing if self.value == "realized" else None
+        f = self.futures(view, rows, observe=worth)
         v, second = self.values(f)
-        plan = v + best_other(second)
+        plan = self._plans(v, second)
         c, d = np.unravel_index(int(np.argmax(plan)), plan.shape)
-        now = estimate(f.unguided[c] - f.guided[c, :, 0], self.estimator)
+        now = estimate(f.unguided - f.guided[:, :, 0], self.estimator)
+        if plan[c, d] <= 0:
+            c, d = int(np.argmax(now)), 0
         pid = int(view.pedestrians.ids[rows[c]])
-        return Plan(pid, int(d), float(plan[c, d]), float(v[c, 0]), float(now))
+        return Plan(pid, int(d), float(plan[c, d]), float(now[c]))
+
+    def _plans(self, v: np.ndarray, second: np.ndarray) -> np.ndarray:
+        """(C, D) the value of serving c first at deferral d, then the best other."""
+        plan = v + best_other(second)
+        if self.second_at == "after_first":  # a second service follows a first that pays
+            plan = np.where(v > 0, plan, 0.0)
+        return plan
 
     def act(self, view: RobotView) -> Action:
         return self.act_on(self.plan(view))
 
     def act_on(self, best: Plan | None) -> Action:
         """Initiate if the best plan serves its first now, and that pays."""
-        if best is None or best.deferral > 0 or best.first_now <= 0:
+        if best is None or best.deferral > 0:
             return Action.keep()
         if best.saving_now > self.config.kappa * self.service_cost and best.saving_now > 0:
             return Action.initiate(best.target)
@@ -238,8 +294,7 @@ class Plan(NamedTuple):
     target: int  # the pedestrian id served first
     deferral: int  # index on the deferral grid (0: now)
     value: float  # [s] the plan's value: the first service at that deferral, then the second
-    first_now: float  # [s] the first service's value if decided now
-    saving_now: float  # [s] its expected saving if guided now
+    saving_now: float  # [s] the target's expected saving if guided now
 
 
 def best_other(second: np.ndarray) -> np.ndarray:
@@ -268,18 +323,25 @@ def _mean_value(f: Futures, gain: np.ndarray, how: Estimator) -> np.ndarray:
     return v
 
 
-def _realized_payoffs(f: Futures, gain: np.ndarray, cost: float) -> np.ndarray:
-    """(C, K, D): what deciding at each deferral of the grid pays in future k,
+def _realized_payoffs(
+    h: np.ndarray,
+    prior: np.ndarray,
+    posterior: np.ndarray,
+    gone: np.ndarray,
+    gain: np.ndarray,
+    cost: float,
+) -> np.ndarray:
+    """(C, K, D): what deciding at each of D deferrals pays in future k,
     ``[future k present and D_-k(d | o^k) > cost] (gain_k(d) - cost)`` for gain (C, K, D): the
-    decision from the other samples still in the map, re-weighted by future k's observations;
-    the payoff future k's own. ``V(d)`` is their mean over k."""
-    k_n, d_n = gain.shape[1:]
-    h = f.hypothesis
+    decision from the other samples still in the map, re-weighted by future k's observations
+    (its ``posterior`` (C, K, D, 2G) over the ``prior`` its hypothesis ``h`` (C, K) was drawn
+    from), the payoff future k's own. ``V(d)`` is their mean over k."""
+    k_n = gain.shape[1]
     # w[c, k, d, i]: sample i's weight under future k's belief at deferral d
-    at_h = np.take_along_axis(f.posterior, h[:, None, None, :], axis=3)
-    prior_h = np.take_along_axis(f.prior, h, axis=1)  # (C, K)
+    at_h = np.take_along_axis(posterior, h[:, None, None, :], axis=3)
+    prior_h = np.take_along_axis(prior, h, axis=1)  # (C, K)
     w = at_h / np.maximum(prior_h, 1e-300)[:, None, None, :]
-    present = ~f.gone[:, :, :d_n]  # (C, K, D)
+    present = ~gone  # (C, K, D)
     w *= present.transpose(0, 2, 1)[:, None, :, :]  # only the samples still in the map
     w[:, np.arange(k_n), :, np.arange(k_n)] = 0.0  # never future k itself
     total = w.sum(axis=-1)

@@ -1,4 +1,4 @@
-"""pi-Vt decision latency with 10 tracked pedestrians, K = 10 samples each, on domain III.
+"""pi-Vt decision latency with 10 tracked pedestrians on domain III.
 
 Views come from a real episode (inflow 0.2 so that ten pedestrians are in the map at once); the
 robot is available, so every call plans. The first call (compilation) is excluded. The literal
@@ -36,21 +36,22 @@ def views_with(world, n_peds: int, count: int, seed: int) -> list:
     return out
 
 
-LITERAL = "vt:value=mean,second_at=one_service"  # the reference: the paper's literal reading
+LITERAL = "vt:value=mean,second_at=one_service,k=10"  # the reference: the literal reading
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=300)
     parser.add_argument("--pedestrians", type=int, default=10)
-    parser.add_argument("--k", type=int, default=10)
+    parser.add_argument("--k", type=int, default=None, help="samples (default: each agent's)")
     parser.add_argument("--agent", default="vt", help="the agent measured (vt:key=value too)")
     args = parser.parse_args()
     if args.agent == LITERAL:
         parser.error(f"--agent {LITERAL} is the reference itself")
     world = build_world("III", n_robots=1, inflow=0.2)
     views = views_with(world, args.pedestrians, args.calls, seed=0)
-    agents = {name: baselines.make(name, world, seed=0, k=args.k) for name in (args.agent, LITERAL)}
+    settings = {} if args.k is None else {"k": args.k}
+    agents = {n: baselines.make(n, world, seed=0, **settings) for n in (args.agent, LITERAL)}
     times: dict[str, list[float]] = {name: [] for name in agents}
     for agent in agents.values():
         agent.act(views[0])  # compile or load the kernels
@@ -62,7 +63,7 @@ def main() -> None:
             times[name].append((time.perf_counter() - start) * 1e3)
     (p50, p99), (ref50, ref99) = (np.percentile(times[n], [50, 99]) for n in agents)
     print(
-        f"{args.agent} decision with {args.pedestrians} pedestrians, K = {args.k}: "
+        f"{args.agent} decision with {args.pedestrians} pedestrians, K = {agents[args.agent].k}: "
         f"p50 {p50:.1f} ms, p99 {p99:.1f} ms over {args.calls} calls ({len(views)} views); "
         f"the literal reading {LITERAL}: p50 {ref50:.1f} ms, p99 {ref99:.1f} ms"
     )
@@ -75,7 +76,8 @@ def main() -> None:
                 "literal_decision_ms_p99": round(float(ref99), 2),
                 "agent": args.agent,
                 "pedestrians": args.pedestrians,
-                "k": args.k,
+                "k": agents[args.agent].k,
+                "literal_k": agents[LITERAL].k,
             }
         )
     )

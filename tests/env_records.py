@@ -24,11 +24,13 @@ from guide_env.env import world_of
 
 RECORDS = Path(__file__).resolve().parent / "data" / "v0_episodes.json"
 
+FIRST_VT = "vt:value=mean,second_at=one_service,k=10"  # pi-Vt as first released: an agent's
+# default may change without an env version; its settings stay to be named
 # (name, env id, gym.make kwargs, policy, episode seed); a Custom id is given the scenario map
 CASES: tuple[tuple[str, str, dict[str, Any], str, int], ...] = (
     ("I-now", "GuideInit-DomainI-v0", {"inflow": 0.1}, "now", 0),
     ("II-v0-kappa", "GuideInit-DomainII-v0", {"kappa": 0.5}, "v0", 1),
-    ("III-vt", "GuideInit-DomainIII-v0", {"duration": 300.0, "kappa": 0.25}, "vt", 2),
+    ("III-vt", "GuideInit-DomainIII-v0", {"duration": 300.0, "kappa": 0.25}, FIRST_VT, 2),
     ("custom-uncertainty", "GuideInit-Custom-v0", {"inflow": 0.1}, "uncertainty", 3),
     ("procedural-now", "GuideInit-Procedural-v0", {"pool": 2, "duration": 400.0}, "now", 4),
 )

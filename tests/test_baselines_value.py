@@ -150,8 +150,7 @@ FORK = {
 }
 
 # A one-way corridor whose single outlet is a room holding every goal: walking it tells nothing
-# until the room is near. Within 20 s (pi-Vt's longest deferral) a walker covers 24 m, and it
-# can label a goal from 5 m: observations planned from x < 41 cannot tell the goals apart.
+# until the room is near.
 ONE_WAY = {
     "format": "guideinit-map/1",
     "name": "one-way corridor",
@@ -164,8 +163,6 @@ ONE_WAY = {
         {"name": "d", "position": [74, 1.2]},
     ],
 }
-UNINFORMATIVE_X = 70.0 - 20.0 * 1.2 - 5.0  # [m] west of this, the horizon's observations tell
-# nothing about the goal
 
 
 def _world(data, **config):
@@ -179,17 +176,13 @@ def test_vt_waits_before_a_fork_that_will_separate_the_hypotheses():
     g = 4
     belief = np.r_[np.full(g, 0.7 / g), np.full(g, 0.3 / g)]
     view = _view([((45.0, 15.0), (0.0, 1.2), belief)])
-    vt = baselines.make("vt", world, seed=1, k=40)
-    v0 = baselines.make("v0", world, seed=1, k=40)
-    vt_acts = [vt.act(view).kind for _ in range(8)]
-    v0_acts = [v0.act(view).kind for _ in range(8)]
-    assert vt_acts.count("initiate") <= 1
-    assert v0_acts.count("initiate") >= 2
-    later_better = 0
-    for _ in range(8):
-        v, _ = vt.values(vt.futures(view, np.array([0])))
-        later_better += int(np.argmax(v[0]) > 0)
-    assert later_better >= 6
+    keeps = {}
+    for name in ("vt", "vt:margin=0", "v0"):
+        agent = baselines.make(name, world, seed=1, k=40)
+        keeps[name] = [agent.act(view).kind for _ in range(12)].count("keep")
+    # the margin discounts a deferral's gain by its noise: the default waits on most decisions,
+    # without the margin on nearly all; pi-V0 initiates on most
+    assert keeps["vt"] >= 6 and keeps["vt:margin=0"] >= 10 and keeps["v0"] <= 5, keeps
 
 
 # The same corridor twice as long: more decisions far from anything that tells the goals apart.
@@ -207,31 +200,37 @@ LONG_ONE_WAY = {
 }
 
 
-@pytest.mark.parametrize(("corridor", "hall_x"), [(ONE_WAY, 70.0), (LONG_ONE_WAY, 140.0)])
-def test_vt_matches_v0_where_observations_tell_nothing(corridor, hall_x):
+@pytest.mark.parametrize(
+    ("corridor", "hall_x", "episodes"), [(ONE_WAY, 70.0, 8), (LONG_ONE_WAY, 140.0, 3)]
+)
+def test_vt_matches_v0_where_observations_tell_nothing(corridor, hall_x, episodes):
     """In a one-way corridor with a single outlet, pi-Vt at its default settings decides as
-    pi-V0 on 90% of the decisions where no observation within its horizon can tell the goals
-    apart. Both draw the same futures (one seed, asked at the same decisions), so what differs
-    is only the value of waiting; the keep-course episodes leave the robot free at every
+    pi-V0 (with as many samples) on 90% of the decisions where nothing within the plan's reach
+    can tell anything: by the end of a switch begun at the last deferral, no candidate is
+    within labelling range of the room (the room is where searching, labelling and arriving
+    begin, and where a guidance's outcome starts to depend on when it began). Both draw the
+    same futures (one seed, asked at the same decisions), so what differs is only the value of
+    waiting and the second service; the keep-course episodes leave the robot free at every
     decision."""
     world = _world(corridor, inflow=0.05)
-    v0 = baselines.make("v0", world, seed=0)
     vt = baselines.make("vt", world, seed=0)
-    uninformative_x = hall_x - 20.0 * 1.2 - 5.0  # [m] see ONE_WAY
+    v0 = baselines.make("v0", world, seed=0, k=vt.k)
+    cfg = world.config
+    reach = (vt.max_deferral - cfg.decision_period + cfg.switch_cost) * cfg.speed + 5.0  # [m]
     agree = total = 0
-    for episode in range(3):
+    for episode in range(episodes):
         world.reset(episode)
         v0.reset(episode)
         vt.reset(episode)
         while not world.done:
             view = world.view(0)
             peds = view.pedestrians
-            if len(peds) and np.all(peds.position[:, 0] < uninformative_x):
+            if len(peds) and np.all(peds.position[:, 0] < hall_x - reach):
                 a, b = v0.act(view), vt.act(view)
                 total += 1
                 agree += (a.kind, a.target) == (b.kind, b.target)
             world.decide([Action.keep()])
-    assert total > 200
+    assert total > 100
     assert agree / total >= 0.9, (agree, total)
 
 
@@ -257,8 +256,8 @@ def _uninformative_futures(rng, vt, gain: np.ndarray) -> Futures:
     ("settings", "least", "most"),
     [
         ({"value": "mean"}, 0.9, 1.0),  # the literal value: noise is value, it always waits
-        ({"value": "realized"}, 0.3, 0.7),  # like for like: the max inside the mean is gone
-        ({"value": "realized", "margin": 2.0}, 0.0, 0.2),  # and the luckiest deferral too
+        ({"value": "realized", "margin": 0.0}, 0.3, 0.7),  # like for like: no max in the mean
+        ({"value": "realized", "margin": 2.0}, 0.0, 0.2),  # and no luckiest deferral either
     ],
 )
 def test_vt_noise_that_tells_nothing_is_no_reason_to_wait(world, settings, least, most):
@@ -266,7 +265,7 @@ def test_vt_noise_that_tells_nothing_is_no_reason_to_wait(world, settings, least
     worth a guidance now: waiting can only lose. The share of such decisions on which pi-Vt
     still prefers to wait, for 200 random draws (kappa 0)."""
     rng = np.random.default_rng(7)
-    vt = baselines.make("vt", world, seed=0, **settings)
+    vt = baselines.make("vt", world, seed=0, k=10, **settings)
     waits = draws = 0
     while draws < 200:
         gain = rng.normal(rng.uniform(-10.0, 10.0), 20.0, size=vt.k)
@@ -306,7 +305,7 @@ def test_vt_deferring_the_first_service_delays_the_second(world):
         else:
             second = np.array([[30.0] * n, [25.0] + [0.0] * (n - 1)])
         vt.values = lambda f, v=v, second=second: (v, second)
-        vt.futures = lambda view, rows: _flat_futures(2)
+        vt.futures = lambda view, rows, **_: _flat_futures(2)
         actions[second_at] = vt.act(view).kind
     assert actions == {"one_service": "keep", "after_first": "initiate"}
 
@@ -325,11 +324,17 @@ def test_vt_values_the_second_service_after_each_deferral(world):
 
 def test_vt_parameters_are_one_argument_away(world):
     vt = baselines.make("vt", world)
-    # every decision (1.5 s = 3 steps) below 20 s, then the first decision after a service (the
-    # robot's 20 s switch)
-    np.testing.assert_array_equal(vt.deferral_steps, [*range(0, 40, 3), 42])
+    # every decision (1.5 s = 3 steps) below 20 s, then the first decision a service (the
+    # robot's 20 s switch) after each of them, where the second service starts
+    np.testing.assert_array_equal(vt.deferral_steps, [*range(0, 40, 3), *range(42, 82, 3)])
+    assert (vt.k, vt.value, vt.second_at, vt.margin) == (20, "realized", "after_first", 2.0)
+    literal = baselines.make("vt:value=mean,second_at=one_service,k=10", world)
+    np.testing.assert_array_equal(literal.deferral_steps, [*range(0, 40, 3), 42])
+    assert literal.margin == 0.0
+    with pytest.raises(ValueError, match="margin"):
+        baselines.make("vt", world, value="mean", margin=1.0)
     short = baselines.make("vt", world, k=20, max_deferral=6.0, horizon=1, estimator="median")
-    np.testing.assert_array_equal(short.deferral_steps, [0, 3, 6, 9, 42])
+    np.testing.assert_array_equal(short.deferral_steps, [0, 3, 6, 9, 42, 45, 48, 51])
     v, second = short.values(short.futures(_view([LOST_FAR]), np.array([0])))
     assert v.shape == (1, 4) and np.all(second == 0)  # one service planned: no second term
     with pytest.raises(ValueError, match="horizon"):
@@ -359,8 +364,8 @@ def test_vt_serves_first_the_candidate_whose_value_decays_faster(world):
         gone=np.zeros((2, k, len(t)), dtype=bool),
     )
     view = _view([LOST_FAR, LOST_FAR])
-    vt.futures = lambda view, rows: futures
-    v0.futures = lambda view, rows: Futures(
+    vt.futures = lambda view, rows, **_: futures
+    v0.futures = lambda view, rows, **_: Futures(
         futures.hypothesis, unguided, guided[:, :, :1], futures.posterior[:, :, :1], prior,
         futures.gone[:, :, :1],
     )  # fmt: skip

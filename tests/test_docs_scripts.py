@@ -92,18 +92,23 @@ vt_decisions = _script("vt_decisions")
 
 
 def test_vt_decisions_classifies_each_way_of_parting() -> None:
-    classify = vt_decisions.classify
-    assert classify(3, 3, 3) == "agree" == classify(None, None, 5)
-    assert classify(3, None, 3) == "defers the same"
-    assert classify(3, None, 4) == "defers another"
-    assert classify(3, 4, 4) == "reorders"
-    assert classify(None, 4, 4) == "initiates where pi-V0 keeps"
+    classify, Plan = vt_decisions.classify, vt_decisions.Plan
+    later, now = Plan(3, 2, 10.0, 5.0), Plan(3, 0, 10.0, 5.0)
+    assert classify(3, 3, now) == "agree" == classify(None, None, later)
+    assert classify(3, None, later) == "defers the same"
+    assert classify(4, None, later) == "defers another"
+    assert classify(3, None, now) == "declines"
+    assert classify(4, 3, now) == "reorders"
+    assert classify(None, 3, now) == "initiates where pi-V0 keeps"
 
 
 def test_vt_decisions_counts_every_free_decision() -> None:
-    """pi-Vt planning one service with nothing but "now" on its grid is pi-V0: it agrees on
-    every decision, and the counts cover a whole episode; the default parts ways somewhere."""
+    """pi-Vt planning one service with nothing but "now" on its grid is pi-V0 but for its
+    cross-fitted value of guiding now, which ranks marginal candidates a little differently: it
+    never waits and agrees on nearly every decision, and the counts cover a whole episode; the
+    default parts ways somewhere."""
     same = vt_decisions.decisions("vt:horizon=1,max_deferral=1.5", "II", 0.05, 1)
-    assert sum(same.values()) == same["agree"] > 100
+    assert same["defers the same"] == same["defers another"] == 0
+    assert same["agree"] >= 0.95 * sum(same.values()) and sum(same.values()) > 100
     default = vt_decisions.decisions("vt", "II", 0.05, 1)
     assert sum(default.values()) > default["agree"]

@@ -8,6 +8,7 @@ pi-Vt adds: the value of deciding later and the second service. Each decision is
 - ``agree``: both initiate to the same pedestrian, or both keep course;
 - ``defers the same``: pi-V0 initiates, pi-Vt's best plan serves that pedestrian first, later;
 - ``defers another``: pi-V0 initiates, pi-Vt's best plan serves someone else first, later;
+- ``declines``: pi-V0 initiates, pi-Vt's best plan is now but finds it not worth it;
 - ``reorders``: pi-Vt initiates now to someone other than pi-V0's choice;
 - ``initiates where pi-V0 keeps``: pi-Vt serves now someone pi-V0 finds not worth it alone.
 
@@ -20,30 +21,40 @@ import argparse
 from collections import Counter
 
 import baselines
+from baselines.value import Plan
 from benchmark.sweep import VALIDATION_SEED
 from guide_env.robot import RobotMode
 from guide_env.world import INITIATE, build_world
 
-KINDS = ("agree", "defers the same", "defers another", "reorders", "initiates where pi-V0 keeps")
+KINDS = (
+    "agree",
+    "defers the same",
+    "defers another",
+    "declines",
+    "reorders",
+    "initiates where pi-V0 keeps",
+)
 
 
-def classify(v0_target: int | None, vt_target: int | None, planned: int | None) -> str:
-    """One decision's kind from pi-V0's target (None: keep), pi-Vt's (None: keep) and the
-    pedestrian pi-Vt's best plan serves first (None: no candidate)."""
+def classify(v0_target: int | None, vt_target: int | None, plan: Plan | None) -> str:
+    """One decision's kind from pi-V0's target (None: keep), pi-Vt's (None: keep) and pi-Vt's
+    best plan (None: no candidate)."""
     if v0_target == vt_target:
         return "agree"
     if v0_target is None:
         return "initiates where pi-V0 keeps"
     if vt_target is not None:
         return "reorders"
-    return "defers the same" if planned == v0_target else "defers another"
+    if plan is None or plan.deferral == 0:
+        return "declines"
+    return "defers the same" if plan.target == v0_target else "defers another"
 
 
 def decisions(name: str, domain: str, inflow: float, seeds: int) -> Counter[str]:
     """The kinds of pi-Vt's decisions against pi-V0's on ``seeds`` validation episodes."""
     world = build_world(domain, n_robots=1, inflow=inflow)
     vt = baselines.make(name, world, seed=0)
-    v0 = baselines.make("v0", world, seed=0)
+    v0 = baselines.make("v0", world, seed=0, k=vt.k)
     out: Counter[str] = Counter()
     for s in range(VALIDATION_SEED, VALIDATION_SEED + seeds):
         world.reset(s)
@@ -58,7 +69,7 @@ def decisions(name: str, domain: str, inflow: float, seeds: int) -> Counter[str]
                     classify(
                         a.target if a.kind == INITIATE else None,
                         b.target if b.kind == INITIATE else None,
-                        plan.target if plan else None,
+                        plan,
                     )
                 ] += 1
                 world.decide([b])
