@@ -406,3 +406,31 @@ def test_forward_model_observes_futures_with_the_robots_own_perception(world, ob
     out = _posteriors(driver.tables, robot.params, path, tracks, deferrals, cfg.steps_per_decision)
     np.testing.assert_array_equal(out[0], np.concatenate(expected))
     assert not np.allclose(out[0, 0], out[0, -1])  # the path told the belief something
+
+
+def test_observing_only_the_candidates_that_could_matter_keeps_the_plan():
+    """pi-Vt simulates the observations of the candidates whose deferrals could still make the
+    best plan; every plan is the one it makes observing them all, and each observed
+    candidate's posteriors are those it would have had anyway."""
+    world = build_world("II", n_robots=1, inflow=0.1)
+    world.reset(3)
+    pruned, full = (baselines.make("vt", world, seed=0) for _ in range(2))
+    full._worth_observing = lambda f: np.ones(len(f.prior), dtype=bool)
+    skipped = plans = 0
+    while not world.done and plans < 60:
+        world.decide([Action.keep()])
+        view = world.view(0)
+        rows = pruned.candidates(view)
+        if len(rows) < 2:
+            continue
+        a, b = pruned.plan(view), full.plan(view)
+        assert (a.target, a.deferral) == (b.target, b.deferral)
+        np.testing.assert_allclose(a.value, b.value)
+        plans += 1
+        f = pruned.futures(view, rows, observe=pruned._worth_observing)
+        g = full.futures(view, rows)
+        seen = np.ones(len(rows), dtype=bool) if f.observed is None else f.observed
+        np.testing.assert_array_equal(f.posterior[seen], g.posterior[seen])
+        assert np.all(np.isnan(f.posterior[~seen]))
+        skipped += int((~seen).sum())
+    assert plans == 60 and skipped > 0  # some were skipped, and nothing changed
