@@ -119,7 +119,7 @@ class V0Agent(_ValueAgent):
 
 
 Valuation = Literal["mean", "realized"]
-MARGIN = 2.0  # [standard errors] the default margin of a deferral's gain (value "realized")
+MARGIN = 1.0  # [standard errors] the default margin of a deferral's gain (value "realized")
 SecondAt = Literal["one_service", "after_first"]
 
 
@@ -143,7 +143,7 @@ class VtAgent(_ValueAgent):
     errors (default :data:`MARGIN`) of its gain over deciding now, paired over the samples: the
     best of many noisy deferrals otherwise beats deciding now by luck alone (the winner's curse).
 
-    The defaults (``realized``, ``after_first``, a margin of 2, K = 20 samples) were chosen on
+    The defaults (``realized``, ``after_first``, a margin of 1, K = 20 samples) were chosen on
     held-out validation episodes (docs/RESULTS.md); ``value="mean", second_at="one_service",
     k=10`` is the literal reading as first released.
 

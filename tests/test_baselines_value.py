@@ -327,7 +327,7 @@ def test_vt_parameters_are_one_argument_away(world):
     # every decision (1.5 s = 3 steps) below 20 s, then the first decision a service (the
     # robot's 20 s switch) after each of them, where the second service starts
     np.testing.assert_array_equal(vt.deferral_steps, [*range(0, 40, 3), *range(42, 82, 3)])
-    assert (vt.k, vt.value, vt.second_at, vt.margin) == (20, "realized", "after_first", 2.0)
+    assert (vt.k, vt.value, vt.second_at, vt.margin) == (20, "realized", "after_first", 1.0)
     literal = baselines.make("vt:value=mean,second_at=one_service,k=10", world)
     np.testing.assert_array_equal(literal.deferral_steps, [*range(0, 40, 3), 42])
     assert literal.margin == 0.0
