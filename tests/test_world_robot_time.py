@@ -108,5 +108,6 @@ def test_the_guiding_feature_is_never_set_when_the_robot_does_not_guide():
 def test_the_planners_price_a_service_by_the_robots_time(occupancy, second):
     world = build_world("II", robot_occupancy=occupancy)
     vt, v0 = baselines.make("vt", world), baselines.make("v0", world)
-    assert vt.deferral_steps[-1] == second  # the second service: a decision after the first
+    # the second service: the first decision one service after the first (not deferred)
+    assert vt.deferral_steps[vt.observed] == second
     assert v0.service_cost == vt.service_cost == world.config.service_cost
