@@ -54,7 +54,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--inflow", nargs="+", type=float, default=list(DEFAULT_INFLOWS), help="[1/s]"
     )
-    parser.add_argument("--seeds", type=int, default=10, help="episodes per cell: seeds 0..N-1")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=10,
+        help="episodes per cell: seeds 0..N-1 (with --validation, held-out ones)",
+    )
     parser.add_argument(
         "--validation",
         action="store_true",

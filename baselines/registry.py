@@ -84,9 +84,10 @@ def make(name: str, env_or_world: Any, seed: int = 0, **params: Any) -> Agent:
 
 def keywords(name: str, cls: type[Agent]) -> dict[str, int | float | str]:
     """The constructor keywords of ``"name:key=value,key=value"`` for agent class ``cls``: each
-    value an int, else a float, else the text itself."""
+    value of the type of the keyword's default (a number when the default is None)."""
     _, _, text = name.partition(":")
-    accepted = [p for p in inspect.signature(cls.__init__).parameters if p not in _FIXED]
+    params = inspect.signature(cls.__init__).parameters
+    accepted = [p for p in params if p not in _FIXED]
     out: dict[str, int | float | str] = {}
     for item in text.split(","):
         key, eq, raw = item.partition("=")
@@ -94,18 +95,26 @@ def keywords(name: str, cls: type[Agent]) -> dict[str, int | float | str]:
             raise ValueError(
                 f"agent {name!r}: parameters must be key=value[,key=value], got {item!r}"
             )
-        if key.strip() not in accepted:
+        key = key.strip()
+        if key not in accepted:
             raise ValueError(
-                f"agent {name!r}: no parameter {key.strip()!r}; it takes {', '.join(accepted)}"
+                f"agent {name!r}: no parameter {key!r}; it takes {', '.join(accepted)}"
             )
-        out[key.strip()] = _number(raw.strip())
+        if key in out:
+            raise ValueError(f"agent {name!r}: {key!r} is given twice")
+        out[key] = _typed(name, key, raw.strip(), params[key].default)
     return out
 
 
-def _number(text: str) -> int | float | str:
-    for kind in (int, float):
+def _typed(name: str, key: str, text: str, default: Any) -> int | float | str:
+    """``text`` as the type of ``default``; a None default takes a number."""
+    if isinstance(default, str):
+        return text
+    kinds = (int, float) if default is None else (type(default),)
+    for kind in kinds:
         try:
             return kind(text)
         except ValueError:
             pass
-    return text
+    wanted = "a number" if default is None else type(default).__name__
+    raise ValueError(f"agent {name!r}: {key} must be {wanted}, got {text!r}")

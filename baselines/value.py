@@ -137,7 +137,8 @@ class VtAgent(_ValueAgent):
     - ``"realized"``: the decision at d is taken on an estimate from the *other* samples still in
       the map, re-weighted by future k's observations, and paid what future k itself would save.
       Deciding now is valued the same way, so deciding later is compared like for like, and a
-      deferral that learns nothing is worth no more than deciding now.
+      deferral that learns nothing is worth no more than deciding now on average (its noise
+      is what ``margin`` discounts).
 
     ``margin``: with ``"realized"``, a deferral is credited its value less ``margin`` standard
     errors (default :data:`MARGIN`) of its gain over deciding now, paired over the samples: the
@@ -175,8 +176,14 @@ class VtAgent(_ValueAgent):
             raise ValueError(f"max_deferral must be > 0 s, got {max_deferral}")
         if value not in ("mean", "realized"):
             raise ValueError(f"value must be 'mean' or 'realized', got {value!r}")
-        if margin is not None and (value != "realized" or not margin >= 0):
-            raise ValueError(f"margin is >= 0 and for value 'realized' only, got {margin!r}")
+        if margin is not None and value != "realized":
+            raise ValueError(f"a margin is for value 'realized' only, got value {value!r}")
+        if margin is not None and not margin >= 0:
+            raise ValueError(f"margin must be >= 0 standard errors, got {margin!r}")
+        if value == "realized" and k < 2:
+            raise ValueError(
+                f"value 'realized' decides on the other samples: k must be >= 2, got {k}"
+            )
         if second_at not in ("one_service", "after_first"):
             raise ValueError(f"second_at must be 'one_service' or 'after_first', got {second_at!r}")
         cfg = world.config
@@ -201,9 +208,9 @@ class VtAgent(_ValueAgent):
         )
 
     def values(self, f: Futures) -> tuple[np.ndarray, np.ndarray]:
-        """``V[c, d]`` of the first service at each deferral of the grid, net of its robot cost,
-        and each candidate's net value as the second service: ``(C, 1)`` one service after now,
-        or ``(C, D)`` one service after each deferral (``second_at``)."""
+        """``V[c, d]`` of the first service at each deferral of the grid and each candidate's
+        value as the second service, ``(C, 1)`` one service after now or ``(C, D)`` one service
+        after each deferral (``second_at``); under ``"realized"`` both net of the robot's cost."""
         gain = f.unguided[:, :, None] - f.guided  # (C, K, D) saving of sample k at deferral d
         n = self.observed
         if self.value == "mean":  # as first published: the robot's cost only where it initiates
@@ -249,7 +256,8 @@ class VtAgent(_ValueAgent):
         now = estimate(self._paid_now(f, gain, cost), self.estimator, axis=1)
         best_now = np.max(self._plans(now, second[:, :1]))
         bound = estimate(np.maximum(0.0, gain[:, :, 1:n] - cost), self.estimator, axis=1)
-        return np.max(bound + best_other(second)[:, -bound.shape[1] :], axis=1) >= best_now
+        later = np.max(bound + best_other(second)[:, -bound.shape[1] :], axis=1)
+        return later >= best_now - 1e-9  # sums of the same terms in another order may differ
 
     def plan(self, view: RobotView) -> Plan | None:
         """The best plan of this decision (None without candidates): candidate c first at

@@ -64,7 +64,7 @@ class LocalBackend:
         ctx = multiprocessing.get_context("spawn")
         compiles = ctx.SimpleQueue()
         n = min(self.workers, len(rest))
-        threads = max(1, (os.cpu_count() or 1) // n)  # the cores shared out, never oversubscribed
+        threads = max(1, (os.cpu_count() or 1) // n)  # the cores shared out among the workers
         with (
             relay_compiles(compiles),
             cf.ProcessPoolExecutor(

@@ -43,7 +43,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=300)
     parser.add_argument("--pedestrians", type=int, default=10)
-    parser.add_argument("--k", type=int, default=None, help="samples (default: each agent's)")
+    parser.add_argument(
+        "--k", type=int, default=None, help="samples of the agent measured (default: its own)"
+    )
     parser.add_argument("--agent", default="vt", help="the agent measured (vt:key=value too)")
     args = parser.parse_args()
     if args.agent == LITERAL:
@@ -51,7 +53,8 @@ def main() -> None:
     world = build_world("III", n_robots=1, inflow=0.2)
     views = views_with(world, args.pedestrians, args.calls, seed=0)
     settings = {} if args.k is None else {"k": args.k}
-    agents = {n: baselines.make(n, world, seed=0, **settings) for n in (args.agent, LITERAL)}
+    agents = {args.agent: baselines.make(args.agent, world, seed=0, **settings)}
+    agents[LITERAL] = baselines.make(LITERAL, world, seed=0)  # the reference as it is
     times: dict[str, list[float]] = {name: [] for name in agents}
     for agent in agents.values():
         agent.act(views[0])  # compile or load the kernels

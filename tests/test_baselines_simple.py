@@ -249,6 +249,12 @@ def test_registry__settings_follow_the_name(maps):
         baselines.make("vt:horizon", world)
     with pytest.raises(ValueError, match="no parameter 'seed'"):
         baselines.make("now:seed=3", world)  # set by the harness, never by name
+    with pytest.raises(ValueError, match="k must be int, got 'abc'"):
+        baselines.make("vt:k=abc", world)  # each value of its default's type
+    with pytest.raises(ValueError, match="margin must be a number"):
+        baselines.make("vt:margin=high", world)
+    with pytest.raises(ValueError, match="'k' is given twice"):
+        baselines.make("vt:k=10,k=20", world)
 
 
 def test_registry__register_checks_names_and_classes(monkeypatch):

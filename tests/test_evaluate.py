@@ -203,6 +203,7 @@ def _evaluate_module() -> ModuleType:
     ("args", "named"),
     [
         (["--policy", "nosuch"], "nosuch"),
+        (["--policy", "vt:k=abc"], "k must be int"),
         (["--domain", "IV"], "IV"),
         (["--inflow", "-0.05"], "inflow"),
         (["--seeds", "0"], "seeds"),

@@ -12,7 +12,7 @@ pi-Vt adds: the value of deciding later and the second service. Each decision is
 - ``reorders``: pi-Vt initiates now to someone other than pi-V0's choice;
 - ``initiates where pi-V0 keeps``: pi-Vt serves now someone pi-V0 finds not worth it alone.
 
-    python docs/scripts/vt_decisions.py --domain I --inflow 0.05 --seeds 20 vt vt:value=realized
+    python docs/scripts/vt_decisions.py --domain I --inflow 0.05 --seeds 20 vt vt:margin=0
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def decisions(name: str, domain: str, inflow: float, seeds: int) -> Counter[str]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("policies", nargs="+", help="vt variants (vt, vt:value=realized, ...)")
+    parser.add_argument("policies", nargs="+", help="vt variants (vt, vt:margin=0, ...)")
     parser.add_argument("--domain", default="I")
     parser.add_argument("--inflow", type=float, default=0.05)
     parser.add_argument("--seeds", type=int, default=20)
