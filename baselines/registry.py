@@ -17,7 +17,7 @@ import inspect
 from typing import Any
 
 from baselines.agent import Agent
-from guide_env.env import world_of
+from guide_env.world_of import world_of
 
 _FIXED = ("self", "world", "seed", "robot")  # set by make and its caller, not by name
 _REGISTRY: dict[str, type[Agent] | str] = {}  # a class, or "module:Class" to import on use

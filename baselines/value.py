@@ -61,6 +61,7 @@ class _ValueAgent(Agent):
         self.k = k
         self.estimator: Estimator = estimator
         self.service_cost = self.config.service_cost  # [s] robot time of one service
+        self.price = self.config.kappa * self.service_cost  # what that time costs in net value
         self.deferral_steps = (
             np.zeros(1, dtype=np.int64) if deferral_steps is None else deferral_steps
         )
@@ -80,6 +81,14 @@ class _ValueAgent(Agent):
             return np.zeros(0, dtype=np.int64)
         peds = view.pedestrians
         return np.flatnonzero(~peds.served & ~peds.other_target)
+
+    def pays(self, saving: float) -> bool:
+        """Whether an expected ``saving`` [s] is worth a service now: above its price and 0."""
+        return saving > self.price and saving > 0
+
+    def saving_now(self, f: Futures) -> np.ndarray:
+        """(C,) each candidate's expected saving if guided now."""
+        return estimate(f.unguided - f.guided[:, :, 0], self.estimator)
 
     def futures(
         self,
@@ -110,10 +119,9 @@ class V0Agent(_ValueAgent):
         rows = self.candidates(view)
         if rows.size == 0:
             return Action.keep()
-        f = self.futures(view, rows)
-        gain = estimate(f.unguided - f.guided[:, :, 0], self.estimator)
+        gain = self.saving_now(self.futures(view, rows))
         best = int(np.argmax(gain))
-        if gain[best] > self.config.kappa * self.service_cost and gain[best] > 0:
+        if self.pays(gain[best]):
             return Action.initiate(int(view.pedestrians.ids[rows[best]]))
         return Action.keep()
 
@@ -215,7 +223,7 @@ class VtAgent(_ValueAgent):
         n = self.observed
         if self.value == "mean":  # as first published: the robot's cost only where it initiates
             return _mean_value(f, gain[:, :, :n], self.estimator), self._second(gain, 0.0)
-        cost = self.config.kappa * self.service_cost
+        cost = self.price
         paid = np.zeros(gain[:, :, :n].shape)
         paid[:, :, :1] = self._paid_now(f, gain, cost)
         seen = np.ones(len(gain), dtype=bool) if f.observed is None else f.observed
@@ -251,7 +259,7 @@ class VtAgent(_ValueAgent):
         n = self.observed
         if n == 1:  # nothing but now on the grid
             return np.zeros(len(gain), dtype=bool)
-        cost = self.config.kappa * self.service_cost
+        cost = self.price
         second = self._second(gain, cost)
         now = estimate(self._paid_now(f, gain, cost), self.estimator, axis=1)
         best_now = np.max(self._plans(now, second[:, :1]))
@@ -271,7 +279,7 @@ class VtAgent(_ValueAgent):
         v, second = self.values(f)
         plan = self._plans(v, second)
         c, d = np.unravel_index(int(np.argmax(plan)), plan.shape)
-        now = estimate(f.unguided - f.guided[:, :, 0], self.estimator)
+        now = self.saving_now(f)
         if plan[c, d] <= 0:
             c, d = int(np.argmax(now)), 0
         pid = int(view.pedestrians.ids[rows[c]])
@@ -291,7 +299,7 @@ class VtAgent(_ValueAgent):
         """Initiate if the best plan serves its first now, and that pays."""
         if best is None or best.deferral > 0:
             return Action.keep()
-        if best.saving_now > self.config.kappa * self.service_cost and best.saving_now > 0:
+        if self.pays(best.saving_now):
             return Action.initiate(best.target)
         return Action.keep()
 

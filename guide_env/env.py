@@ -12,7 +12,8 @@ from guide_env.encoding import ObservationCodec
 from guide_env.reset_options import episode_seed
 from guide_env.view import RobotView
 from guide_env.viz.render import Display
-from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, Outcome, build_world
+from guide_env.world import DEFAULT_SLOTS, Outcome, build_world
+from guide_env.world_of import world_of  # noqa: F401  (its earlier home: kept importable)
 
 
 class GuidanceInitiationEnv(gym.Env):
@@ -254,17 +255,3 @@ def choice_step_info(
         cost += -kappa * outcome.deployed
     terms = {"saved_time": saved, "deployment_cost": cost}
     return reward, {**info, "reward_terms": terms, "skipped_decisions": skipped}
-
-
-def world_of(env_or_world: Any) -> GuidanceWorld:
-    """The world behind a GuidanceWorld, a (possibly wrapped) Gymnasium env or a ParallelEnv."""
-    if isinstance(env_or_world, GuidanceWorld):
-        return env_or_world
-    base = getattr(env_or_world, "unwrapped", env_or_world)
-    world = getattr(base, "world", None)
-    if not isinstance(world, GuidanceWorld):
-        raise TypeError(
-            "expected a GuidanceWorld, a GuidanceInitiationEnv (possibly wrapped) or a "
-            f"GuidanceParallelEnv, got {type(env_or_world).__name__}"
-        )
-    return world

@@ -20,7 +20,7 @@ import numpy as np
 
 import baselines
 import guide_env  # noqa: F401  (registers the ids)
-from guide_env.env import world_of
+from guide_env.world_of import world_of
 
 RECORDS = Path(__file__).resolve().parent / "data" / "v0_episodes.json"
 

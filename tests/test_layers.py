@@ -18,7 +18,7 @@ Layers inside guide_env, from the bottom (a module imports only its own layer or
     perception  guide_env.perception.*
     robot       guide_env.robot, .actions
     view        guide_env.view (what the world shows an agent; the world builds it)
-    world       guide_env.world, .episode_kernel
+    world       guide_env.world, .world_of, .episode_kernel
     encoding    guide_env.encoding
     env         guide_env (the package: registers the ids), .env, .parallel, .vector, .viz.*
                 (drawing and rendering), .reset_options
@@ -59,7 +59,15 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("perception", ("guide_env.perception",)),
     ("robot", ("guide_env.robot", "guide_env.actions")),
     ("view", ("guide_env.view",)),
-    ("world", ("guide_env.world", "guide_env.episode_kernel", "guide_env.procedural")),
+    (
+        "world",
+        (
+            "guide_env.world",
+            "guide_env.world_of",
+            "guide_env.episode_kernel",
+            "guide_env.procedural",
+        ),
+    ),
     ("encoding", ("guide_env.encoding",)),
     (
         "env",
@@ -350,6 +358,26 @@ def test_guide_env_layers_import_only_downwards():
     found = upward_imports(graph, guide_env_layer)
     order = " < ".join(name for name, _ in GUIDE_ENV_LAYERS)
     assert not found, f"upward imports inside guide_env ({order}):\n" + "\n".join(found)
+
+
+GYM_ADAPTERS = (
+    "guide_env.env",
+    "guide_env.parallel",
+    "guide_env.vector",
+    "guide_env.procedural_env",
+)
+
+
+def test_the_scripted_agents_and_the_drawing_stand_below_the_adapters():
+    """The scripted agents and the recorder take any env but import none of its adapters."""
+    found = [
+        str(e)
+        for m, es in project_graph().items()
+        if m.split(".")[0] == "baselines" or m.startswith("guide_env.viz")
+        for e in es
+        if e.target in GYM_ADAPTERS
+    ]
+    assert not found, "imports of an env adapter:\n" + "\n".join(found)
 
 
 # ---- the checker itself catches what it should ---------------------------------------------

@@ -19,9 +19,9 @@ import numpy as np
 from guide_env.actions import ABORT, INITIATE, Action, Outcome
 from guide_env.crowd.kernels import ROUTE, STAND
 from guide_env.crowd.population import unguided_trajectories
-from guide_env.env import world_of
 from guide_env.perception.belief import destination_marginal, p_uncertain
 from guide_env.world import GuidanceWorld
+from guide_env.world_of import world_of
 
 SEARCHING, KNOWS_ROUTE, GUIDED = 0, 1, 2  # hidden modes as recorded
 HIDDEN_MODES = ("searching", "knows the route", "guided")
