@@ -31,8 +31,8 @@ from typing import Any
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line; argparse itself exits with code 2 on malformed arguments."""
-    from benchmark.sweep import DEFAULT_INFLOWS, DEFAULT_POLICIES
-    from guide_env import cli
+    from harness import cli
+    from harness.sweep import DEFAULT_INFLOWS, DEFAULT_POLICIES
 
     parser = argparse.ArgumentParser(prog="python evaluate.py", description=__doc__)
     parser.add_argument(
@@ -93,8 +93,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """Validate, run (or resume) the sweep, write and print the summary; return the exit code."""
     args = parse_args(argv)
-    from benchmark import buildings, report, sweep
-    from guide_env import cli, jit
+    from guide_env import jit
+    from harness import buildings, cli, report, sweep
 
     def fail(message: str) -> int:
         print(f"evaluate.py: error: {message}", file=sys.stderr)
@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.belief_quality:
         write_belief_quality(config, out, plot=not args.no_plots)
     if args.replay:
-        from benchmark.replay import write_replays
+        from harness.replay import write_replays
 
         written = write_replays(config, args.replay, out / "replays")
         print(f"replays: {len(written)} in {out / 'replays'}")
@@ -170,9 +170,8 @@ def main(argv: list[str] | None = None) -> int:
 def sweep_config(args: argparse.Namespace, out: Path) -> Any:
     """The command line's sweep, its world ``Config`` checked at every inflow. The cheap checks
     come first, so nothing is read, built or compiled for a bad argument: a bad ``--out`` or
-    world field raises ``guide_env.cli.ArgumentError`` naming the argument and its value."""
-    from benchmark import sweep
-    from guide_env import cli
+    world field raises ``harness.cli.ArgumentError`` naming the argument and its value."""
+    from harness import cli, sweep
 
     cli.check_out(out)
     inflows = tuple(dict.fromkeys(args.inflow))
@@ -195,7 +194,7 @@ def sweep_config(args: argparse.Namespace, out: Path) -> Any:
 
 def backend(args: argparse.Namespace) -> Any:
     """The backend that runs the episodes: the local process pool or Ray tasks."""
-    from benchmark import local_backend, ray_backend
+    from harness import local_backend, ray_backend
 
     if args.backend == "ray":
         return ray_backend.RayBackend(args.address)
@@ -208,8 +207,8 @@ def write_belief_quality(config: Any, out: Path, plot: bool) -> None:
     import json
     from dataclasses import asdict
 
-    from benchmark.sweep import world_for
-    from guide_env import belief_quality
+    from harness import belief_quality
+    from harness.sweep import world_for
 
     results = {}
     for domain in config.domains:
@@ -240,8 +239,8 @@ def write_figures(config: Any, summary: dict, records: list[dict], out: Path) ->
     except ImportError:
         print("plots skipped: pip install 'guideinit[plots]' for them", file=sys.stderr)
         return
-    from benchmark import plots, policies
-    from benchmark.sweep import world_for
+    from harness import plots, policies
+    from harness.sweep import world_for
 
     written = plots.write_plots(summary, records, out)
     policy, domain, inflow = config.policies[-1], config.domains[0], config.inflows[0]

@@ -16,9 +16,9 @@ from pathlib import Path
 
 from agents.settings import TRAINING_POOL, VEC_ENVS
 from agents.training import ALGOS, TrainError, TrainSettings, train
-from guide_env import cli
 from guide_env.config import ConfigError
 from guide_env.jit import compile_notice
+from harness import cli
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -8,7 +8,7 @@
   folder's configuration, checkpoints and evaluations, :mod:`agents.algorithms` PPO and
   MaskablePPO whose saves carry the model's description.
 - :mod:`agents.model_file`: model files as data (description, weights, no unpickling).
-- :mod:`agents.learned`: a trained model as an agent, ``benchmark.policies.make("ppo:II", env)``.
+- :mod:`agents.learned`: a trained model as an agent, ``harness.policies.make("ppo:II", env)``.
 - ``agents/hyperparams/``: tuned hyperparameters per algorithm and domain (RL Zoo layout).
 - ``agents/pretrained/``: the shipped models, one per built-in domain at 0.05 arrivals/s.
 

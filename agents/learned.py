@@ -1,7 +1,7 @@
-"""A trained policy as an agent: ``benchmark.policies.make("ppo:PATH.zip", env)`` or ``"ppo:II"``.
+"""A trained policy as an agent: ``harness.policies.make("ppo:PATH.zip", env)`` or ``"ppo:II"``.
 
 The agent sees what every agent sees, the robot's view: it encodes the view into the
-environment's observation (:class:`guide_env.encoding.ObservationCodec`, the environment's own
+environment's observation (:class:`guide_env.envs.codec.ObservationCodec`, the environment's own
 encoding of the same view) and asks the policy, masked by the view's action mask. Like training
 (:class:`agents.wrappers.ChoicesOnly`), it keeps course without asking while no pedestrian can be
 offered guidance, and it never aborts. Decisions are the policy's most likely action, so
@@ -30,7 +30,7 @@ from agents.model_file import PRETRAINED_DIR, load_model, model_path, run_config
 from agents.wrappers import has_choice
 from baselines.agent import Agent
 from guide_env.config import Config, as_ran
-from guide_env.encoding import ROBOT_FEATURES, SLOT_FEATURES, ObservationCodec
+from guide_env.envs.codec import ROBOT_FEATURES, SLOT_FEATURES, ObservationCodec
 from guide_env.versions import VERSION_FIELDS, version_of
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld

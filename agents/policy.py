@@ -23,7 +23,7 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from guide_env.encoding import ROBOT_FEATURES
+from guide_env.envs.codec import ROBOT_FEATURES
 
 N_ROBOT = len(ROBOT_FEATURES)
 EMPTY_LOGIT = -1e8  # an empty slot is never chosen, with or without action masks

@@ -64,8 +64,8 @@ from agents.warmstart import warm_start
 from agents.worlds import EpisodeWorlds
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
 from guide_env.config import ConfigError
-from guide_env.procedural_env import ProceduralVectorEnv
-from guide_env.vector import SAME_STEP, GuidanceVectorEnv
+from guide_env.envs.generated import ProceduralVectorEnv
+from guide_env.envs.vector import SAME_STEP, GuidanceVectorEnv
 
 __all__ = [
     "ALGOS",

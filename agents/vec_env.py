@@ -1,6 +1,6 @@
 """Stable-Baselines3's ``VecEnv`` over the native vector environment, for PPO and MaskablePPO.
 
-:class:`NativeVecEnv` runs a :class:`~guide_env.vector.GuidanceVectorEnv` in its
+:class:`NativeVecEnv` runs a :class:`~guide_env.envs.vector.GuidanceVectorEnv` in its
 ``choices_only`` mode with same-step autoreset, which is what SB3 expects of a ``VecEnv``: a
 finished env is reset at once and its last observation is in ``info["terminal_observation"]``.
 Each env is one sub-environment of the learning problem :mod:`agents.wrappers` describes:
@@ -19,7 +19,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
-from guide_env.vector import SAME_STEP, GuidanceVectorEnv
+from guide_env.envs.vector import SAME_STEP, GuidanceVectorEnv
 
 
 class NativeVecEnv(VecEnv):

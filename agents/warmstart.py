@@ -35,7 +35,7 @@ from agents.policy import N_ROBOT
 from agents.worlds import EpisodeWorlds
 from agents.wrappers import has_choice
 from baselines import Agent, NowAgent, run_episode
-from guide_env.encoding import ObservationCodec
+from guide_env.envs.codec import ObservationCodec
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 

@@ -2,14 +2,14 @@
 the training environments (the warm start's demonstrations, the reference policies' returns):
 the run's one map, or for a family of generated buildings the pool map the procedural
 environments give that episode (:func:`guide_env.procedural.episode_map`), built as they build
-it (:class:`guide_env.procedural_env.PoolWorlds`)."""
+it (:class:`guide_env.envs.generated.PoolWorlds`)."""
 
 from __future__ import annotations
 
 from agents.settings import TrainSettings
-from guide_env.encoding import ObservationCodec
+from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.generated import PoolWorlds, pool_of
 from guide_env.procedural import episode_map
-from guide_env.procedural_env import PoolWorlds, pool_of
 from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, build_world
 
 

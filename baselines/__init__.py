@@ -3,7 +3,7 @@
 Registered here: ``keep`` (never guides), ``now`` (pi-Now), ``uncertainty``
 (pi-UncertaintyDetect); ``baselines.value`` registers the value-based planners ``v0`` (pi-V0)
 and ``vt`` (pi-Vt). Learned initiators (``ppo:...``) are registered by the harness
-(:mod:`benchmark.policies`), which knows both these agents and the trained ones.
+(:mod:`harness.policies`), which knows both these agents and the trained ones.
 """
 
 from __future__ import annotations

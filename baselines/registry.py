@@ -5,7 +5,7 @@ keep registration order, so tables and benchmarks list agents in a stable order.
 module is heavy to import (a learned policy needs torch) is registered by a ``"module:Class"``
 path and imported on first use. An agent class with an ``argument`` (a constructor keyword) is
 named with its value after a colon, ``make("name:value", env)``: the learned ``ppo``, which
-``benchmark.policies`` registers, takes its model so (``ppo:runs/x/best_model.zip``). Any other
+``harness.policies`` registers, takes its model so (``ppo:runs/x/best_model.zip``). Any other
 agent takes constructor keywords there, ``make("vt:horizon=1,k=20", env)``, so that a variant
 is a name a sweep can run beside the default.
 """

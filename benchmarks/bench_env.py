@@ -20,8 +20,8 @@ import gymnasium as gym
 import numpy as np
 
 import guide_env  # noqa: F401 - registers the ids
-from guide_env.env import GuidanceInitiationEnv
-from guide_env.vector import GuidanceVectorEnv
+from guide_env.envs.single import GuidanceInitiationEnv
+from guide_env.envs.vector import GuidanceVectorEnv
 
 
 def steps_per_second(env: gym.Env, episodes: int, first_seed: int) -> float:

@@ -6,7 +6,7 @@ unguided travel time of sampled pedestrians is a target chosen for the plan. The
 :data:`TARGET_MEAN` (inside the paper's row for the kind) where the layout's spread, which
 grows with its mean, falls in the row as well. A layout with no such target, or that misses the
 row once stretched, is drawn again. Whether fresh pedestrians land in the row is the test of
-the family (``python -m guide_env.procedural_calibration``).
+the family (``python -m harness.procedural_calibration``).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ own, so an agent may keep it), filled by one compiled call from the world's trac
 state: the pedestrians in the map as the robot perceives them, in id (arrival) order, which of
 them another robot is serving, the robot's own task state, and the observation slots with the
 action mask. Scripted agents read the pedestrian rows; the Gymnasium observation
-(:mod:`guide_env.encoding`) is a plain encoding of the slots, so the environment and a learned
+(:mod:`guide_env.envs.codec`) is a plain encoding of the slots, so the environment and a learned
 agent that is handed the view see the same numbers and the same mask.
 
 Slots: a pedestrian keeps its slot from entry until it leaves; entrants take the lowest free

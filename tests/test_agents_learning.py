@@ -17,9 +17,9 @@ from scenarios import LOBBY
 import baselines
 from agents.policy import MaskableSlotActorCriticPolicy
 from agents.training import DescribedMaskablePPO, EnvFactory, TrainSettings, train
-from benchmark import policies
 from guide_env.config import Config
 from guide_env.world import build_world
+from harness import policies
 
 HYPERPARAMS = """\
 default:

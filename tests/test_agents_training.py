@@ -37,10 +37,10 @@ from agents.training import (
     train,
 )
 from agents.wrappers import ChoicesOnly
-from benchmark import policies
-from benchmark.sweep import load_records, record_key, strip_wall
 from guide_env.config import Config
 from guide_env.world import build_world
+from harness import policies
+from harness.sweep import load_records, record_key, strip_wall
 
 ROOT = Path(__file__).resolve().parent.parent
 WORLD = {"duration": 120.0}

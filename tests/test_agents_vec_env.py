@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 from agents.policy import MaskableSlotActorCriticPolicy
 from agents.vec_env import NativeVecEnv
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
-from guide_env.vector import GuidanceVectorEnv
+from guide_env.envs.vector import GuidanceVectorEnv
 
 WORLD = {"duration": 120.0, "inflow": 0.1}
 SCALE = 0.01

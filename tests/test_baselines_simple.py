@@ -15,8 +15,8 @@ from baselines.agent import Agent
 from baselines.runner import run_episode
 from baselines.simple import TIE, KeepAgent, NowAgent, UncertaintyAgent
 from guide_env.crowd.kernels import EXPLORE, ROUTE
+from guide_env.envs.parallel import GuidanceParallelEnv
 from guide_env.maps import MapSpec, map_from_dict
-from guide_env.parallel import GuidanceParallelEnv
 from guide_env.robot import RobotMode
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld, build_world

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scenarios import CROSSING
 
-from guide_env.belief_quality import BeliefRows, belief_quality, main, score
+from harness.belief_quality import BeliefRows, belief_quality, main, score
 
 
 def _rows(p_truth, p_uncertain, searching, n_g=3) -> BeliefRows:

@@ -11,15 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmark.buildings import (
+from guide_env.procedural import family_domains, parse_domain
+from harness.buildings import (
     across_buildings,
     building_kind,
     nested_bootstrap,
     summarise_sweep,
 )
-from benchmark.report import markdown, print_tables
-from benchmark.sweep import canonical_domains
-from guide_env.procedural import family_domains, parse_domain
+from harness.report import markdown, print_tables
+from harness.sweep import canonical_domains
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -116,7 +116,7 @@ def test_evaluate_runs_a_family_of_generated_buildings(tmp_path):
 
 
 def test_plots_draw_one_figure_across_buildings_not_one_per_map(tmp_path):
-    from benchmark import plots
+    from harness import plots
 
     records = _records() + [{**r, "domain": "II"} for r in _records()[:8]]
     written = plots.write_plots(summarise_sweep(records, ["now", "vt"]), records, tmp_path)

@@ -16,9 +16,9 @@ from scenarios import error_lines
 
 import evaluate
 import guide_env  # noqa: F401  (registers the environments)
-from benchmark.sweep import SweepConfig, validate
-from guide_env import cli
 from guide_env.config import ConfigError
+from harness import cli
+from harness.sweep import SweepConfig, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ["--policy", "now", "--domain", "II", "--inflow", "0.05", "--seeds", "1", "--workers", "1"]

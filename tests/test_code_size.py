@@ -7,7 +7,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SOURCE_DIRS = ("guide_env", "baselines", "agents", "benchmark", "benchmarks", "docs/scripts")
+SOURCE_DIRS = ("guide_env", "baselines", "agents", "harness", "benchmarks", "docs/scripts")
 MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 80
 
@@ -45,7 +45,7 @@ def _report(offenders: list[tuple[int, str]], what: str, limit: int) -> str:
 
 def test_the_sources_are_found():
     names = {p.relative_to(ROOT).as_posix() for p in source_files()}
-    for expected in ("evaluate.py", "train.py", "guide_env/env.py", "benchmark/sweep.py"):
+    for expected in ("evaluate.py", "train.py", "guide_env/envs/single.py", "harness/sweep.py"):
         assert expected in names
     assert not any(n.startswith("tests/") for n in names)
 

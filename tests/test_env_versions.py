@@ -88,8 +88,8 @@ def test_bad_versions_and_names_are_refused():
 
 def test_the_command_lines_run_the_version_they_are_told():
     from agents.settings import TrainSettings
-    from benchmark import replay
-    from guide_env.cli import check_world
+    from harness import replay
+    from harness.cli import check_world
 
     old = check_world("v0", inflow=0.1)
     assert (old.robot_occupancy, old.inflow) == ("switch_and_guide", 0.1)

@@ -16,8 +16,8 @@ import guide_env
 from guide_env.config import ConfigError
 from guide_env.crowd.kernels import ARRIVED, EXPLORE, ROUTE, STAND
 from guide_env.crowd.population import unguided_travel_times
-from guide_env.encoding import ObservationCodec
-from guide_env.parallel import GuidanceParallelEnv
+from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.parallel import GuidanceParallelEnv
 
 BUILTIN_IDS = [i for i, d in guide_env.ENV_IDS.items() if d is not None]
 SHORT = {"duration": 90.0, "inflow": 0.1}  # short episodes keep the suite fast

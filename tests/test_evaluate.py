@@ -1,4 +1,4 @@
-"""evaluate.py and benchmark: the CLI's files and tables, resuming without loss or
+"""evaluate.py and the harness: the CLI's files and tables, resuming without loss or
 duplicates, worker-count invariance, argument errors (exit code 2) and the statistics."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from benchmark import bootstrap_ci, load_records, paired_differences, summarise
-from benchmark.sweep import record_key, strip_wall
+from harness import bootstrap_ci, load_records, paired_differences, summarise
+from harness.sweep import record_key, strip_wall
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "evaluate.py"
@@ -128,8 +128,8 @@ def test_resume_reads_the_config_json_of_earlier_sweeps(
 
 
 def test_config_differences_name_the_world_field() -> None:
-    from benchmark.sweep import SweepConfig, config_differences
     from guide_env.config import Config
+    from harness.sweep import SweepConfig, config_differences
 
     base = SweepConfig(policies=("now",), domains=("II",), world=Config(duration=100.0))
     saved = base.to_dict()
@@ -142,8 +142,8 @@ def test_config_differences_name_the_world_field() -> None:
 def test_a_sweep_saved_before_the_robot_time_field_ran_as_v0() -> None:
     """A config.json without ``robot_occupancy`` is the first release's: the robot stayed through
     each guidance. It resumes as ``--env-version v0``, never as the new default."""
-    from benchmark.sweep import SweepConfig, config_differences
     from guide_env.config import Config
+    from harness.sweep import SweepConfig, config_differences
 
     old = SweepConfig(policies=("now",), world=Config(robot_occupancy="switch_and_guide"))
     saved = old.to_dict()

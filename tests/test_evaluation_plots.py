@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import baselines
-from benchmark.plots import plot_episode, record_episode, safe_name, write_plots
-from benchmark.stats import summarise
 from guide_env.world import build_world
+from harness.plots import plot_episode, record_episode, safe_name, write_plots
+from harness.stats import summarise
 
 pytest.importorskip("matplotlib")
 

@@ -8,16 +8,16 @@ from typing import Any
 
 import pytest
 
-from benchmark.local_backend import LocalBackend
-from benchmark.ray_backend import RayBackend, run_with_ray
-from benchmark.sweep import (
+from guide_env.config import Config
+from harness.local_backend import LocalBackend
+from harness.ray_backend import RayBackend, run_with_ray
+from harness.sweep import (
     SweepConfig,
     SweepError,
     record_key,
     run_sweep,
     strip_wall,
 )
-from guide_env.config import Config
 
 TINY = SweepConfig(
     policies=("now", "keep"), domains=("II",), inflows=(0.05,), seeds=2, world=Config(duration=60)
@@ -33,7 +33,7 @@ def test_missing_ray_is_a_clear_sweep_error(monkeypatch: pytest.MonkeyPatch) -> 
 def test_the_ray_backend_says_when_episodes_start_then_runs_them(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from benchmark import ray_backend
+    from harness import ray_backend
 
     calls: list[Any] = []
     monkeypatch.setattr(ray_backend, "run_with_ray", lambda *args: calls.append(args))

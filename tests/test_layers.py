@@ -7,7 +7,7 @@ of ``importlib.import_module``). Importing ``a.b.c`` also runs the ``__init__`` 
 
 Packages, from the bottom (a package imports only those below it):
 
-    guide_env < baselines < agents < benchmark < evaluate.py / train.py
+    guide_env < baselines < agents < harness < evaluate.py / train.py
 
 Layers inside guide_env, from the bottom (a module imports only its own layer or those below):
 
@@ -18,11 +18,9 @@ Layers inside guide_env, from the bottom (a module imports only its own layer or
     perception  guide_env.perception.*
     robot       guide_env.robot, .actions
     view        guide_env.view (what the world shows an agent; the world builds it)
-    world       guide_env.world, .world_of, .episode_kernel
-    encoding    guide_env.encoding
-    env         guide_env (the package: registers the ids), .env, .parallel, .vector, .viz.*
-                (drawing and rendering), .reset_options
-    cli         guide_env.cli, .travel_times, .belief_quality (command lines and statistics)
+    world       guide_env.world, .world_of, .episode_kernel, .procedural
+    viz         guide_env.viz.* (drawing, recording, rendering: below the adapters)
+    envs        guide_env (the package: registers the ids), guide_env.envs.* (the adapters)
 
 A guide_env module in none of these layers fails the test: place it in the table.
 """
@@ -36,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("guide_env", "baselines", "agents", "benchmark")
+PACKAGES = ("guide_env", "baselines", "agents", "harness")
 SCRIPTS = ("evaluate", "train")
 PACKAGE_ORDER = (*PACKAGES, *SCRIPTS)
 
@@ -68,32 +66,12 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "guide_env.procedural",
         ),
     ),
-    ("encoding", ("guide_env.encoding",)),
-    (
-        "env",
-        (
-            "guide_env",
-            "guide_env.env",
-            "guide_env.parallel",
-            "guide_env.vector",
-            "guide_env.viz",
-            "guide_env.procedural_env",
-            "guide_env.reset_options",
-        ),
-    ),
-    (
-        "cli",
-        (
-            "guide_env.cli",
-            "guide_env.travel_times",
-            "guide_env.belief_quality",
-            "guide_env.procedural_calibration",
-        ),
-    ),
+    ("viz", ("guide_env.viz",)),
+    ("envs", ("guide_env", "guide_env.envs")),
 )
 
 IMPORT_FUNCTIONS = {"import_module", "__import__", "find_spec"}
-# "benchmark.json" names a file, not the module benchmark's attribute json
+# "harness.json" names a file, not the module harness's attribute json
 FILE_SUFFIXES = {"json", "yml", "yaml", "py", "csv", "zip", "txt", "md", "png", "pdf", "npz", "log"}
 _MODULE_STRING = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*(?::[A-Za-z_][\w.]*)?")
 
@@ -328,7 +306,7 @@ def _describe(cycle: list[Edge]) -> str:
 
 def test_the_packages_are_found():
     modules = discover_modules()
-    for name in ("guide_env.env", "guide_env.world", "baselines", "agents", "benchmark"):
+    for name in ("guide_env.envs.single", "guide_env.world", "baselines", "agents", "harness"):
         assert name in modules
     graph = project_graph()
     assert any(e.kind == "function-level import" for es in graph.values() for e in es)
@@ -360,22 +338,15 @@ def test_guide_env_layers_import_only_downwards():
     assert not found, f"upward imports inside guide_env ({order}):\n" + "\n".join(found)
 
 
-GYM_ADAPTERS = (
-    "guide_env.env",
-    "guide_env.parallel",
-    "guide_env.vector",
-    "guide_env.procedural_env",
-)
-
-
-def test_the_scripted_agents_and_the_drawing_stand_below_the_adapters():
-    """The scripted agents and the recorder take any env but import none of its adapters."""
+def test_the_scripted_agents_import_no_env_adapter():
+    """The scripted agents take any env (through ``world_of``) but import none of its adapters;
+    the drawing is below them by its layer."""
     found = [
         str(e)
         for m, es in project_graph().items()
-        if m.split(".")[0] == "baselines" or m.startswith("guide_env.viz")
+        if m.split(".")[0] == "baselines"
         for e in es
-        if e.target in GYM_ADAPTERS
+        if e.target == "guide_env" or e.target.startswith("guide_env.envs")
     ]
     assert not found, "imports of an env adapter:\n" + "\n".join(found)
 
@@ -445,7 +416,8 @@ def test_checkers_catch_an_upward_import_and_a_cycle():
 
 
 def test_layer_table_places_modules_by_longest_prefix():
-    assert GUIDE_ENV_LAYERS[guide_env_layer("guide_env")][0] == "env"
-    assert GUIDE_ENV_LAYERS[guide_env_layer("guide_env.viz.draw")][0] == "env"
+    assert GUIDE_ENV_LAYERS[guide_env_layer("guide_env")][0] == "envs"
+    assert GUIDE_ENV_LAYERS[guide_env_layer("guide_env.envs.single")][0] == "envs"
+    assert GUIDE_ENV_LAYERS[guide_env_layer("guide_env.viz.draw")][0] == "viz"
     assert GUIDE_ENV_LAYERS[guide_env_layer("guide_env.maps.loader")][0] == "maps"
     assert guide_env_layer("guide_env.somewhere_new") is None  # the root matches only itself

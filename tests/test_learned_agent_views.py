@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmark import policies
-from guide_env.parallel import GuidanceParallelEnv
+from guide_env.envs.parallel import GuidanceParallelEnv
+from harness import policies
 
 pytest.importorskip("sb3_contrib")
 

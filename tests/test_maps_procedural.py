@@ -23,8 +23,8 @@ from guide_env.procedural import (
     sampled_travel_times,
     target_window,
 )
-from guide_env.procedural_calibration import calibration
 from guide_env.viz.draw import main as draw_main
+from harness.procedural_calibration import calibration
 
 
 @pytest.mark.parametrize("kind", list(KINDS))

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmark import paper_tables
-from benchmark.stats import summarise
-from benchmark.sweep import CONFIG_FILE, EPISODES_FILE
+from harness import paper_tables
+from harness.stats import summarise
+from harness.sweep import CONFIG_FILE, EPISODES_FILE
 
 
 def _record(policy: str, domain: str, inflow: float, seed: int, **metrics: float) -> dict:

@@ -8,7 +8,7 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 import guide_env
-from guide_env.parallel import GuidanceParallelEnv
+from guide_env.envs.parallel import GuidanceParallelEnv
 
 SHORT = {"duration": 60.0, "inflow": 0.1}
 

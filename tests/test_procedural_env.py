@@ -14,9 +14,9 @@ from gymnasium.utils.env_checker import data_equivalence
 
 import guide_env  # noqa: F401 - registers the ids
 from guide_env.config import ConfigError
-from guide_env.encoding import SLOT_FEATURES, ObservationCodec
+from guide_env.envs.codec import SLOT_FEATURES, ObservationCodec
+from guide_env.envs.generated import ProceduralGuidanceEnv, ProceduralVectorEnv
 from guide_env.procedural import POOL_STRIDE, episode_map, pool_seeds
-from guide_env.procedural_env import ProceduralGuidanceEnv, ProceduralVectorEnv
 
 QUICK = {"duration": 45.0, "inflow": 0.3}
 SHORT = {"duration": 90.0, "inflow": 0.1}  # 60 decisions: several episodes in a test

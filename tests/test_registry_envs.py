@@ -22,8 +22,8 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 from scenarios import TWO_ROOMS
 
 import guide_env
+from guide_env.envs.vector import AUTORESET_MODES, GuidanceVectorEnv
 from guide_env.maps import map_from_dict, save_map
-from guide_env.vector import AUTORESET_MODES, GuidanceVectorEnv
 from guide_env.viz.render import Renderer
 
 ENV_IDS = sorted(env_id for env_id in gym.registry if env_id.startswith("GuideInit"))
@@ -232,7 +232,7 @@ def test_parallel_pickled_reset_env_runs_the_same_episode(map_file):
 
 def test_parallel_every_render_mode(map_file, monkeypatch):
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    for mode in guide_env.parallel.GuidanceParallelEnv.metadata["render_modes"]:
+    for mode in guide_env.envs.parallel.GuidanceParallelEnv.metadata["render_modes"]:
         env = _parallel(map_file, render_mode=mode)
         env.reset(seed=0)
         env.step({a: 0 for a in env.agents})

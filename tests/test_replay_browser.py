@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 import baselines
-from benchmark import policies
 from guide_env.viz.recording import EpisodeRecorder, Recording
 from guide_env.viz.replay_page import write_replay
 from guide_env.world import build_world
+from harness import policies
 
 webdriver = pytest.importorskip("selenium.webdriver")
 from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from guide_env.reset_options import episode_seed
+from guide_env.envs.reset_options import episode_seed
 
 
 @given(seed=st.integers(0, 2**63 - 1), named=st.integers(0, 2**63 - 1))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from test_paper_tables import _record, _run
 
-from benchmark import variants
+from harness import variants
 
 
 def _cells(text: str, policy: str) -> list[str]:

@@ -9,8 +9,8 @@ import pytest
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import SyncVectorEnv
 
-from guide_env.env import GuidanceInitiationEnv
-from guide_env.vector import GuidanceVectorEnv
+from guide_env.envs.single import GuidanceInitiationEnv
+from guide_env.envs.vector import GuidanceVectorEnv
 
 SHORT = {"duration": 90.0, "inflow": 0.1}  # 60 decisions: several episodes in a test
 # Gymnasium's SyncVectorEnv has both autoreset modes from 1.1 on; 1.0's resets at the next step

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import baselines
-from guide_env.encoding import ObservationCodec
+from guide_env.envs.codec import ObservationCodec
 from guide_env.robot import RobotMode
 from guide_env.world import Action, GuidanceWorld, build_world
 

@@ -15,10 +15,10 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from benchmark.replay import record_key
-from benchmark.sweep import EpisodeKey, SweepConfig
 from guide_env.config import Config
 from guide_env.viz.replay_page import write_replay
+from harness.replay import record_key
+from harness.sweep import EpisodeKey, SweepConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

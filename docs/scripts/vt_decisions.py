@@ -22,9 +22,9 @@ from collections import Counter
 
 import baselines
 from baselines.value import Plan
-from benchmark.sweep import VALIDATION_SEED
 from guide_env.robot import RobotMode
 from guide_env.world import INITIATE, build_world
+from harness.sweep import VALIDATION_SEED
 
 KINDS = (
     "agree",

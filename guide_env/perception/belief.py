@@ -30,7 +30,7 @@ A tracked position outside the walkable grid (noise near a wall) uses the neares
 within ``SNAP_RADIUS``; farther away, the transition is skipped and every direction is uniform.
 STANDING windows (see the detector) leave the belief unchanged.
 
-Measured against the simulator's hidden truth (``python -m guide_env.belief_quality``), this
+Measured against the simulator's hidden truth (``python -m harness.belief_quality``), this
 model is overconfident: searchers walking straight down a corridor look like walkers on their
 route, and the hard transition rules out truths the pedestrian never labelled, so the belief
 knows less than the even prior. It is kept as the paper's own reading, for comparison.

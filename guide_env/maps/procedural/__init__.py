@@ -3,7 +3,7 @@
 ``generate("corridors", seed=7)`` draws a plan from the kind's parameter ranges (the defaults
 give the layouts that the calibration of generated buildings stretches, and redraws where they
 cannot fit, so that most maps' unguided travel times fall in the paper's row for that kind:
-``python -m guide_env.procedural_calibration --maps 100``) and returns it as a
+``python -m harness.procedural_calibration --maps 100``) and returns it as a
 validated :class:`~guide_env.maps.MapSpec`, which ``save_map`` writes as an ordinary map file.
 The same kind, seed and parameters give the same plan in any process.
 """

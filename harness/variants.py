@@ -1,6 +1,6 @@
 """Agent variants side by side, paired against reference policies: for choosing settings.
 
-``python -m benchmark.variants OUT [OUT ...] --against now v0`` reads the records of one or more
+``python -m harness.variants OUT [OUT ...] --against now v0`` reads the records of one or more
 ``evaluate.py`` runs on the same world (typically ``--validation`` runs of ``vt:key=value``
 variants beside ``now`` and ``v0``) and prints, per inflow, one Markdown table: a row per
 policy and, per domain, its saved time minus each reference's, paired on seed (mean and 95%
@@ -15,9 +15,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmark.paper_tables import merged_records
-from benchmark.report import md_table
-from benchmark.stats import paired_differences
+from harness.paper_tables import merged_records
+from harness.report import md_table
+from harness.stats import paired_differences
 
 _Runs = dict[tuple[str, float, str], dict[int, dict[str, Any]]]  # (domain, inflow, policy): seed
 
@@ -72,7 +72,7 @@ def variants_table(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m benchmark.variants", description=__doc__.splitlines()[0]
+        prog="python -m harness.variants", description=__doc__.splitlines()[0]
     )
     parser.add_argument("outs", nargs="+", type=Path, help="evaluate.py run folders")
     parser.add_argument("--against", nargs="+", default=["now", "v0"], help="reference policies")
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         if records and args.metric not in records[0]:
             raise ValueError(f"argument --metric: no metric {args.metric!r} in the records")
     except (OSError, ValueError, KeyError) as exc:
-        print(f"python -m benchmark.variants: error: {exc}", file=sys.stderr)
+        print(f"python -m harness.variants: error: {exc}", file=sys.stderr)
         return 2
     for inflow in sorted({float(r["inflow"]) for r in records}):
         seeds = len({int(r["seed"]) for r in records if float(r["inflow"]) == inflow})

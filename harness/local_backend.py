@@ -21,8 +21,8 @@ from typing import Any
 
 import numba
 
-from benchmark.sweep import EpisodeKey, SweepConfig, SweepError, run_episode_key
 from guide_env.jit import forward_compiles, relay_compiles
+from harness.sweep import EpisodeKey, SweepConfig, SweepError, run_episode_key
 
 _PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
 _WATCH_PERIOD = 0.5  # [s] how often a worker without that signal looks for its parent

@@ -1,5 +1,5 @@
 """Episode sweeps: keys, one episode per key and resumable records; a backend runs the episodes
-(:mod:`benchmark.local_backend`: this process and a process pool, :mod:`benchmark.ray_backend`:
+(:mod:`harness.local_backend`: this process and a process pool, :mod:`harness.ray_backend`:
 Ray tasks).
 
 Every episode is a pure function of its key ``(policy, domain, inflow, seed)`` and the sweep's
@@ -23,11 +23,11 @@ from typing import Any, NamedTuple, Protocol
 
 import baselines
 from agents.seeds import VALIDATION_END, VALIDATION_START
-from benchmark import policies
 from guide_env.config import Config, as_ran
 from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_domain_id
 from guide_env.procedural import PREFIX, family_domains, parse_domain, procedural_map
 from guide_env.world import GuidanceWorld, build_world
+from harness import policies
 
 DEFAULT_POLICIES: tuple[str, ...] = ("now", "uncertainty", "v0", "vt")
 DEFAULT_INFLOWS: tuple[float, ...] = (0.025, 0.05, 0.1)
@@ -335,7 +335,7 @@ class Backend(Protocol):
     """Runs episodes: ``backend(keys, config, deliver, starting)`` calls ``deliver(record)``
     in this process with each key's record (``run_episode_key(key, config)``) as it finishes,
     and ``starting(n)`` once, when the last ``n`` episodes start.
-    :class:`benchmark.local_backend.LocalBackend` and :class:`benchmark.ray_backend.RayBackend`
+    :class:`harness.local_backend.LocalBackend` and :class:`harness.ray_backend.RayBackend`
     are the two."""
 
     def __call__(

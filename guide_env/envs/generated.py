@@ -19,13 +19,13 @@ from typing import Any
 import numpy as np
 
 from guide_env.config import Config, ConfigError
-from guide_env.encoding import ObservationCodec
-from guide_env.env import GuidanceInitiationEnv
+from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.single import GuidanceInitiationEnv
+from guide_env.envs.vector import NEXT_STEP, GuidanceVectorEnv
 from guide_env.geometry import get_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.maps.procedural import kind_params
 from guide_env.procedural import episode_map, pool_maps, pool_seeds
-from guide_env.vector import NEXT_STEP, GuidanceVectorEnv
 from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, world_config
 
 WORLDS_KEPT = 4  # worlds an env keeps for the maps it ran last (geometries are shared anyway)
@@ -85,7 +85,7 @@ def pool_of(
 
 
 class ProceduralGuidanceEnv(GuidanceInitiationEnv):
-    """:class:`~guide_env.env.GuidanceInitiationEnv` over a pool of generated maps (see the
+    """:class:`~guide_env.envs.single.GuidanceInitiationEnv` over a pool of generated maps (see the
     module). ``info["map"]`` at a reset holds the pool index of the episode's map, and
     :attr:`map_specs` the pool's maps in order."""
 

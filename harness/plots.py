@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 
 from baselines import Agent, run_episode
-from benchmark.buildings import building_kind
 from guide_env.maps.builtin import builtin_domain_id
 from guide_env.viz.recording import EpisodeRecorder
 from guide_env.world import GuidanceWorld
+from harness.buildings import building_kind
 
 DPI = 100
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
@@ -246,7 +246,7 @@ def write_plots(
     """Write the sweep's figures into ``out_dir`` and return their paths: ``saved_<domain>.png``
     per domain (saved time and guided count per policy, a column per inflow, 95% CI error bars;
     a map-file domain is named by :func:`safe_name`) and ``tradeoff.png`` (undeployed against
-    saved time per policy and cell). ``summary`` is :func:`~benchmark.stats.summarise`
+    saved time per policy and cell). ``summary`` is :func:`~harness.stats.summarise`
     's output (as in ``summary.json``), ``records`` the per-episode records behind it (drawn as
     faint per-seed dots; may be empty). Generated maps get ``buildings.png`` across each kind's
     maps instead of a figure each."""

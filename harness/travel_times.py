@@ -1,4 +1,4 @@
-"""Unguided crowd statistics per domain: ``python -m guide_env.travel_times --domain all``.
+"""Unguided crowd statistics per domain: ``python -m harness.travel_times --domain all``.
 
 Samples pedestrians with no robot and prints their travel times next to the targets the built-in
 domains are calibrated to (docs/MODEL.md section 1), plus one 1000 s episode's counts at the chosen
@@ -57,7 +57,7 @@ def _row(stats: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m guide_env.travel_times", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m harness.travel_times", description=__doc__)
     parser.add_argument(
         "--domain", nargs="+", default=["all"], help="I, II, III, a map file, or all"
     )

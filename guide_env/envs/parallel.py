@@ -19,9 +19,9 @@ Gymnasium environment's for the same seed.
 
 ## Action and observation spaces
 
-Those of :class:`guide_env.env.GuidanceInitiationEnv` (its docstring has the tables): ``0`` keep
-course, ``1 .. n_slots`` initiate guidance to that slot's pedestrian, ``n_slots + 1`` abort;
-five robot features (this agent's own mode, time left in its service, episode time) then the
+Those of :class:`guide_env.envs.single.GuidanceInitiationEnv` (its docstring has the tables):
+``0`` keep course, ``1 .. n_slots`` initiate guidance to that slot's pedestrian, ``n_slots + 1``
+abort; five robot features (this agent's own mode, time left in its service, episode time) then the
 slots, which every agent sees alike (``is_target`` marks this agent's target).
 ``infos[agent]["action_mask"]`` (``np.int8``) and :meth:`GuidanceParallelEnv.action_mask`
 (bool) give each agent's valid actions. ``observation_space(agent)`` and
@@ -62,8 +62,8 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from guide_env.encoding import ObservationCodec
-from guide_env.reset_options import episode_seed
+from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.reset_options import episode_seed
 from guide_env.versions import LATEST, version_fields
 from guide_env.viz.render import Display
 from guide_env.world import DEFAULT_SLOTS, build_world

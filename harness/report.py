@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
-from benchmark.buildings import building_kind, buildings_table
-from benchmark.sweep import write_atomic
+from harness.buildings import building_kind, buildings_table
+from harness.sweep import write_atomic
 
 BUILDINGS_TITLE = "Across generated buildings: saved time [guided], share of maps beating pi-Now"
 BUILDINGS_NOTE = (

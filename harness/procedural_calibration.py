@@ -1,6 +1,6 @@
 """How generated buildings compare with the paper's rows of unguided travel times.
 
-``python -m guide_env.procedural_calibration --kind rooms corridors open --maps 100`` generates
+``python -m harness.procedural_calibration --kind rooms corridors open --maps 100`` generates
 maps ``0 .. maps - 1`` of each kind (the first maps of evaluation pool 0) as the procedural
 environments do (:func:`guide_env.procedural.calibrated_map`, cached), samples fresh unguided
 pedestrians in each, and reports the share of maps whose travel-time mean and standard
@@ -59,7 +59,7 @@ def calibration(kind: str, maps: int, config: Config, pedestrians: int, progress
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m guide_env.procedural_calibration",
+    parser = argparse.ArgumentParser(prog="python -m harness.procedural_calibration",
                                      description=__doc__.splitlines()[0])  # fmt: skip
     parser.add_argument("--kind", nargs="+", choices=list(KINDS), default=list(KINDS))
     parser.add_argument("--maps", type=int, default=100, help="maps per kind (seeds 0 .. N-1)")

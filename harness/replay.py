@@ -1,6 +1,6 @@
 """Episode replays: any policy's episode as a self-contained HTML page to watch in a browser.
 
-    python -m benchmark.replay --policy vt --domain II --inflow 0.05 --seed 0 --out ep.html
+    python -m harness.replay --policy vt --domain II --inflow 0.05 --seed 0 --out ep.html
 
 runs the episode that ``evaluate.py`` runs as that (policy, domain, inflow, seed), recording
 it decision by decision (:class:`guide_env.viz.recording.EpisodeRecorder`), and writes the page
@@ -15,17 +15,17 @@ import sys
 from pathlib import Path
 
 import baselines
-from benchmark import policies
-from benchmark.plots import safe_name
-from benchmark.sweep import EpisodeKey, SweepConfig, world_for
-from guide_env import cli, jit
+from guide_env import jit
 from guide_env.viz.recording import EpisodeRecorder, Recording
 from guide_env.viz.replay_page import write_replay
+from harness import cli, policies
+from harness.plots import safe_name
+from harness.sweep import EpisodeKey, SweepConfig, world_for
 
 
 def record_key(key: EpisodeKey, config: SweepConfig) -> tuple[Recording, dict[str, float]]:
     """Run the sweep's episode ``key`` (the same world, agent seed and episode as
-    :func:`~benchmark.sweep.run_episode_key`) with a recorder watching; returns its recording
+    :func:`~harness.sweep.run_episode_key`) with a recorder watching; returns its recording
     and the episode's metrics."""
     world = world_for(config, key.domain, key.inflow)
     agent = policies.make(key.policy, world, seed=config.agent_seed)
@@ -54,7 +54,7 @@ def write_replays(config: SweepConfig, count: int, folder: Path) -> list[Path]:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m benchmark.replay",
+    parser = argparse.ArgumentParser(prog="python -m harness.replay",
                                      description=__doc__.splitlines()[0])  # fmt: skip
     parser.add_argument(
         "--policy",
@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             recording, metrics = record_key(key, config)
         path = write_replay(recording, out)
     except (cli.ArgumentError, ValueError, OSError) as exc:
-        print(f"python -m benchmark.replay: error: {exc}", file=sys.stderr)
+        print(f"python -m harness.replay: error: {exc}", file=sys.stderr)
         return 2
     size = path.stat().st_size / 1e6
     print(

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from benchmark.stats import BOOTSTRAP_SEED, LEVEL, N_RESAMPLES, summarise
 from guide_env.procedural import parse_domain
+from harness.stats import BOOTSTRAP_SEED, LEVEL, N_RESAMPLES, summarise
 
 REFERENCE = "now"  # the policy every other is compared with, map by map
 METRICS = ("saved_time", "guided")
@@ -61,7 +61,7 @@ def summarise_sweep(
     policies: Sequence[str] | None = None,
     domains: Sequence[str] | None = None,
 ) -> dict[str, Any]:
-    """:func:`benchmark.stats.summarise`, with ``buildings`` (:func:`across_buildings`) added
+    """:func:`harness.stats.summarise`, with ``buildings`` (:func:`across_buildings`) added
     when generated maps ran: what ``summary.json`` holds."""
     summary = summarise(records, policies, domains)
     rows = across_buildings(records, summary["policies"])

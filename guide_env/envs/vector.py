@@ -1,10 +1,11 @@
 """The native vector environment: N worlds of one map stepped together.
 
 ``gym.make_vec("GuideInit-DomainII-v1", num_envs=16)`` builds it (the registry's
-``vector_entry_point``). Every world is the one :class:`~guide_env.env.GuidanceInitiationEnv`
-runs, and each decision advances all of them in one compiled call that spreads the worlds over
-numba's threads; worlds share nothing, so env ``i`` seeded ``s`` runs exactly the episodes a
-single env seeded ``s`` runs, whatever N and the thread count.
+``vector_entry_point``). Every world is the one
+:class:`~guide_env.envs.single.GuidanceInitiationEnv` runs, and each decision advances all of them
+in one compiled call that spreads the worlds over numba's threads; worlds share nothing, so env
+``i`` seeded ``s`` runs exactly the episodes a single env seeded ``s`` runs, whatever N and the
+thread count.
 """
 
 from __future__ import annotations
@@ -19,10 +20,10 @@ from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from guide_env.config import ConfigError
-from guide_env.encoding import ObservationCodec
-from guide_env.env import choice_step_info
+from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.reset_options import episode_seed
+from guide_env.envs.single import choice_step_info
 from guide_env.episode_kernel import advance_worlds
-from guide_env.reset_options import episode_seed
 from guide_env.view import RobotView
 from guide_env.viz.render import Display
 from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome, build_world
@@ -41,7 +42,7 @@ class GuidanceVectorEnv(VectorEnv):
     :class:`gymnasium.vector.VectorEnv`.
 
     Observations, actions, rewards and episode ends are those of
-    :class:`~guide_env.env.GuidanceInitiationEnv`, batched. Autoreset follows Gymnasium's
+    :class:`~guide_env.envs.single.GuidanceInitiationEnv`, batched. Autoreset follows Gymnasium's
     next-step mode by default (the step after an episode ends resets that env: reward 0, not
     terminated, its info the reset's); ``autoreset_mode=AutoresetMode.SAME_STEP`` (or
     ``"SameStep"``) resets at once and puts

@@ -14,7 +14,7 @@ pedestrian in the map is one row: its belief over (g, c) and the truth.
 - the share of rows whose truth has probability below 1e-6 (the belief has ruled it out);
 - mean P(true destination) by time since entry.
 
-    python -m guide_env.belief_quality --domain II --seeds 6
+    python -m harness.belief_quality --domain II --seeds 6
 """
 
 from __future__ import annotations
@@ -236,7 +236,7 @@ def plot_quality(results: dict[str, Quality], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m guide_env.belief_quality",
+        prog="python -m harness.belief_quality",
         description="Score the robot's belief against the hidden truth (robot keeping course).",
     )
     parser.add_argument(

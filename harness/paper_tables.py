@@ -1,6 +1,6 @@
 """The paper's Tables I and II beside a sweep's, and paired differences across sweeps.
 
-``python -m benchmark.paper_tables OUT [OUT ...]`` reads the records of one or more
+``python -m harness.paper_tables OUT [OUT ...]`` reads the records of one or more
 ``evaluate.py`` runs on the same world (a scripted sweep and a learned one, say: a record depends
 only on its policy, domain, inflow and seed, so their seeds pair) and prints Markdown:
 
@@ -24,9 +24,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmark.report import md_table
-from benchmark.stats import paired_differences, summarise
-from benchmark.sweep import CONFIG_FILE, EPISODES_FILE, load_records, record_key
+from harness.report import md_table
+from harness.stats import paired_differences, summarise
+from harness.sweep import CONFIG_FILE, EPISODES_FILE, load_records, record_key
 
 INFLOWS = (0.025, 0.05, 0.1)
 # Table I: saved pedestrian travel time [s] and [guided], per policy, domain and inflow
@@ -175,7 +175,7 @@ def paired_table(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m benchmark.paper_tables", description=__doc__.splitlines()[0]
+        prog="python -m harness.paper_tables", description=__doc__.splitlines()[0]
     )
     parser.add_argument("outs", nargs="+", type=Path, help="evaluate.py run folders")
     parser.add_argument("--pairs", nargs="*", default=[], help="paired differences, e.g. vt-now")
@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         records = merged_records(args.outs)
     except (OSError, ValueError, KeyError) as exc:
-        print(f"python -m benchmark.paper_tables: error: {exc}", file=sys.stderr)
+        print(f"python -m harness.paper_tables: error: {exc}", file=sys.stderr)
         return 2
     summary = summarise(records)
     print("## Table I: saved time [guided], ours beside the paper's\n\n" + table_one(summary))

@@ -8,8 +8,8 @@ confidence intervals and paired differences, and ``report`` writes and prints th
 
 from __future__ import annotations
 
-from benchmark.stats import bootstrap_ci, paired_differences, summarise
-from benchmark.sweep import (
+from harness.stats import bootstrap_ci, paired_differences, summarise
+from harness.sweep import (
     DEFAULT_POLICIES,
     EpisodeKey,
     SweepConfig,

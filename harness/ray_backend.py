@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from benchmark.sweep import EpisodeKey, SweepConfig, SweepError, run_episode_key
+from harness.sweep import EpisodeKey, SweepConfig, SweepError, run_episode_key
 
 RAY_MISSING = "the ray backend needs Ray: pip install 'ray[default]'"
 

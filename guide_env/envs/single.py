@@ -8,12 +8,11 @@ import gymnasium as gym
 import numpy as np
 
 from guide_env.config import ConfigError
-from guide_env.encoding import ObservationCodec
-from guide_env.reset_options import episode_seed
+from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.reset_options import episode_seed
 from guide_env.view import RobotView
 from guide_env.viz.render import Display
 from guide_env.world import DEFAULT_SLOTS, Outcome, build_world
-from guide_env.world_of import world_of  # noqa: F401  (its earlier home: kept importable)
 
 
 class GuidanceInitiationEnv(gym.Env):
@@ -51,7 +50,7 @@ class GuidanceInitiationEnv(gym.Env):
 
     `Box(-1, 1, (5 + n_slots * (9 + 2G),), float32)`, G the number of destinations (6 in every
     built-in domain: 509 values with the default 24 slots). First the robot
-    (`guide_env.encoding.ROBOT_FEATURES`):
+    (`guide_env.envs.codec.ROBOT_FEATURES`):
 
     | offset | feature | values |
     |---|---|---|
@@ -122,7 +121,7 @@ class GuidanceInitiationEnv(gym.Env):
     e.g. `inflow=0.1`, `kappa=0.5`, `switch_cost=30.0`, `observation_model="paper"`.
 
     `gym.make("GuideInit-Custom-v1", domain="my_map.json")` runs a map file of your own, and
-    `gym.make_vec(id, num_envs=N)` the native vector env (`guide_env.vector`).
+    `gym.make_vec(id, num_envs=N)` the native vector env (`guide_env.envs.vector`).
 
     With `choices_only=True` a step runs the chosen decision, then keeps course through every
     decision at which the robot is busy or no slot holds a pedestrian it may offer guidance,
