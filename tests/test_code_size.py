@@ -1,15 +1,21 @@
 """Small modules and functions: every source file outside tests/ at most 400 lines, every
-function (methods and nested functions included) at most 80 lines from ``def`` to its end."""
+function (methods and nested functions included) at most 80 lines from ``def`` to its end, both
+as the formatter lays them out: ``ruff format`` leaves the tree unchanged, and a line packed by
+hand against it (``# fmt: skip``, ``# fmt: off``) is rare."""
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE_DIRS = ("guide_env", "baselines", "agents", "harness", "benchmarks", "docs/scripts")
 MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 80
+MAX_FORMAT_EXEMPTIONS = 20  # where a table or a compiled signature reads better packed
+EXEMPTIONS = ("# fmt: skip", "# fmt: off")
 
 
 def source_files(root: Path = ROOT) -> list[Path]:
@@ -72,3 +78,20 @@ def test_no_function_over_80_lines():
 def test_function_lengths_count_methods_and_nested_functions():
     source = "class A:\n    def f(self):\n        def g():\n            pass\n\n        return g\n"
     assert function_lengths(source) == [("A.f", 2, 5), ("A.f.g", 3, 2)]
+
+
+def test_the_formatter_owns_the_layout():
+    proc = subprocess.run(
+        [sys.executable, "-m", "ruff", "format", "--check", "--diff", str(ROOT)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, f"ruff format would change the tree:\n{proc.stdout[-4000:]}"
+    exempt = [
+        f"{path.relative_to(ROOT).as_posix()}:{number}"
+        for path in source_files()
+        for number, line in enumerate(path.read_text().splitlines(), start=1)
+        if any(marker in line for marker in EXEMPTIONS)
+    ]
+    assert len(exempt) <= MAX_FORMAT_EXEMPTIONS, "lines laid out by hand:\n" + "\n".join(exempt)
