@@ -148,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
                     bar[0].close()
     if problem is not None:
         return fail(problem)
-    summary = buildings.summarise_sweep(records, config.policies, config.domains)
+    names = [d.name for d in config.domains]
+    summary = buildings.summarise_sweep(records, config.policies, names)
     paths = report.write_summary(summary, out)
     report.print_tables(summary)
     print(

@@ -30,8 +30,7 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
-from guide_env.maps.builtin import builtin_domain_id
-from guide_env.procedural import parse_domain
+from guide_env.domain import parse_domain
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 DESCRIPTION_ENTRY = "guideinit.json"
@@ -70,12 +69,11 @@ _MODELS: dict[tuple[str, int, int], TrainedModel] = {}  # per process, by file v
 def model_path(model: str) -> Path:
     """The file a model argument names: a built-in domain id means its shipped model, a family
     of generated buildings (``procedural:KIND``) the shipped model trained on a pool of them."""
-    ident = builtin_domain_id(model)
-    if ident is not None and not Path(model).exists():
-        return PRETRAINED_DIR / f"domain_{ident}.zip"
-    family = parse_domain(model)
-    if family is not None and family[1] is None:
-        return PRETRAINED_DIR / f"procedural_{family[0]}.zip"
+    named = parse_domain(model)
+    if named.builtin is not None and not Path(model).exists():
+        return PRETRAINED_DIR / f"domain_{named.builtin}.zip"
+    if named.is_family:
+        return PRETRAINED_DIR / f"procedural_{named.kind}.zip"
     return Path(model)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass, field, fields
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -12,9 +13,8 @@ import yaml
 
 from agents.algorithms import ALGOS
 from guide_env.config import Config
-from guide_env.maps.builtin import builtin_domain_id
-from guide_env.procedural import parse_domain
-from guide_env.versions import LATEST, env_id, version_of
+from guide_env.domain import Domain, parse_domain
+from guide_env.versions import LATEST, env_id, version_of, version_overrides
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 # the run's own settings (environments, budget, evaluation, warm start) and their defaults;
@@ -52,28 +52,29 @@ class TrainSettings:
     pool: int = TRAINING_POOL  # a family's (``procedural:KIND``) training pool: its maps
     pool_seed: int = 1  # and which pool (evaluate.py runs a family's pool 0: held out)
 
+    @cached_property
+    def parsed_domain(self) -> Domain:
+        """``domain`` parsed (a malformed ``procedural:`` name raises ValueError)."""
+        return parse_domain(self.domain)
+
     def family(self) -> str | None:
         """The building kind if ``domain`` names a family of generated buildings
         (``procedural:KIND``: training draws each episode's map from a pool), else None."""
-        parsed = parse_domain(self.domain)
-        return parsed[0] if parsed is not None and parsed[1] is None else None
+        return self.parsed_domain.kind if self.parsed_domain.is_family else None
 
     def env_id(self) -> str:
         """The registered id of the run's environments, at the version its world runs (the
         newest if its world is no version's)."""
-        version = version_of(self.world) or LATEST
-        if self.family():
-            return env_id("Procedural", version)
-        ident = builtin_domain_id(self.domain)
-        return env_id(f"Domain{ident}" if ident else "Custom", version)
+        return env_id(self.parsed_domain.env_name, version_of(self.world) or LATEST)
 
     def env_kwargs(self) -> dict[str, Any]:
-        """What ``gym.make(self.env_id(), ...)`` takes for this run's environments."""
-        kwargs: dict[str, Any] = self.world.to_dict()
+        """What ``gym.make(self.env_id(), ...)`` takes for this run's environments: the world
+        (with its own version fields over the id's) and its map or pool."""
+        kwargs: dict[str, Any] = {"config": self.world, **version_overrides(self.world)}
         if self.family():
             kwargs.update(kind=self.family(), pool=self.pool, seed=self.pool_seed)
-        elif builtin_domain_id(self.domain) is None:
-            kwargs["domain"] = self.domain
+        elif self.parsed_domain.builtin is None:
+            kwargs["domain"] = self.parsed_domain
         return kwargs
 
     def saved(self) -> dict[str, Any]:

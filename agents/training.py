@@ -200,7 +200,7 @@ def native_vec_env(
         venv: GuidanceVectorEnv = ProceduralVectorEnv(len(seeds), **kwargs,
                                                       **settings.env_kwargs())  # fmt: skip
     else:
-        venv = GuidanceVectorEnv(len(seeds), settings.domain, **kwargs, **settings.world.to_dict())
+        venv = GuidanceVectorEnv(len(seeds), settings.parsed_domain, **kwargs, config=settings.world)
     return VecMonitor(NativeVecEnv(venv, reward_scale))
 
 

@@ -7,10 +7,11 @@ it (:class:`guide_env.envs.generated.PoolWorlds`)."""
 from __future__ import annotations
 
 from agents.settings import TrainSettings
+from guide_env.build import build_world
 from guide_env.envs.codec import ObservationCodec
 from guide_env.envs.generated import PoolWorlds, pool_of
 from guide_env.procedural import episode_map
-from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, build_world
+from guide_env.world import DEFAULT_SLOTS, GuidanceWorld
 
 
 class EpisodeWorlds:
@@ -20,13 +21,13 @@ class EpisodeWorlds:
     def __init__(self, settings: TrainSettings) -> None:
         self._pool: PoolWorlds | None = None
         if settings.family():
-            cfg, specs, n_destinations = pool_of(settings.family(), settings.pool,
-                                                 settings.pool_seed, settings.world.to_dict(),
-                                                 progress=False)  # fmt: skip
-            self._pool = PoolWorlds(specs, cfg, DEFAULT_SLOTS, n_destinations)
+            specs, n_destinations = pool_of(
+                settings.family(), settings.pool, settings.pool_seed, settings.world, False
+            )
+            self._pool = PoolWorlds(specs, settings.world, DEFAULT_SLOTS, n_destinations)
             self.map_hash: str | None = None  # a pool-trained model may run on any map
         else:
-            world = build_world(settings.domain, 1, **settings.world.to_dict())
+            world = build_world(settings.parsed_domain, 1, config=settings.world)
             self._one = world, ObservationCodec(world.geometry, world.config, world.n_slots)
             self.map_hash = world.spec.content_hash()  # checked when the model is used
 

@@ -19,9 +19,9 @@ from guide_env.config import Config
 from guide_env.crowd.kernels import advance, kernel_params
 from guide_env.crowd.population import arrival_state, sample_arrivals
 from guide_env.crowd.reference import ReferenceModel
+from guide_env.domain import parse_domain
 from guide_env.geometry import get_geometry
 from guide_env.geometry.tables import kernel_geometry
-from guide_env.maps.builtin import resolve_map
 
 
 def compiled_rate(geometry, config: Config, rows: int, steps: int, repeats: int) -> float:
@@ -67,7 +67,7 @@ def main() -> None:
     parser.add_argument("--naive-seconds", type=float, default=10.0)
     args = parser.parse_args()
     config = Config()
-    spec = resolve_map(args.domain, config)
+    spec = parse_domain(args.domain).load(config)
     geometry = get_geometry(spec, config)
     sim = compiled_rate(geometry, config, args.rows, args.steps, args.repeats)
     naive = naive_rate(spec, config, args.naive_seconds)

@@ -17,8 +17,9 @@ import time
 import numpy as np
 
 import baselines
+from guide_env.build import build_world
 from guide_env.robot import RobotMode
-from guide_env.world import Action, build_world
+from guide_env.world import Action
 
 
 def views_with(world, n_peds: int, count: int, seed: int) -> list:

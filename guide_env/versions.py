@@ -21,7 +21,19 @@ VERSIONS: dict[str, dict[str, Any]] = {
 }
 LATEST = "v1"
 VERSION_FIELDS = tuple(sorted({k for fields in VERSIONS.values() for k in fields}))
-ENV_NAMES = ("DomainI", "DomainII", "DomainIII", "Custom", "Procedural")
+CUSTOM, PROCEDURAL = "Custom", "Procedural"  # the envs of any map (domain=) and of pools
+
+
+def env_name(builtin: str | None = None, family: bool = False) -> str:
+    """The name in the ids of the env that runs a domain: ``DomainII`` for a built-in one,
+    ``Procedural`` for a family of generated buildings, ``Custom`` for any other map (given as
+    ``domain=``)."""
+    if builtin is not None:
+        return f"Domain{builtin}"
+    return PROCEDURAL if family else CUSTOM
+
+
+ENV_NAMES = (env_name("I"), env_name("II"), env_name("III"), CUSTOM, PROCEDURAL)
 
 
 def check_version(version: str) -> str:
@@ -44,6 +56,12 @@ def version_of(config: Config | Mapping[str, Any]) -> str | None:
         if all(fields.get(k) == v for k, v in VERSIONS[version].items()):
             return version
     return None
+
+
+def version_overrides(config: Config) -> dict[str, Any]:
+    """The fields that set a version, as ``config`` has them: given with ``config=`` to an id,
+    they keep the config's own values over the id's version."""
+    return {k: getattr(config, k) for k in VERSION_FIELDS}
 
 
 def env_id(name: str, version: str = LATEST) -> str:

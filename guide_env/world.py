@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
-from guide_env.config import Config, ConfigError
+from guide_env.config import Config
 from guide_env.crowd.kernels import (
     GAVE_UP,
     WAITING,
@@ -24,14 +24,11 @@ from guide_env.crowd.kernels import (
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
 from guide_env.episode_kernel import advance_decisions, advance_observed, kernel_args, nameable
-from guide_env.geometry import Geometry, get_geometry
+from guide_env.geometry import Geometry
 from guide_env.geometry.tables import kernel_geometry
-from guide_env.maps import validate
-from guide_env.maps.builtin import resolve_map
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
 from guide_env.perception.belief import belief_params
-from guide_env.procedural import parse_domain, procedural_map
 from guide_env.robot import Robot, RobotMode
 from guide_env.view import RobotView, assign_slots, snapshot
 
@@ -362,28 +359,3 @@ class GuidanceWorld:
             "actual_mean": float(actual.mean()) if actual.size else 0.0,
             "actual_std": float(actual.std()) if actual.size else 0.0,
         }
-
-
-def world_config(**overrides: object) -> Config:
-    """``Config()`` with fields overridden; a bad field or value raises ``ConfigError``."""
-    try:
-        return Config().replace(**overrides)
-    except TypeError as exc:  # a field given a value of the wrong type
-        raise ConfigError(str(exc)) from exc
-
-
-def build_world(
-    domain: str | MapSpec, n_robots: int = 1, n_slots: int = DEFAULT_SLOTS, **overrides: object
-) -> GuidanceWorld:
-    """A world for a built-in domain id, a map file, a generated map
-    (``procedural:KIND:SEED``, :mod:`guide_env.procedural`) or a :class:`MapSpec`, with
-    ``Config`` fields overridden (``inflow=0.1``, ...)."""
-    config = world_config(**overrides)
-    if isinstance(domain, MapSpec):
-        spec = domain
-        validate(spec, config)  # checked against this config, as a loaded map is
-    elif isinstance(domain, str) and parse_domain(domain) is not None:
-        spec = procedural_map(domain, config)
-    else:
-        spec = resolve_map(domain, config)
-    return GuidanceWorld(spec, get_geometry(spec, config), config, n_robots, n_slots)

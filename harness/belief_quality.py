@@ -30,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from guide_env.build import build_world
 from guide_env.crowd.kernels import EXPLORE, ROUTE, STAND
-from guide_env.world import Action, GuidanceWorld, build_world
+from guide_env.world import Action, GuidanceWorld
 
 RULED_OUT = 1e-6  # [-] a truth this improbable counts as ruled out
 AGE_BINS = (0.0, 5.0, 10.0, 20.0, 40.0, 80.0, 160.0, math.inf)  # [s] time since entry

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from guide_env.procedural import parse_domain
+from guide_env.domain import parse_domain
 from harness.stats import BOOTSTRAP_SEED, LEVEL, N_RESAMPLES, summarise
 
 REFERENCE = "now"  # the policy every other is compared with, map by map
@@ -26,7 +26,7 @@ METRICS = ("saved_time", "guided")
 def building_kind(domain: str) -> str | None:
     """The kind of a generated map's domain name (``procedural:KIND:SEED``), else None."""
     parsed = parse_domain(domain)
-    return None if parsed is None or parsed[1] is None else parsed[0]
+    return None if parsed.is_family else parsed.kind
 
 
 def nested_bootstrap(per_map: Sequence[np.ndarray]) -> tuple[float, float, float]:

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from baselines import Agent, run_episode
-from guide_env.maps.builtin import builtin_domain_id
+from guide_env.domain import Domain, parse_domain
 from guide_env.viz.recording import EpisodeRecorder
 from guide_env.world import GuidanceWorld
 from harness.buildings import building_kind
@@ -39,14 +39,14 @@ def _require_matplotlib() -> None:
         ) from exc
 
 
-def safe_name(domain: str) -> str:
+def safe_name(domain: str | Domain) -> str:
     """A filesystem-safe name for ``domain``: the canonical id of a built-in domain, else the
     map file's stem with every run of characters other than letters, digits, ``_``, ``.`` and
     ``-`` replaced by ``_``."""
-    ident = builtin_domain_id(domain)
-    if ident is not None:
-        return ident
-    stem = Path(domain).stem or str(domain)
+    parsed = parse_domain(domain)
+    if parsed.builtin is not None:
+        return parsed.builtin
+    stem = Path(parsed.name).stem or parsed.name
     return _SAFE.sub("_", stem).strip("._") or "domain"
 
 

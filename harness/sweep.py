@@ -23,10 +23,11 @@ from typing import Any, NamedTuple, Protocol
 
 import baselines
 from agents.seeds import VALIDATION_END, VALIDATION_START
+from guide_env.build import build_world
 from guide_env.config import Config, as_ran
-from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_domain_id
-from guide_env.procedural import PREFIX, family_domains, parse_domain, procedural_map
-from guide_env.world import GuidanceWorld, build_world
+from guide_env.domain import PREFIX, Domain, parse_domain, parse_domains
+from guide_env.maps.builtin import BUILTIN_DOMAINS
+from guide_env.world import GuidanceWorld
 from harness import policies
 
 DEFAULT_POLICIES: tuple[str, ...] = ("now", "uncertainty", "v0", "vt")
@@ -66,17 +67,20 @@ class SweepConfig:
     """
 
     policies: tuple[str, ...] = DEFAULT_POLICIES
-    domains: tuple[str, ...] = BUILTIN_DOMAINS
+    domains: tuple[Domain, ...] = tuple(parse_domain(d) for d in BUILTIN_DOMAINS)
     inflows: tuple[float, ...] = DEFAULT_INFLOWS
     seeds: int = 10
     agent_seed: int = 0
     world: Config = field(default_factory=Config)
     first_seed: int = 0
 
+    def __post_init__(self) -> None:  # domains may be given by name
+        object.__setattr__(self, "domains", tuple(parse_domain(d) for d in self.domains))
+
     def keys(self) -> list[EpisodeKey]:
         """All episode keys of the sweep, sorted."""
         return sorted(
-            EpisodeKey(p, d, float(f), s)
+            EpisodeKey(p, d.name, float(f), s)
             for p in self.policies
             for d in self.domains
             for f in self.inflows
@@ -86,6 +90,13 @@ class SweepConfig:
     def seed_range(self) -> range:
         """The episode seeds of every cell."""
         return range(self.first_seed, self.first_seed + self.seeds)
+
+    def domain(self, name: str | Domain) -> Domain:
+        """The sweep's domain of this name (an episode key's)."""
+        for d in self.domains:
+            if name in (d, d.name):
+                return d
+        raise KeyError(f"the sweep runs no domain {name!r}")
 
     def world_at(self, inflow: float) -> Config:
         """The world ``Config`` of an episode at ``inflow``."""
@@ -102,7 +113,7 @@ class SweepConfig:
         defaults = Config().to_dict()
         base = {
             "policies": list(self.policies),
-            "domains": list(self.domains),
+            "domains": [d.name for d in self.domains],
             "inflows": [float(f) for f in self.inflows],
             "seeds": self.seeds,
             "agent_seed": self.agent_seed,
@@ -113,7 +124,7 @@ class SweepConfig:
             },
             "world_config": world,
             "map_files": {
-                d: _map_hash(d, self.world) for d in self.domains if builtin_domain_id(d) is None
+                d.name: _map_hash(d, self.world) for d in self.domains if d.builtin is None
             },
             "policy_files": {str(f): _sha256(f) for p in self.policies for f in _argument_files(p)},
         }
@@ -127,11 +138,11 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _map_hash(domain: str, world: Config) -> str:
+def _map_hash(domain: Domain, world: Config) -> str:
     """A map file's SHA-256, or a generated map's content hash (``procedural:`` before it)."""
-    if parse_domain(domain) is not None:
-        return PREFIX + procedural_map(domain, world).content_hash()
-    return _sha256(Path(domain))
+    if domain.path is None:
+        return PREFIX + domain.load(world).content_hash()
+    return _sha256(domain.path)
 
 
 def _argument_files(policy: str) -> list[Path]:
@@ -142,24 +153,14 @@ def _argument_files(policy: str) -> list[Path]:
 
 def canonical_domains(
     domains: Iterable[str], maps: int = DEFAULT_MAPS, pool: int = 0
-) -> tuple[str, ...]:
-    """``all`` expanded to the built-in domains, built-in ids canonical (``"ii"`` -> ``"II"``),
-    a family of generated buildings (``procedural:KIND``) to the first ``maps`` maps of pool
-    ``pool`` (``procedural:KIND:SEED``; pool 0 is the evaluation pool, which training runs do
-    not draw from unless told to), map paths kept as given; duplicates
-    dropped, order kept. A malformed ``procedural:`` name raises :class:`SweepError`."""
-    out: list[str] = []
-    for d in domains:
-        try:
-            parsed = parse_domain(d)
-        except ValueError as exc:
-            raise SweepError(f"argument --domain: {exc}") from exc
-        if parsed is not None and parsed[1] is None:
-            names: Iterable[str] = family_domains(d, maps, pool)
-        else:
-            names = BUILTIN_DOMAINS if d.lower() == "all" else (builtin_domain_id(d) or d,)
-        out.extend(n for n in names if n not in out)
-    return tuple(out)
+) -> tuple[Domain, ...]:
+    """The ``--domain`` arguments parsed (:func:`guide_env.domain.parse_domains`: ``all``, a
+    family's first ``maps`` maps of pool ``pool``, duplicates dropped); a malformed
+    ``procedural:`` name raises :class:`SweepError`."""
+    try:
+        return parse_domains(domains, maps, pool)
+    except ValueError as exc:
+        raise SweepError(f"argument --domain: {exc}") from exc
 
 
 def validate(config: SweepConfig) -> None:
@@ -185,34 +186,35 @@ def validate(config: SweepConfig) -> None:
     if not config.domains:
         raise SweepError("no domain given")
     for d in config.domains:
-        if builtin_domain_id(d) is None and parse_domain(d) is None and not Path(d).is_file():
+        if d.path is not None and not d.path.is_file():
             raise SweepError(
-                f"unknown domain {d!r}: neither a built-in domain "
+                f"unknown domain {d.name!r}: neither a built-in domain "
                 f"({', '.join(BUILTIN_DOMAINS)}, all), a generated one (procedural:KIND[:SEED], "
                 "KIND rooms, corridors or open) nor a readable map file"
             )
+        if d.is_family:
+            raise SweepError(f"domain {d.name!r} is a family: give its maps (canonical_domains)")
         try:
-            world = build_world(d, 1, **config.world_at(config.inflows[0]).to_dict())
+            world = build_world(d, 1, config=config.world_at(config.inflows[0]))
         except (ValueError, OSError) as exc:  # MapError and ConfigError are ValueErrors
-            raise SweepError(f"domain {d!r} cannot be used: {exc}") from exc
+            raise SweepError(f"domain {d.name!r} cannot be used: {exc}") from exc
         for p in config.policies:  # e.g. a missing model, or one trained for another map
             try:
                 policies.make(p, world, seed=config.agent_seed)
             except (ValueError, OSError) as exc:
-                raise SweepError(f"policy {p!r} cannot run on domain {d!r}: {exc}") from exc
+                raise SweepError(f"policy {p!r} cannot run on domain {d.name!r}: {exc}") from exc
 
 
-_WORLDS: dict[tuple[str, Config], GuidanceWorld] = {}
+_WORLDS: dict[tuple[Domain, Config], GuidanceWorld] = {}
 
 
-def world_for(config: SweepConfig, domain: str, inflow: float) -> GuidanceWorld:
-    """This process's world for a domain and inflow, built once: ``world.reset(seed)`` makes
-    an episode independent of what ran before in the same world."""
-    world_config = config.world_at(inflow)
-    world = _WORLDS.get((domain, world_config))
+def world_for(config: SweepConfig, domain: str | Domain, inflow: float) -> GuidanceWorld:
+    """This process's world for a domain (by its name in the sweep) and inflow, built once:
+    ``world.reset(seed)`` makes an episode independent of what ran before in the same world."""
+    key = (config.domain(domain), config.world_at(inflow))
+    world = _WORLDS.get(key)
     if world is None:
-        world = build_world(domain, 1, **world_config.to_dict())
-        _WORLDS[(domain, world_config)] = world
+        world = _WORLDS[key] = build_world(key[0], 1, config=key[1])
     return world
 
 

@@ -16,14 +16,15 @@ import numpy as np
 
 from guide_env.config import Config, ConfigError
 from guide_env.crowd.population import Crowd, sample_arrivals, unguided_travel_times
+from guide_env.domain import parse_domain
 from guide_env.geometry import get_geometry
 from guide_env.maps import MapError
-from guide_env.maps.builtin import BUILTIN_DOMAINS, UNGUIDED_ROWS, resolve_map
+from guide_env.maps.builtin import BUILTIN_DOMAINS, UNGUIDED_ROWS
 
 
 def domain_statistics(domain: str, config: Config, n: int, seed: int) -> dict:
     """Travel-time statistics of ``n`` unguided pedestrians, and one episode's counts."""
-    spec = resolve_map(domain, config)
+    spec = parse_domain(domain).load(config)
     geometry = get_geometry(spec, config)
     arrivals = sample_arrivals(geometry, config, seed, count=n)
     start = time.perf_counter()

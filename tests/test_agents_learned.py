@@ -44,8 +44,8 @@ from agents.model_file import (
 from agents.policy import SlotActorCriticPolicy
 from agents.training import DescribedMaskablePPO, DescribedPPO, TrainSettings, train
 from agents.wrappers import ChoicesOnly
+from guide_env.build import build_world
 from guide_env.config import Config
-from guide_env.world import build_world
 from harness import policies
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -17,8 +17,8 @@ from scenarios import LOBBY
 import baselines
 from agents.policy import MaskableSlotActorCriticPolicy
 from agents.training import DescribedMaskablePPO, EnvFactory, TrainSettings, train
+from guide_env.build import build_world
 from guide_env.config import Config
-from guide_env.world import build_world
 from harness import policies
 
 HYPERPARAMS = """\

@@ -37,8 +37,8 @@ from agents.training import (
     train,
 )
 from agents.wrappers import ChoicesOnly
+from guide_env.build import build_world
 from guide_env.config import Config
-from guide_env.world import build_world
 from harness import policies
 from harness.sweep import load_records, record_key, strip_wall
 

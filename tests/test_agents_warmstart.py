@@ -18,9 +18,9 @@ import baselines
 from agents.policy import N_ROBOT, MaskableSlotActorCriticPolicy
 from agents.training import EnvFactory, TrainError, TrainSettings, load_hyperparams, train
 from agents.warmstart import CAP, Demonstrations, collect, fit
+from guide_env.build import build_world
 from guide_env.config import Config
 from guide_env.envs.codec import SLOT_FEATURES
-from guide_env.world import build_world
 
 WORLD = {"duration": 200.0}
 INFLOW = 0.1

@@ -14,12 +14,13 @@ from baselines import registry
 from baselines.agent import Agent
 from baselines.runner import run_episode
 from baselines.simple import TIE, KeepAgent, NowAgent, UncertaintyAgent
+from guide_env.build import build_world
 from guide_env.crowd.kernels import EXPLORE, ROUTE
 from guide_env.envs.parallel import GuidanceParallelEnv
 from guide_env.maps import MapSpec, map_from_dict
 from guide_env.robot import RobotMode
 from guide_env.view import RobotView
-from guide_env.world import Action, GuidanceWorld, build_world
+from guide_env.world import Action, GuidanceWorld
 
 SHORT = {"duration": 300.0, "inflow": 0.1}  # [s], [1/s]: busy, short episodes
 

@@ -7,10 +7,11 @@ import pytest
 
 import baselines
 from baselines.forward import ForwardModel, Futures
+from guide_env.build import build_world
 from guide_env.maps import map_from_dict
 from guide_env.robot import RobotMode
 from guide_env.view import PedestriansView, RobotView
-from guide_env.world import Action, build_world
+from guide_env.world import Action
 
 # A hall holding every destination, and a wing far beyond a long corridor holding none.
 HALL_AND_WING = {

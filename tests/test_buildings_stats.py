@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from guide_env.procedural import family_domains, parse_domain
 from harness.buildings import (
     across_buildings,
     building_kind,
@@ -19,7 +18,7 @@ from harness.buildings import (
     summarise_sweep,
 )
 from harness.report import markdown, print_tables
-from harness.sweep import canonical_domains
+from harness.sweep import SweepError, canonical_domains
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -81,15 +80,12 @@ def test_summary_and_report_show_the_buildings_table_not_a_row_per_map():
 
 
 def test_domain_names_of_generated_buildings():
-    assert parse_domain("procedural:rooms") == ("rooms", None)
-    assert parse_domain("procedural:open:12") == ("open", 12)
-    assert parse_domain("II") is None and building_kind("procedural:rooms") is None
+    assert building_kind("procedural:rooms") is None and building_kind("II") is None
     assert building_kind("procedural:open:12") == "open"
-    assert family_domains("procedural:rooms", 2) == ["procedural:rooms:0", "procedural:rooms:1"]
-    assert canonical_domains(["procedural:open", "II"], maps=2, pool=1) == (
-        "procedural:open:1000000", "procedural:open:1000001", "II")  # fmt: skip
-    with pytest.raises(ValueError, match="not a family name"):
-        family_domains("procedural:rooms:3", 2)
+    names = [d.name for d in canonical_domains(["procedural:open", "II"], maps=2, pool=1)]
+    assert names == ["procedural:open:1000000", "procedural:open:1000001", "II"]
+    with pytest.raises(SweepError, match="unknown building kind"):
+        canonical_domains(["procedural:castle"])
 
 
 def test_evaluate_runs_a_family_of_generated_buildings(tmp_path):

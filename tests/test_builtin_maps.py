@@ -4,7 +4,6 @@ docs/MODEL.md section 1."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,11 +17,8 @@ from guide_env.maps import (
     builtin_map,
     builtin_map_path,
     load_map,
-    resolve_map,
-    save_map,
     validate,
 )
-from guide_env.maps.builtin import builtin_domain_id
 
 # docs/MODEL.md section 1: unguided travel time (mean, std) targets, in seconds.
 TARGETS = {
@@ -57,41 +53,13 @@ def test_builtin_loads_and_validates(domain: str) -> None:
     assert data["description"]
 
 
-@pytest.mark.parametrize(
-    ("text", "ident"),
-    [
-        ("I", "I"),
-        ("ii", "II"),
-        ("III", "III"),
-        ("DomainII", "II"),
-        ("domain_iii", "III"),
-        ("Domain I", "I"),
-        (" domain-II ", "II"),
-    ],
-)
-def test_id_spellings(text: str, ident: str) -> None:
-    assert builtin_domain_id(text) == ident
-    assert builtin_map_path(text) == builtin_map_path(ident)
-    assert builtin_map(text) is builtin_map(ident)
-
-
-@pytest.mark.parametrize("text", ["IV", "0", "", "domain", "I I", "maps/domain_I.json", "iiii"])
-def test_unknown_id_lists_valid_ones(text: str) -> None:
-    assert builtin_domain_id(text) is None
+@pytest.mark.parametrize("text", ["IV", "ii", "DomainII", "", "maps/domain_I.json"])
+def test_builtin_maps_take_canonical_ids_only(text: str) -> None:
+    """Spellings are read by guide_env.domain.parse_domain, once, where a user names a domain."""
     with pytest.raises(ValueError, match="I, II, III"):
         builtin_map(text)
     with pytest.raises(ValueError, match="I, II, III"):
         builtin_map_path(text)
-
-
-def test_resolve_map_by_id_and_path(tmp_path: Path) -> None:
-    assert resolve_map("domainIII") is builtin_map("III")
-    copy = tmp_path / "copy.json"
-    save_map(builtin_map("II"), copy)
-    for arg in (str(copy), copy):
-        assert resolve_map(arg).content_hash() == builtin_map("II").content_hash()
-    with pytest.raises(ValueError, match="neither a built-in domain"):
-        resolve_map(str(tmp_path / "missing.json"))
 
 
 def test_builtin_maps_differ() -> None:

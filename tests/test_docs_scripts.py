@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 import baselines
+from guide_env.build import build_world
 from guide_env.robot import RobotMode
 from guide_env.view import RobotView
-from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld, build_world
+from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "docs" / "scripts"
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import baselines
-from guide_env.world import build_world
+from guide_env.build import build_world
 from harness.plots import plot_episode, record_episode, safe_name, write_plots
 from harness.stats import summarise
 

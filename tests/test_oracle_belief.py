@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 import baselines
+from guide_env.build import build_world
 from guide_env.crowd.kernels import EXPLORE
-from guide_env.world import Action, build_world
+from guide_env.world import Action
 
 
 def test_every_viewed_belief_is_the_truth() -> None:

@@ -14,11 +14,11 @@ import pytest
 
 import baselines
 import evaluate
+from guide_env.build import build_world
 from guide_env.config import Config
 from guide_env.crowd.kernels import STAND
 from guide_env.viz.recording import GUIDED, KNOWS_ROUTE, SEARCHING, EpisodeRecorder
 from guide_env.viz.replay_page import replay_html, replay_payload, write_replay
-from guide_env.world import build_world
 from harness import policies
 from harness.replay import main as replay_main
 from harness.replay import record_key, replay_name

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 import baselines
+from guide_env.build import build_world
 from guide_env.viz.recording import EpisodeRecorder, Recording
 from guide_env.viz.replay_page import write_replay
-from guide_env.world import build_world
 from harness import policies
 
 webdriver = pytest.importorskip("selenium.webdriver")

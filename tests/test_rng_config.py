@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from guide_env.build import build_world
 from guide_env.config import Config, ConfigError
 from guide_env.crowd.rng import TAG_AGENT, TAG_PEDESTRIAN, derive_key, seed_to_u64, uniform
-from guide_env.world import build_world
 
 
 def _key(seed, tag, index):

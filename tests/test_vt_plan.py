@@ -8,8 +8,9 @@ from test_baselines_value import HALL_AND_WING, LOST, LOST_FAR, NEAR_GOALS, G, _
 
 import baselines
 from baselines.forward import Futures
+from guide_env.build import build_world
 from guide_env.maps import map_from_dict
-from guide_env.world import Action, build_world
+from guide_env.world import Action
 
 
 @pytest.fixture(scope="module")

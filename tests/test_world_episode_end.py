@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from guide_env.build import build_world
 from guide_env.crowd.kernels import ARRIVED, EXPLORE, GAVE_UP, ROUTE, STAND
 from guide_env.robot import RobotMode
-from guide_env.world import Action, build_world
+from guide_env.world import Action
 
 
 def _last_decision_initiations(

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import baselines
+from guide_env.build import build_world
 from guide_env.envs.codec import ObservationCodec
 from guide_env.robot import RobotMode
-from guide_env.world import Action, GuidanceWorld, build_world
+from guide_env.world import Action, GuidanceWorld
 
 OCCUPANCIES = ("switch", "switch_and_guide")
 

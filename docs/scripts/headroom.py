@@ -17,9 +17,10 @@ import numpy as np
 
 import baselines
 from baselines.agent import Agent
+from guide_env.build import build_world
 from guide_env.robot import RobotMode
 from guide_env.view import RobotView
-from guide_env.world import Action, GuidanceWorld, build_world
+from guide_env.world import Action, GuidanceWorld
 
 
 class RemainingTimeOracle(Agent):

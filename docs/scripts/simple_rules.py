@@ -24,9 +24,10 @@ import baselines
 from agents.seeds import validation_seeds
 from baselines.agent import Agent
 from baselines.simple import NowAgent
+from guide_env.build import build_world
 from guide_env.robot import RobotMode
 from guide_env.view import RobotView
-from guide_env.world import Action, GuidanceWorld, build_world
+from guide_env.world import Action, GuidanceWorld
 
 
 class WaitingNow(NowAgent):

@@ -22,8 +22,9 @@ from collections import Counter
 
 import baselines
 from baselines.value import Plan
+from guide_env.build import build_world
 from guide_env.robot import RobotMode
-from guide_env.world import INITIATE, build_world
+from guide_env.world import INITIATE
 from harness.sweep import VALIDATION_SEED
 
 KINDS = (

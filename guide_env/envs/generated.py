@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from guide_env.build import world_config
 from guide_env.config import Config, ConfigError
 from guide_env.envs.codec import ObservationCodec
 from guide_env.envs.single import GuidanceInitiationEnv
@@ -26,7 +27,7 @@ from guide_env.geometry import get_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.maps.procedural import kind_params
 from guide_env.procedural import episode_map, pool_maps, pool_seeds
-from guide_env.world import DEFAULT_SLOTS, GuidanceWorld, world_config
+from guide_env.world import DEFAULT_SLOTS, GuidanceWorld
 
 WORLDS_KEPT = 4  # worlds an env keeps for the maps it ran last (geometries are shared anyway)
 
@@ -71,17 +72,23 @@ def choose_map(
     return int(k), options
 
 
+def pool_config(config: Config | None, overrides: dict[str, Any]) -> Config:
+    """The world config of an env over a pool: ``config`` with ``overrides``, which cannot
+    name a map."""
+    if "domain" in overrides:
+        raise ConfigError(
+            "a procedural env draws its own maps: pass kind=, pool= and seed= instead of domain="
+        )
+    return world_config(config, **overrides)
+
+
 def pool_of(
-    kind: str, pool: int, seed: int, config: dict[str, Any], progress: bool
-) -> tuple[Config, list[MapSpec], int]:
-    """The checked world config, the pool's maps and its padded destinations for an env over
-    pool ``seed`` of ``pool`` maps of ``kind``."""
-    if "domain" in config:
-        raise ConfigError("a procedural env draws its own maps: pass kind=, pool= and seed= "
-                          "instead of domain=")  # fmt: skip
-    cfg = world_config(**config)
-    specs = pool_maps(kind, pool_seeds(pool, seed), cfg, progress)
-    return cfg, specs, kind_params(kind).destinations[1]
+    kind: str, pool: int, seed: int, config: Config, progress: bool
+) -> tuple[list[MapSpec], int]:
+    """The maps of pool ``seed`` of ``pool`` maps of ``kind`` and their padded destinations."""
+    return pool_maps(kind, pool_seeds(pool, seed), config, progress), kind_params(
+        kind
+    ).destinations[1]
 
 
 class ProceduralGuidanceEnv(GuidanceInitiationEnv):
@@ -98,12 +105,14 @@ class ProceduralGuidanceEnv(GuidanceInitiationEnv):
         n_slots: int = DEFAULT_SLOTS,
         choices_only: bool = False,
         progress: bool = False,
-        **config: Any,
+        config: Config | None = None,
+        **overrides: Any,
     ) -> None:
-        cfg, self.map_specs, self.n_destinations = pool_of(kind, pool, seed, config, progress)
+        cfg = pool_config(config, overrides)
+        self.map_specs, self.n_destinations = pool_of(kind, pool, seed, cfg, progress)
         self.kind, self.pool_seed = kind, seed
         self._pool = PoolWorlds(self.map_specs, cfg, n_slots, self.n_destinations)
-        super().__init__(self.map_specs[0], render_mode, n_slots, choices_only, **config)
+        super().__init__(self.map_specs[0], render_mode, n_slots, choices_only, cfg)
         self.world, self.codec = self._pool(0)
         self.observation_space = self.codec.observation_space
         self.map_index = 0
@@ -144,17 +153,26 @@ class ProceduralVectorEnv(GuidanceVectorEnv):
         autoreset_mode: Any = NEXT_STEP,
         episode_seeds: Sequence[Iterator[int]] | None = None,
         progress: bool = False,
-        **config: Any,
+        config: Config | None = None,
+        **overrides: Any,
     ) -> None:
-        self._cfg, self.map_specs, self.n_destinations = pool_of(kind, pool, seed, config,
-                                                                  progress)  # fmt: skip
+        self._cfg = pool_config(config, overrides)
+        self.map_specs, self.n_destinations = pool_of(kind, pool, seed, self._cfg, progress)
         self.kind, self.pool_seed = kind, seed
-        super().__init__(num_envs, None, render_mode, n_slots, choices_only, autoreset_mode,
-                         episode_seeds, **config)  # fmt: skip
+        super().__init__(
+            num_envs,
+            None,
+            render_mode,
+            n_slots,
+            choices_only,
+            autoreset_mode,
+            episode_seeds,
+            self._cfg,
+        )
         self.map_index = np.zeros(self.num_envs, dtype=np.int64)
 
     def _build_worlds(
-        self, num_envs: int, domain: str | None, n_slots: int, config: dict[str, Any]
+        self, num_envs: int, domain: Any, n_slots: int, config: Config
     ) -> tuple[list[GuidanceWorld], ObservationCodec]:
         self._pools = [PoolWorlds(self.map_specs, self._cfg, n_slots, self.n_destinations)
                        for _ in range(num_envs)]  # fmt: skip

@@ -42,11 +42,11 @@ services under way are carried through and paid in that step's rewards. Nothing 
 
 ## Arguments
 
-``domain`` (``"I"``, ``"II"``, ``"III"``, a map file or a ``MapSpec``), ``n_robots`` (2),
-``n_slots`` (24), ``render_mode`` (``None``, ``"rgb_array"`` or ``"human"``: a live window, the
-``render`` extra), ``version`` (``"v1"``; ``"v0"`` runs the first release, as the Gymnasium ids
-of that version do: :mod:`guide_env.versions`) and any field of
-``guide_env.config.Config`` (docs/MODEL.md section 9), which overrides the version's.
+``domain`` (``"I"``, ``"II"``, ``"III"``, a map file, a ``MapSpec`` or a ``Domain``), ``n_robots``
+(2), ``n_slots`` (24), ``render_mode`` (``None``, ``"rgb_array"`` or ``"human"``: a live window, the
+``render`` extra), ``version`` (``"v1"``; ``"v0"`` runs the first release, as the Gymnasium ids of
+that version do: :mod:`guide_env.versions`), ``config`` (a whole ``guide_env.config.Config``) and
+any field of ``Config`` (docs/MODEL.md section 9), which overrides the version's.
 ``reset(seed=...)`` seeds the generator that draws each episode's seed
 (``infos[agent]["episode_seed"]``);
 ``reset(options={"episode_seed": s})`` runs episode ``s`` itself, the one ``evaluate.py`` runs
@@ -55,6 +55,7 @@ as seed ``s``.
 
 from __future__ import annotations
 
+import os
 from typing import Any, ClassVar
 
 import numpy as np
@@ -62,11 +63,15 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+from guide_env.build import build_world
+from guide_env.config import Config
+from guide_env.domain import Domain
 from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.rendering import Screens
 from guide_env.envs.reset_options import episode_seed
+from guide_env.maps.model import MapSpec
 from guide_env.versions import LATEST, version_fields
-from guide_env.viz.render import Display
-from guide_env.world import DEFAULT_SLOTS, build_world
+from guide_env.world import DEFAULT_SLOTS
 
 
 class GuidanceParallelEnv(ParallelEnv):
@@ -78,20 +83,20 @@ class GuidanceParallelEnv(ParallelEnv):
 
     def __init__(
         self,
-        domain: str = "II",
+        domain: str | os.PathLike[str] | Domain | MapSpec = "II",
         n_robots: int = 2,
         n_slots: int = DEFAULT_SLOTS,
         render_mode: str | None = None,
         version: str = LATEST,
-        **config: Any,
+        config: Config | None = None,
+        **overrides: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be 'rgb_array', 'human' or None, got {render_mode!r}"
-            )
-        config = {**version_fields(version), **config}
+        self._screens = Screens(
+            render_mode, self.metadata["render_modes"], self.metadata["render_fps"]
+        )
+        overrides = {**version_fields(version), **overrides}
         self.metadata = {**self.metadata, "name": f"guide_init_{version}"}
-        self.world = build_world(domain, n_robots=n_robots, n_slots=n_slots, **config)
+        self.world = build_world(domain, n_robots, n_slots, config, **overrides)
         self.config = self.world.config
         self.codec = ObservationCodec(self.world.geometry, self.config, n_slots)
         self.possible_agents = [f"robot_{i}" for i in range(n_robots)]
@@ -100,7 +105,6 @@ class GuidanceParallelEnv(ParallelEnv):
         self._observation_spaces = {a: self.codec.observation_space for a in self.possible_agents}
         self._action_spaces = {a: self.codec.action_space for a in self.possible_agents}
         self.render_mode = render_mode
-        self._display = Display(render_mode, self.metadata["render_fps"]) if render_mode else None
         self._np_random, _ = seeding.np_random(None)
         self._started = False
 
@@ -131,7 +135,7 @@ class GuidanceParallelEnv(ParallelEnv):
             a: {"episode_seed": seed_of_episode, "action_mask": self._mask(i)}
             for i, a in enumerate(self.agents)
         }
-        if self.render_mode == "human":
+        if self._screens.live:
             self.render()
         return self._observations(), infos
 
@@ -159,7 +163,7 @@ class GuidanceParallelEnv(ParallelEnv):
         truncations = {a: False for a in self.possible_agents}
         if done:
             self.agents = []
-        if self.render_mode == "human":
+        if self._screens.live:
             self.render()
         return self._observations(), rewards, terminations, truncations, infos
 
@@ -170,15 +174,11 @@ class GuidanceParallelEnv(ParallelEnv):
         return self.world.view(self.possible_agents.index(agent)).action_mask.copy()
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        if not self._started:
-            raise RuntimeError("call reset() before render()")
-        return self._display(self.world)
+        frames = self._screens.draw([self.world], self._started)
+        return None if frames is None else frames[0]
 
     def close(self) -> None:
-        if self._display is not None:
-            self._display.close()
+        self._screens.close()
 
 
 def parallel_env(**kwargs: Any) -> GuidanceParallelEnv:

@@ -8,14 +8,15 @@ from typing import Any
 
 import gymnasium as gym
 
-from guide_env.versions import VERSIONS, env_id
+from guide_env.maps.builtin import BUILTIN_DOMAINS
+from guide_env.versions import CUSTOM, PROCEDURAL, VERSIONS, env_id, env_name
 
-_DOMAINS = {"DomainI": "I", "DomainII": "II", "DomainIII": "III", "Custom": None}
+_DOMAINS = {**{env_name(d): d for d in BUILTIN_DOMAINS}, CUSTOM: None}
 # every id of a single map, at every version, and the map it runs (None: ``domain=`` a file)
 ENV_IDS = {env_id(name, v): domain for v in VERSIONS for name, domain in _DOMAINS.items()}
 # the ids of pools of generated maps (guide_env.envs.generated), at every version
-PROCEDURAL_IDS = tuple(env_id("Procedural", v) for v in VERSIONS)
-PROCEDURAL_ID = env_id("Procedural")  # the newest
+PROCEDURAL_IDS = tuple(env_id(PROCEDURAL, v) for v in VERSIONS)
+PROCEDURAL_ID = env_id(PROCEDURAL)  # the newest
 _ENTRY = "guide_env.envs.single:GuidanceInitiationEnv"
 _VECTOR_ENTRY = "guide_env.envs.vector:make_vector_env"
 _PROCEDURAL_ENTRY = "guide_env.envs.generated:ProceduralGuidanceEnv"
@@ -30,7 +31,7 @@ def register_envs() -> None:
             _register(env_id(name, version), _ENTRY, _VECTOR_ENTRY, {"domain": domain, **fields})
         kwargs = {**_POOL, **fields}
         _register(
-            env_id("Procedural", version), _PROCEDURAL_ENTRY, _PROCEDURAL_VECTOR_ENTRY, kwargs
+            env_id(PROCEDURAL, version), _PROCEDURAL_ENTRY, _PROCEDURAL_VECTOR_ENTRY, kwargs
         )
 
 

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
-from guide_env.config import ConfigError
+from guide_env.build import build_world
+from guide_env.config import Config, ConfigError
+from guide_env.domain import Domain
 from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.rendering import Screens
 from guide_env.envs.reset_options import episode_seed
+from guide_env.maps.model import MapSpec
 from guide_env.view import RobotView
-from guide_env.viz.render import Display
-from guide_env.world import DEFAULT_SLOTS, Outcome, build_world
+from guide_env.world import DEFAULT_SLOTS, Outcome
 
 
 class GuidanceInitiationEnv(gym.Env):
@@ -108,15 +112,17 @@ class GuidanceInitiationEnv(gym.Env):
 
     ## Arguments
 
-    `gym.make("GuideInit-DomainII-v1", render_mode=None, n_slots=24, **config)`:
+    `gym.make("GuideInit-DomainII-v1", render_mode=None, n_slots=24, config=None, **overrides)`:
 
     | argument | default | meaning |
     |---|---|---|
-    | `domain` | set by the id | `"I"`, `"II"`, `"III"`, a map file or a `MapSpec` (`-Custom-v1`) |
+    | `domain` | set by the id | `"I"`, `"II"`, `"III"`; for `-Custom-v1` a map file, a `MapSpec`, |
+    | | | a generated map `procedural:KIND:SEED` or a parsed `guide_env.domain.Domain` |
     | `render_mode` | `None` | `"rgb_array"`, or `"human"`: a live window (the `render` extra) |
     | `n_slots` | 24 | pedestrian slots of the observation and the action |
     | `choices_only` | `False` | a step keeps course on through the decisions that offer no choice |
-    | `**config` | `Config()` | any field of `guide_env.config.Config` (docs/MODEL.md section 9) |
+    | `config` | `Config()` | the world's whole `guide_env.config.Config` |
+    | `**overrides` | | any field of `Config` over it (docs/MODEL.md section 9) |
 
     e.g. `inflow=0.1`, `kappa=0.5`, `switch_cost=30.0`, `observation_model="paper"`.
 
@@ -145,17 +151,16 @@ class GuidanceInitiationEnv(gym.Env):
 
     def __init__(
         self,
-        domain: str | None = "II",
+        domain: str | os.PathLike[str] | Domain | MapSpec | None = "II",
         render_mode: str | None = None,
         n_slots: int = DEFAULT_SLOTS,
         choices_only: bool = False,
-        **config: Any,
+        config: Config | None = None,
+        **overrides: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                f"got {render_mode!r}"
-            )
+        self._screens = Screens(
+            render_mode, self.metadata["render_modes"], self.metadata["render_fps"]
+        )
         if domain is None:
             raise ConfigError(
                 "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
@@ -163,13 +168,12 @@ class GuidanceInitiationEnv(gym.Env):
             )
         self.domain = domain
         self.choices_only = bool(choices_only)
-        self.world = build_world(domain, n_robots=1, n_slots=n_slots, **config)
+        self.world = build_world(domain, 1, n_slots, config, **overrides)
         self.config = self.world.config
         self.codec = ObservationCodec(self.world.geometry, self.config, n_slots)
         self.observation_space = self.codec.observation_space
         self.action_space = self.codec.action_space
         self.render_mode = render_mode
-        self._display = Display(render_mode, self.metadata["render_fps"]) if render_mode else None
         self._started = False
 
     def reset(
@@ -187,7 +191,7 @@ class GuidanceInitiationEnv(gym.Env):
         view = self.world.view(0)
         info["metrics"] = self.world.metrics()
         info["action_mask"] = view.action_mask.astype(np.int8)
-        if self.render_mode == "human":
+        if self._screens.live:
             self.render()
         return self.codec.encode(view), info
 
@@ -211,7 +215,7 @@ class GuidanceInitiationEnv(gym.Env):
             reward, info = self.world.decide([chosen])[0].step_info(self.config.kappa)
         if self.world.done:
             info["metrics"] = self.world.metrics()
-        if self.render_mode == "human":
+        if self._screens.live:
             self.render()
         view = self.world.view(0)
         info["action_mask"] = view.action_mask.astype(np.int8)  # the dtype Discrete.sample takes
@@ -229,16 +233,11 @@ class GuidanceInitiationEnv(gym.Env):
         return self.world.view(0)
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode= to make()")
-            return None
-        if not self._started:
-            raise RuntimeError("call reset() before render()")
-        return self._display(self.world)
+        frames = self._screens.draw([self.world], self._started)
+        return None if frames is None else frames[0]
 
     def close(self) -> None:
-        if self._display is not None:
-            self._display.close()
+        self._screens.close()
 
 
 def choice_step_info(

@@ -10,6 +10,7 @@ thread count.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator, Sequence
 from typing import Any, ClassVar
 
@@ -19,14 +20,17 @@ from gymnasium.utils import seeding
 from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from guide_env.config import ConfigError
+from guide_env.build import build_world, world_config
+from guide_env.config import Config, ConfigError
+from guide_env.domain import Domain
 from guide_env.envs.codec import ObservationCodec
+from guide_env.envs.rendering import Screens
 from guide_env.envs.reset_options import episode_seed
 from guide_env.envs.single import choice_step_info
 from guide_env.episode_kernel import advance_worlds
+from guide_env.maps.model import MapSpec
 from guide_env.view import RobotView
-from guide_env.viz.render import Display
-from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome, build_world
+from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome
 
 try:  # Gymnasium 1.1 and later name the modes; 1.0 knows next-step autoreset only
     from gymnasium.vector import AutoresetMode
@@ -67,21 +71,18 @@ class GuidanceVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        domain: str | None = "II",
+        domain: str | os.PathLike[str] | Domain | MapSpec | None = "II",
         render_mode: str | None = None,
         n_slots: int = DEFAULT_SLOTS,
         choices_only: bool = False,
         autoreset_mode: Any = NEXT_STEP,
         episode_seeds: Sequence[Iterator[int]] | None = None,
-        **config: Any,
+        config: Config | None = None,
+        **overrides: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                f"got {render_mode!r}"
-            )
+        self._screens = Screens(render_mode, self.metadata["render_modes"], 0, num_envs)
         autoreset_mode = getattr(autoreset_mode, "value", autoreset_mode)
         if autoreset_mode not in AUTORESET_MODES:
             raise ValueError(
@@ -91,7 +92,9 @@ class GuidanceVectorEnv(VectorEnv):
         if episode_seeds is not None and len(episode_seeds) != num_envs:
             raise ValueError(f"episode_seeds needs one iterator per env ({num_envs}), got "
                              f"{len(episode_seeds)}")  # fmt: skip
-        self.worlds, self.codec = self._build_worlds(num_envs, domain, n_slots, config)
+        self.worlds, self.codec = self._build_worlds(
+            num_envs, domain, n_slots, world_config(config, **overrides)
+        )
         self.codecs = [self.codec] * num_envs  # each world's encoding (a pool's: its map's)
         self.domain, self.config = domain, self.worlds[0].config
         self.choices_only = bool(choices_only)
@@ -104,7 +107,6 @@ class GuidanceVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = render_mode
-        self._displays = [Display(render_mode, 0) for _ in range(num_envs)] if render_mode else []
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self._args = nb.typed.List()  # each world's kernel arguments, renewed at its reset
         self._view_args = nb.typed.List()  # and what its views are built from
@@ -201,15 +203,12 @@ class GuidanceVectorEnv(VectorEnv):
         return [w.view(0) for w in self.worlds]
 
     def render(self) -> tuple[np.ndarray, ...] | None:
-        if self.render_mode is None:
-            return None
-        if not self._started:
-            raise RuntimeError("call reset() before render()")
-        return tuple(d(w) for d, w in zip(self._displays, self.worlds, strict=True))
+        frames = self._screens.draw(self.worlds, self._started)
+        return None if frames is None else tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
-        for display in getattr(self, "_displays", []):  # none if the constructor refused
-            display.close()
+        if hasattr(self, "_screens"):  # none if the constructor refused
+            self._screens.close()
 
     # --- internals ---
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -249,7 +248,7 @@ class GuidanceVectorEnv(VectorEnv):
         infos.update(info, **extra)
 
     def _build_worlds(
-        self, num_envs: int, domain: str | None, n_slots: int, config: dict[str, Any]
+        self, num_envs: int, domain: Any, n_slots: int, config: Config
     ) -> tuple[list[GuidanceWorld], ObservationCodec]:
         """The worlds (one per env, of ``domain``'s map) and their observation encoding."""
         if domain is None:
@@ -257,7 +256,7 @@ class GuidanceVectorEnv(VectorEnv):
                 "no map given: pass domain='I', 'II', 'III' or the path of a map file, e.g. "
                 "gym.make_vec('GuideInit-Custom-v1', num_envs=8, domain='my_map.json')"
             )
-        first = build_world(domain, n_robots=1, n_slots=n_slots, **config)
+        first = build_world(domain, 1, n_slots, config)
         worlds = [first] + [
             GuidanceWorld(first.spec, first.geometry, first.config, 1, n_slots)
             for _ in range(num_envs - 1)

@@ -1,6 +1,6 @@
 """Map format: loading, validation, ROS occupancy import and the built-in domains."""
 
-from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_map, builtin_map_path, resolve_map
+from guide_env.maps.builtin import BUILTIN_DOMAINS, builtin_map, builtin_map_path
 from guide_env.maps.loading import load_map
 from guide_env.maps.model import Destination, Entrance, MapError, MapSpec, entry_point
 from guide_env.maps.parsing import map_from_dict
@@ -18,7 +18,6 @@ __all__ = [
     "entry_point",
     "load_map",
     "map_from_dict",
-    "resolve_map",
     "save_map",
     "validate",
 ]

@@ -24,9 +24,9 @@ from shapely.geometry.polygon import orient
 
 from guide_env.config import Config
 from guide_env.crowd.population import sample_arrivals, unguided_trajectories
+from guide_env.domain import parse_domain
 from guide_env.geometry import get_geometry
 from guide_env.geometry.tables import Geometry
-from guide_env.maps.builtin import builtin_domain_id, resolve_map
 from guide_env.maps.model import MapSpec
 
 DEFAULT_WIDTH_PX = 1200  # [px] width of the written image
@@ -291,14 +291,14 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parse(argv)
     config = Config()
-    spec = resolve_map(args.domain, config)
+    domain = parse_domain(args.domain)
+    spec = domain.load(config)
     geometry = get_geometry(spec, config)
     tracks = None
     if args.pedestrians > 0:
         arrivals = sample_arrivals(geometry, config, args.seed, count=args.pedestrians)
         tracks = unguided_trajectories(geometry, config, arrivals, args.steps)
-    ident = builtin_domain_id(args.domain)
-    out = args.out or f"domain_{ident or Path(args.domain).stem}.png"
+    out = args.out or f"domain_{domain.builtin or Path(domain.name).stem}.png"
     written = draw_map(spec, geometry, tracks, out, args.title, args.width)
     print(written)
     return 0
