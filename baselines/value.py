@@ -16,7 +16,6 @@ import numpy as np
 
 from baselines.agent import Agent
 from baselines.forward import ForwardModel, Futures
-from baselines.registry import register
 from guide_env.robot import RobotMode
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
@@ -364,7 +363,3 @@ def _realized_payoffs(
     decided = np.einsum("ckdi,cid->ckd", w, gain) / np.maximum(total, 1e-300)
     act = present & (total > 0) & (decided > cost)
     return np.where(act, gain - cost, 0.0)
-
-
-register("v0", V0Agent)
-register("vt", VtAgent)

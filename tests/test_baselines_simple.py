@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import copy
+import json
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +14,6 @@ import pytest
 from scenarios import CROSSING, TWO_ROOMS
 
 import baselines
-from baselines import registry
 from baselines.agent import Agent
 from baselines.runner import run_episode
 from baselines.simple import TIE, KeepAgent, NowAgent, UncertaintyAgent
@@ -20,8 +23,11 @@ from guide_env.maps import MapSpec, map_from_dict
 from guide_env.robot import RobotMode
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld, build_world
+from harness import policies
 
+ROOT = Path(__file__).resolve().parent.parent
 SHORT = {"duration": 300.0, "inflow": 0.1}  # [s], [1/s]: busy, short episodes
+SCRIPTED_NAMES = ["keep", "now", "uncertainty", "v0", "vt"]  # baselines' table, in its order
 
 
 @pytest.fixture(scope="module")
@@ -204,9 +210,21 @@ def test_run_episode__counts_invalid_actions_and_checks_agents(maps):
 # --- the registry ---
 
 
-def test_registry__names_in_registration_order():
-    assert baselines.names()[:3] == ["keep", "now", "uncertainty"]
-    assert len(set(baselines.names())) == len(baselines.names())
+def test_registry__names_in_table_order():
+    assert baselines.names() == SCRIPTED_NAMES
+    assert policies.names() == [*SCRIPTED_NAMES, "ppo"]
+
+
+@pytest.mark.parametrize("imports", ["baselines, harness.policies", "harness.policies, baselines"])
+def test_registry__names_do_not_depend_on_what_is_imported_first(imports):
+    # a fresh interpreter: this one has imported both already, which would hide a side effect
+    code = (
+        f"import json, sys, {imports}\nprint(json.dumps([baselines.names(),"
+        " harness.policies.names(), 'agents.learned' in sys.modules]))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == [SCRIPTED_NAMES, [*SCRIPTED_NAMES, "ppo"], False]
 
 
 def test_registry__make_from_env_wrapped_env_parallel_env_and_world(maps):
@@ -257,15 +275,22 @@ def test_registry__settings_follow_the_name(maps):
         baselines.make("vt:k=10,k=20", world)
 
 
-def test_registry__register_checks_names_and_classes(monkeypatch):
-    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+def test_registry__register_checks_names_and_classes(monkeypatch, maps):
+    monkeypatch.setattr(baselines.SCRIPTED, "_own", dict(baselines.SCRIPTED._own))
     baselines.register("now", NowAgent)  # the same class again: a no-op
     baselines.register("always-abort", _AlwaysAbort)
-    assert baselines.names()[-1] == "always-abort"
+    assert baselines.names() == [*SCRIPTED_NAMES, "always-abort"]
     with pytest.raises(ValueError, match="already registered"):
         baselines.register("now", KeepAgent)
     with pytest.raises(TypeError, match="subclass"):
         baselines.register("bad", dict)  # type: ignore[arg-type]
+    # one's own agent, registered on baselines after the harness extended it, is a policy too
+    assert policies.names() == [*SCRIPTED_NAMES, "always-abort", "ppo"]
+    world = build_world(maps["two_rooms"], n_robots=1, **SHORT)
+    assert isinstance(policies.make("always-abort", world), _AlwaysAbort)
+    baselines.register("ppo", KeepAgent)  # free in baselines, so taken twice in the harness
+    with pytest.raises(ValueError, match="'ppo' is registered to both"):
+        policies.names()
 
 
 # --- world actions through the Gymnasium env ---
