@@ -18,7 +18,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from agents.seeds import validation_seeds
-from agents.settings import WORLD_ECHOES, TrainError, TrainSettings
+from agents.settings import RUN_WORLD_COPIES, TrainError, TrainSettings
 from agents.worlds import EpisodeWorlds
 from guide_env.config import as_ran
 
@@ -72,8 +72,8 @@ def run_config_differences(saved: dict[str, Any], wanted: dict[str, Any]) -> lis
         if key == "world_config" and isinstance(theirs, dict):
             theirs = as_ran(theirs)  # a field added since ran as the first release had it
         if key == "settings" and isinstance(ours, dict) and isinstance(theirs, dict):
-            ours = {k: v for k, v in ours.items() if k not in WORLD_ECHOES}
-            theirs = {k: v for k, v in theirs.items() if k not in WORLD_ECHOES}
+            ours = {k: v for k, v in ours.items() if k not in RUN_WORLD_COPIES}
+            theirs = {k: v for k, v in theirs.items() if k not in RUN_WORLD_COPIES}
         if ours == theirs:
             continue
         if isinstance(ours, dict) and isinstance(theirs, dict):

@@ -27,8 +27,8 @@ RUN_DEFAULTS = {"n_envs": 2, "vec_env": "native", "n_timesteps": 100_000, "rewar
 # process per env (SubprocVecEnv) or all in this process, one after the other (DummyVecEnv)
 VEC_ENVS = ("native", "subproc", "dummy")
 TRAINING_POOL = 50  # maps in a family's training pool (all kept in memory while training)
-# the saved settings' copies of world fields, which the run's world_config holds too
-WORLD_ECHOES: tuple[str, ...] = ("inflow", "kappa", "config")
+# the keys of run_config.json's settings that copy world fields, which its world_config holds too
+RUN_WORLD_COPIES: tuple[str, ...] = ("inflow", "kappa", "config")
 
 
 class TrainError(ValueError):

@@ -39,7 +39,7 @@ MAX_SEEDS = 10_000  # per cell; every key of a sweep is held in memory
 VALIDATION_SEED = VALIDATION_START  # the first held-out episode, apart from benchmark and training
 DEFAULT_MAPS = 30  # generated buildings per family (procedural:KIND) in a sweep
 # config.json's copies of world fields that its world_config holds too (kept for its readers)
-WORLD_ECHOES: tuple[str, ...] = ("duration", "kappa", "overrides")
+SWEEP_WORLD_COPIES: tuple[str, ...] = ("duration", "kappa", "overrides")
 
 
 class SweepError(ValueError):
@@ -109,7 +109,7 @@ class SweepConfig:
             "duration": self.world.duration,
             "kappa": self.world.kappa,
             "overrides": {
-                k: v for k, v in world.items() if k not in WORLD_ECHOES and v != defaults[k]
+                k: v for k, v in world.items() if k not in SWEEP_WORLD_COPIES and v != defaults[k]
             },
             "world_config": world,
             "map_files": {
@@ -304,7 +304,7 @@ def config_differences(saved: Any, wanted: dict[str, Any]) -> list[str]:
     world_config lacks (added to ``Config`` since) ran as the first release had it."""
     if not isinstance(saved, dict):
         return ["(not a JSON object)"]
-    keys = (set(saved) | set(wanted)) - set(WORLD_ECHOES) - {"world_config"}
+    keys = (set(saved) | set(wanted)) - set(SWEEP_WORLD_COPIES) - {"world_config"}
     diff = sorted(k for k in keys if saved.get(k) != wanted.get(k))
     ours, theirs = wanted["world_config"], saved.get("world_config")
     if not isinstance(theirs, dict):
