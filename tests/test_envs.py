@@ -1,32 +1,24 @@
-"""Every registered environment against the peers' checkers and our own promises."""
+"""The env's own promises: config overrides and errors, the spec's JSON, vector envs in
+fresh processes, what the observation and the mask show, rewards and metrics over whole
+episodes. The checks every registered id goes through (the peers' checkers, determinism,
+rendering, pickling) are in test_registry_envs.py."""
 
 from __future__ import annotations
 
 import copy
-import pickle
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.envs.registration import EnvSpec
-from gymnasium.utils.env_checker import check_env as gym_check_env
 
-import guide_env
 from guide_env.config import ConfigError
 from guide_env.crowd.kernels import ARRIVED, EXPLORE, ROUTE, STAND
 from guide_env.crowd.population import unguided_travel_times
 from guide_env.envs.codec import ObservationCodec
 from guide_env.envs.parallel import GuidanceParallelEnv
 
-BUILTIN_IDS = [i for i, d in guide_env.ENV_IDS.items() if d is not None]
 SHORT = {"duration": 90.0, "inflow": 0.1}  # short episodes keep the suite fast
-
-# Warnings the checkers may raise that do not apply here, each with its reason.
-ALLOWED_WARNINGS = (
-    # Our episodes end by themselves at `duration`; no TimeLimit wrapper is needed.
-    "max_episode_steps",
-)
 
 
 def _random_valid(env, rng):
@@ -39,87 +31,6 @@ def _eager(env):
     mask = env.action_masks()
     choices = np.flatnonzero(mask[1:-1])
     return int(choices[0] + 1) if choices.size else 0
-
-
-def _rollout(env, seed, n_steps, policy_seed=0):
-    rng = np.random.default_rng(policy_seed)
-    obs, _ = env.reset(seed=seed)
-    out = [obs]
-    for _ in range(n_steps):
-        obs, reward, term, trunc, _ = env.step(_random_valid(env, rng))
-        out.extend([obs, np.array([reward])])
-        if term or trunc:
-            break
-    return out
-
-
-def _unexpected(records):
-    return [
-        str(w.message)
-        for w in records
-        if not any(allowed in str(w.message) for allowed in ALLOWED_WARNINGS)
-    ]
-
-
-@pytest.mark.parametrize("env_id", BUILTIN_IDS)
-def test_gymnasium_check_env(env_id):
-    env = gym.make(env_id, **SHORT)
-    with warnings.catch_warnings(record=True) as records:
-        warnings.simplefilter("always")
-        gym_check_env(env.unwrapped, skip_render_check=False)
-    assert _unexpected(records) == []
-
-
-@pytest.mark.parametrize("env_id", BUILTIN_IDS)
-def test_stable_baselines3_check_env(env_id):
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    env = gym.make(env_id, **SHORT)
-    with warnings.catch_warnings(record=True) as records:
-        warnings.simplefilter("always")
-        sb3_checker.check_env(env.unwrapped, warn=True)
-    assert _unexpected(records) == []
-
-
-@pytest.mark.parametrize("env_id", BUILTIN_IDS)
-def test_same_seed_same_episode(env_id):
-    a = _rollout(gym.make(env_id, **SHORT), seed=5, n_steps=80)
-    b = _rollout(gym.make(env_id, **SHORT), seed=5, n_steps=80)
-    assert len(a) == len(b)
-    for x, y in zip(a, b, strict=True):
-        np.testing.assert_array_equal(x, y)
-    c = _rollout(gym.make(env_id, **SHORT), seed=6, n_steps=80)
-    assert any(not np.array_equal(x, y) for x, y in zip(a, c, strict=False))
-
-
-@pytest.mark.parametrize("mode", ["rgb_array", "human"])
-def test_render_modes(mode, monkeypatch):
-    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    env = gym.make("GuideInit-DomainIII-v1", render_mode=mode, **SHORT)
-    env.reset(seed=0)
-    for _ in range(30 if mode == "rgb_array" else 3):  # a human frame waits 1 / render_fps
-        env.step(0)
-    frame = env.render()
-    if mode == "rgb_array":
-        assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-        assert frame.shape[0] > 50 and frame.shape[1] > 50
-        assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3  # walls, floor, goals, people
-    else:
-        assert frame is None
-    env.close()
-
-
-def test_pickling_keeps_the_episode():
-    env = gym.make("GuideInit-DomainII-v1", **SHORT)
-    env.reset(seed=3)
-    for _ in range(10):
-        env.step(0)
-    twin = pickle.loads(pickle.dumps(env))
-    rng_a, rng_b = np.random.default_rng(1), np.random.default_rng(1)
-    for _ in range(30):
-        oa, ra, *_ = env.step(_random_valid(env, rng_a))
-        ob, rb, *_ = twin.step(_random_valid(twin, rng_b))
-        np.testing.assert_array_equal(oa, ob)
-        assert ra == rb
 
 
 def test_spec_json_round_trip():
@@ -141,22 +52,6 @@ def test_config_overrides_and_clear_errors(tmp_path):
         gym.make("GuideInit-Custom-v1")
     with pytest.raises(ValueError, match="neither a built-in domain"):
         gym.make("GuideInit-Custom-v1", domain=str(tmp_path / "missing.json"))
-
-
-def test_custom_map_file_passes_both_checkers(tmp_path, two_rooms):
-    from guide_env.maps import save_map
-
-    path = tmp_path / "rooms.json"
-    save_map(two_rooms, path)
-    env = gym.make("GuideInit-Custom-v1", domain=str(path), **SHORT)
-    env.reset(seed=0)
-    assert env.unwrapped.world.geometry.n_destinations == 3
-    with warnings.catch_warnings(record=True) as records:
-        warnings.simplefilter("always")
-        gym_check_env(env.unwrapped)
-        sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-        sb3_checker.check_env(env.unwrapped, warn=True)
-    assert _unexpected(records) == []
 
 
 def test_fresh_subprocess_vector_envs_match_a_sync_one():

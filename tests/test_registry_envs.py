@@ -1,8 +1,8 @@
 """Every GuideInit id in Gymnasium's registry, and the PettingZoo env, through the same checks:
 the peers' checkers, same seed same episode (observations, rewards, infos with their masks and
-metrics), every render mode, and pickling. The ids come from the registry itself, so an id
-registered later is checked too, at every version; ``GuideInit-Custom-v*`` runs a small map
-file."""
+metrics) and another seed another, every render mode, and pickling (after reset and mid-episode).
+The ids come from the registry itself, so an id registered later is checked too, at every
+version; ``GuideInit-Custom-v*`` runs a small map file."""
 
 from __future__ import annotations
 
@@ -133,6 +133,11 @@ def test_same_seed_same_episode(env_id, map_file):
     assert_same(first, env_b.reset(seed=7), "reset")
     acted = _lockstep(env_a, env_b, first, n_steps=10_000)
     assert env_a.unwrapped.world.done and acted > 0  # a whole episode, the actions mattered
+    a, b = [env_a.reset(seed=7)[0]], [env_b.reset(seed=8)[0]]  # another seed, another episode
+    for _ in range(20):
+        a.append(env_a.step(0)[0])
+        b.append(env_b.step(0)[0])
+    assert any(not np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -150,11 +155,12 @@ def test_every_render_mode(env_id, map_file, monkeypatch):
 
 
 def _check_render(env: Any, mode: str, frame: Any) -> None:
-    """An ``rgb_array`` frame is an image; ``human`` returns None and its window shows the
-    frame of the same moment."""
+    """An ``rgb_array`` frame is an image of the scene; ``human`` returns None and its window
+    shows the frame of the same moment."""
     if mode == "rgb_array":
         assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8
-        assert frame.ndim == 3 and frame.shape[2] == 3 and min(frame.shape[:2]) > 20
+        assert frame.ndim == 3 and frame.shape[2] == 3 and min(frame.shape[:2]) > 50
+        assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3  # walls, floor, goals, people
         return
     assert mode == "human" and frame is None
     world = env.world
@@ -170,11 +176,13 @@ def test_human_render_without_pygame_names_the_extra(map_file, monkeypatch):
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_pickled_reset_env_runs_the_same_episode(env_id, map_file):
+def test_pickled_env_runs_the_same_episode(env_id, map_file):
+    """Pickled just after reset, and again mid-episode with a crowd under way."""
     env = _make(env_id, map_file)
     first = env.reset(seed=3)
-    twin = pickle.loads(pickle.dumps(env))
-    _lockstep(env, twin, first, n_steps=20)
+    _lockstep(env, pickle.loads(pickle.dumps(env)), first, n_steps=10)
+    obs, *_, info = env.step(0)
+    _lockstep(env, pickle.loads(pickle.dumps(env)), (obs, info), n_steps=20)
 
 
 # ---- the PettingZoo env -----------------------------------------------------------------------
