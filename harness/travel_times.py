@@ -14,17 +14,17 @@ import time
 
 import numpy as np
 
-from guide_env.config import Config, ConfigError
+from guide_env.config import Config
 from guide_env.crowd.population import Crowd, sample_arrivals, unguided_travel_times
-from guide_env.domain import parse_domain
+from guide_env.domain import Domain, parse_domains
 from guide_env.geometry import get_geometry
 from guide_env.maps import MapError
-from guide_env.maps.builtin import BUILTIN_DOMAINS, UNGUIDED_ROWS
+from guide_env.maps.builtin import UNGUIDED_ROWS
 
 
-def domain_statistics(domain: str, config: Config, n: int, seed: int) -> dict:
+def domain_statistics(domain: Domain, config: Config, n: int, seed: int) -> dict:
     """Travel-time statistics of ``n`` unguided pedestrians, and one episode's counts."""
-    spec = parse_domain(domain).load(config)
+    spec = domain.load(config)
     geometry = get_geometry(spec, config)
     arrivals = sample_arrivals(geometry, config, seed, count=n)
     start = time.perf_counter()
@@ -33,7 +33,7 @@ def domain_statistics(domain: str, config: Config, n: int, seed: int) -> dict:
     crowd = Crowd(geometry, config, seed)
     crowd.advance(round((config.duration + config.max_travel_time) / config.dt) + 1)
     return {
-        "domain": domain,
+        "domain": domain.name,
         "map": spec.name,
         "pedestrians": n,
         "mean_s": float(times.mean()),
@@ -60,7 +60,7 @@ def _row(stats: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m harness.travel_times", description=__doc__)
     parser.add_argument(
-        "--domain", nargs="+", default=["all"], help="I, II, III, a map file, or all"
+        "--domain", nargs="+", default=["all"], help="I, II, III, a map file, procedural:KIND:SEED, or all"
     )
     parser.add_argument("--pedestrians", type=int, default=2000, help="sampled pedestrians")
     parser.add_argument("--seed", type=int, default=0)
@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.pedestrians < 1:
         parser.error(f"--pedestrians must be at least 1, got {args.pedestrians}")
-    domains = list(BUILTIN_DOMAINS) if args.domain == ["all"] else args.domain
     try:
+        domains = parse_domains(args.domain, maps=1)
         config = Config(inflow=args.inflow)
-    except ConfigError as exc:
+    except ValueError as exc:  # a malformed procedural: name, a ConfigError
         parser.error(str(exc))
     if not args.json:
         print(

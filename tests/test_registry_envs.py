@@ -22,6 +22,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 from scenarios import TWO_ROOMS
 
 import guide_env
+from guide_env.envs.parallel import GuidanceParallelEnv
 from guide_env.envs.vector import AUTORESET_MODES, GuidanceVectorEnv
 from guide_env.maps import map_from_dict, save_map
 from guide_env.viz.render import Renderer
@@ -164,7 +165,7 @@ def _check_render(env: Any, mode: str, frame: Any) -> None:
         return
     assert mode == "human" and frame is None
     world = env.world
-    shown = env._display.window.image()
+    shown = env._screens.displays[0].window.image()
     np.testing.assert_array_equal(shown, Renderer(world).frame(world.view(0), world))
 
 
@@ -240,7 +241,7 @@ def test_parallel_pickled_reset_env_runs_the_same_episode(map_file):
 
 def test_parallel_every_render_mode(map_file, monkeypatch):
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    for mode in guide_env.envs.parallel.GuidanceParallelEnv.metadata["render_modes"]:
+    for mode in GuidanceParallelEnv.metadata["render_modes"]:
         env = _parallel(map_file, render_mode=mode)
         env.reset(seed=0)
         env.step({a: 0 for a in env.agents})

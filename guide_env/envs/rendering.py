@@ -24,7 +24,7 @@ class Screens:
                 f"render_mode must be one of {list(modes)} or None, got {render_mode!r}"
             )
         self.mode = render_mode
-        self._displays = [Display(render_mode, fps) for _ in range(count)] if render_mode else []
+        self.displays = [Display(render_mode, fps) for _ in range(count)] if render_mode else []
 
     @property
     def live(self) -> bool:
@@ -40,8 +40,8 @@ class Screens:
             return None
         if not started:
             raise RuntimeError("call reset() before render()")
-        return [d(w) for d, w in zip(self._displays, worlds, strict=True)]
+        return [d(w) for d, w in zip(self.displays, worlds, strict=True)]
 
     def close(self) -> None:
-        for display in self._displays:
+        for display in self.displays:
             display.close()
