@@ -42,15 +42,22 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="agent names: keep now uncertainty v0 vt, ppo:MODEL.zip, ppo:II, ppo",
     )
     parser.add_argument(
-        "--domain", nargs="+", default=["all"],
+        "--domain",
+        nargs="+",
+        default=["all"],
         help="I, II, III, a map file, all, or generated buildings: procedural:rooms, "
         "procedural:corridors, procedural:open (--maps of them) or procedural:KIND:SEED",
-    )  # fmt: skip
-    parser.add_argument("--maps", type=int, default=30,
-                        help="generated buildings per procedural:KIND family")  # fmt: skip
-    parser.add_argument("--pool", type=int, default=0,
-                        help="which pool of a family's maps (default 0, the one training runs "
-                        "hold out; train.py trains on pool 1)")  # fmt: skip
+    )
+    parser.add_argument(
+        "--maps", type=int, default=30, help="generated buildings per procedural:KIND family"
+    )
+    parser.add_argument(
+        "--pool",
+        type=int,
+        default=0,
+        help="which pool of a family's maps (default 0, the one training runs "
+        "hold out; train.py trains on pool 1)",
+    )
     parser.add_argument(
         "--inflow", nargs="+", type=float, default=list(DEFAULT_INFLOWS), help="[1/s]"
     )
@@ -72,20 +79,26 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     cli.add_observation_model(parser)
     parser.add_argument(
-        "--belief-quality", action="store_true",
+        "--belief-quality",
+        action="store_true",
         help="also score the robot's belief against the hidden truth on the same seeds, robot "
         "keeping course (belief_quality.json, belief_quality.png)",
-    )  # fmt: skip
+    )
     cli.add_env_version(parser)
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument(
-        "--replay", type=int, default=0, metavar="K",
+        "--replay",
+        type=int,
+        default=0,
+        metavar="K",
         help="also write an HTML replay of the first K seeds of every cell (replays/ in --out)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--backend", choices=["local", "ray"], default="local",
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
         help="local process pool (default) or Ray tasks (pip install 'ray[default]')",
-    )  # fmt: skip
+    )
     parser.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
     return parser.parse_args(argv)
 

@@ -199,10 +199,12 @@ def _open_zip(path: Path) -> zipfile.ZipFile:
 
 def _description_from(archive: zipfile.ZipFile) -> dict[str, Any]:
     raw = _read_entry(
-        archive, DESCRIPTION_ENTRY, MAX_DESCRIPTION_BYTES,
+        archive,
+        DESCRIPTION_ENTRY,
+        MAX_DESCRIPTION_BYTES,
         "the model's description, which train.py writes; for a model saved without one that "
         "you trust: python -m agents.model_file MODEL.zip",
-    )  # fmt: skip
+    )
     try:
         description = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, ValueError) as exc:
@@ -241,10 +243,11 @@ def _build_policy(description: dict[str, Any]) -> ActorCriticPolicy:
     cls = POLICY_CLASSES[description["policy_class"]]
     try:
         return cls(
-            observations, actions,
+            observations,
+            actions,
             lambda _: 0.0,  # learning rate: unused, no optimiser steps here
             **description["policy_kwargs"],
-        )  # fmt: skip
+        )
     except (TypeError, ValueError, RuntimeError) as exc:
         raise ModelFileError(
             f"the network of {DESCRIPTION_ENTRY} cannot be built: {_first_line(exc)}"

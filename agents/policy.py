@@ -35,9 +35,11 @@ class _SlotSet(nn.Module):
     def __init__(self, slot_size: int, hidden: int) -> None:
         super().__init__()
         self.embed = nn.Sequential(
-            nn.Linear(slot_size + N_ROBOT, hidden), nn.Tanh(),
-            nn.Linear(hidden, hidden), nn.Tanh(),
-        )  # fmt: skip
+            nn.Linear(slot_size + N_ROBOT, hidden),
+            nn.Tanh(),
+            nn.Linear(hidden, hidden),
+            nn.Tanh(),
+        )
         self.context = nn.Sequential(nn.Linear(N_ROBOT + 2 * hidden, hidden), nn.Tanh())
 
     def forward(
@@ -121,8 +123,12 @@ class _SlotPolicyMixin:
         )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        return {**super()._get_constructor_parameters(), "n_slots": self.n_slots,
-                "hidden": self.hidden, "keep_bias": self.keep_bias}  # fmt: skip
+        return {
+            **super()._get_constructor_parameters(),
+            "n_slots": self.n_slots,
+            "hidden": self.hidden,
+            "keep_bias": self.keep_bias,
+        }
 
 
 class SlotActorCriticPolicy(_SlotPolicyMixin, ActorCriticPolicy):

@@ -46,19 +46,27 @@ def run_config(settings: TrainSettings, params: dict[str, Any]) -> dict[str, Any
     import stable_baselines3
 
     worlds = EpisodeWorlds(settings)
-    return json.loads(json.dumps({
-        "settings": settings.saved(),
-        "env_id": settings.env_id(),
-        "map_hash": worlds.map_hash,  # checked when the model is used on a map (not for a pool)
-        "hyperparameters": {k: v for k, v in params.items() if k != "n_timesteps"},
-        "world_config": worlds(0)[0].config.to_dict(),
-        "validation_seeds": validation_seeds(params["n_eval_episodes"]),
-        "versions": {
-            "python": platform.python_version(), "torch": th.__version__,
-            "stable_baselines3": stable_baselines3.__version__,
-            "sb3_contrib": sb3_contrib.__version__, "gymnasium": gym.__version__,
-        },
-    }, sort_keys=True))  # fmt: skip
+    return json.loads(
+        json.dumps(
+            {
+                "settings": settings.saved(),
+                "env_id": settings.env_id(),
+                # checked when the model is used on a map (not for a pool)
+                "map_hash": worlds.map_hash,
+                "hyperparameters": {k: v for k, v in params.items() if k != "n_timesteps"},
+                "world_config": worlds(0)[0].config.to_dict(),
+                "validation_seeds": validation_seeds(params["n_eval_episodes"]),
+                "versions": {
+                    "python": platform.python_version(),
+                    "torch": th.__version__,
+                    "stable_baselines3": stable_baselines3.__version__,
+                    "sb3_contrib": sb3_contrib.__version__,
+                    "gymnasium": gym.__version__,
+                },
+            },
+            sort_keys=True,
+        )
+    )
 
 
 def run_config_differences(saved: dict[str, Any], wanted: dict[str, Any]) -> list[str]:

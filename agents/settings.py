@@ -19,10 +19,19 @@ from guide_env.versions import LATEST, env_id, version_of, version_overrides
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 # the run's own settings (environments, budget, evaluation, warm start) and their defaults;
 # every other key of a hyperparameter table goes to the algorithm
-RUN_DEFAULTS = {"n_envs": 2, "vec_env": "native", "n_timesteps": 100_000, "reward_scale": 1.0,
-                "eval_freq": 10_000, "n_eval_episodes": 10, "checkpoint_freq": 10_000,
-                "warm_start_episodes": 0, "warm_start_epochs": 20, "warm_start_tau": 20.0,
-                "warm_start_threshold": 0.0}  # fmt: skip
+RUN_DEFAULTS = {
+    "n_envs": 2,
+    "vec_env": "native",
+    "n_timesteps": 100_000,
+    "reward_scale": 1.0,
+    "eval_freq": 10_000,
+    "n_eval_episodes": 10,
+    "checkpoint_freq": 10_000,
+    "warm_start_episodes": 0,
+    "warm_start_epochs": 20,
+    "warm_start_tau": 20.0,
+    "warm_start_threshold": 0.0,
+}
 # how the training environments are stepped: the native vector env (agents/vec_env.py), one
 # process per env (SubprocVecEnv) or all in this process, one after the other (DummyVecEnv)
 VEC_ENVS = ("native", "subproc", "dummy")
@@ -135,8 +144,15 @@ def _check_values(params: dict[str, Any], path: Path) -> None:
     """The environment keys' types and ranges."""
     if params["vec_env"] not in VEC_ENVS:
         raise TrainError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {params['vec_env']!r}")
-    for name in ("n_timesteps", "n_envs", "eval_freq", "n_eval_episodes", "checkpoint_freq",
-                 "warm_start_epochs", "warm_start_episodes"):  # fmt: skip
+    for name in (
+        "n_timesteps",
+        "n_envs",
+        "eval_freq",
+        "n_eval_episodes",
+        "checkpoint_freq",
+        "warm_start_epochs",
+        "warm_start_episodes",
+    ):
         least = 0 if name == "warm_start_episodes" else 1  # 0 episodes: no warm start
         value = params[name]
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
@@ -151,11 +167,14 @@ def _check_values(params: dict[str, Any], path: Path) -> None:
 def _check_pool(settings: TrainSettings) -> None:
     if not settings.family():
         if (settings.pool, settings.pool_seed) != (TRAINING_POOL, 1):
-            raise TrainError(f"--pool and --pool-seed are for a family of generated buildings "
-                             f"(--domain procedural:KIND), not {settings.domain!r}")  # fmt: skip
+            raise TrainError(
+                f"--pool and --pool-seed are for a family of generated buildings "
+                f"(--domain procedural:KIND), not {settings.domain!r}"
+            )
         return
     for name in ("pool", "pool_seed"):
         value, least = getattr(settings, name), 1 if name == "pool" else 0
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
-            raise TrainError(f"--{name.replace('_', '-')} must be an integer >= {least}, got "
-                             f"{value!r}")  # fmt: skip
+            raise TrainError(
+                f"--{name.replace('_', '-')} must be an integer >= {least}, got {value!r}"
+            )

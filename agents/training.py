@@ -154,8 +154,15 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
             evaluate_now(model, evaluation, eval_env, out)
         if params["n_timesteps"] > model.num_timesteps:
             callbacks: list[BaseCallback] = [checkpoints, evaluation]
-            _learn(model, settings, params["n_timesteps"], callbacks, out, progress_bar,
-                   resumed=checkpoint is not None)  # fmt: skip
+            _learn(
+                model,
+                settings,
+                params["n_timesteps"],
+                callbacks,
+                out,
+                progress_bar,
+                resumed=checkpoint is not None,
+            )
         model.save(out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip")
         model.save(out / "final_model.zip")
         if evaluation.evaluations_timesteps[-1:] != [model.num_timesteps]:  # the last point
@@ -181,8 +188,9 @@ def _vec_envs(
         train_env = native_vec_env(settings, scale, [f.seeds() for f in factories])
         k = max(d for d in range(1, min(MAX_EVAL_ENVS, n_eval) + 1) if n_eval % d == 0)
         seeds = validation_seeds(n_eval)
-        return train_env, native_vec_env(settings, scale, [itertools.cycle(seeds[i::k])
-                                                           for i in range(k)])  # fmt: skip
+        return train_env, native_vec_env(
+            settings, scale, [itertools.cycle(seeds[i::k]) for i in range(k)]
+        )
     if params["vec_env"] == "subproc" and len(factories) > 1:
         train_env: VecEnv = SubprocVecEnv(factories, start_method="spawn")
     else:
@@ -197,10 +205,11 @@ def native_vec_env(
     native vector env (with SB3's episode statistics)."""
     kwargs = {"choices_only": True, "autoreset_mode": SAME_STEP, "episode_seeds": seeds}
     if settings.family():  # a pool of generated maps: each world draws its own
-        venv: GuidanceVectorEnv = ProceduralVectorEnv(len(seeds), **kwargs,
-                                                      **settings.env_kwargs())  # fmt: skip
+        venv: GuidanceVectorEnv = ProceduralVectorEnv(len(seeds), **kwargs, **settings.env_kwargs())
     else:
-        venv = GuidanceVectorEnv(len(seeds), settings.parsed_domain, **kwargs, config=settings.world)
+        venv = GuidanceVectorEnv(
+            len(seeds), settings.parsed_domain, **kwargs, config=settings.world
+        )
     return VecMonitor(NativeVecEnv(venv, reward_scale))
 
 
@@ -229,9 +238,14 @@ def _open_run(settings: TrainSettings, out: Path) -> tuple[dict[str, Any], str]:
 
 
 def _new_model(
-    settings: TrainSettings, params: dict[str, Any], venv: VecEnv, probe: EnvFactory, out: Path,
-    map_hash: str, progress_bar: bool,
-) -> BaseAlgorithm:  # fmt: skip
+    settings: TrainSettings,
+    params: dict[str, Any],
+    venv: VecEnv,
+    probe: EnvFactory,
+    out: Path,
+    map_hash: str,
+    progress_bar: bool,
+) -> BaseAlgorithm:
     """A fresh model of the run's algorithm and policy, warm-started if the run has one
     (``probe`` builds an environment to size the slot policy by)."""
     algo_cls, slot_policy, _ = ALGOS[settings.algo]
@@ -241,8 +255,9 @@ def _new_model(
     if policy is slot_policy:
         n_slots = probe().unwrapped.codec.n_slots
         kwargs["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "n_slots": n_slots}
-    model = algo_cls(policy, venv, seed=settings.seed, device="cpu",
-                     tensorboard_log=str(out / "tb"), **kwargs)  # fmt: skip
+    model = algo_cls(
+        policy, venv, seed=settings.seed, device="cpu", tensorboard_log=str(out / "tb"), **kwargs
+    )
     model.map_hash = map_hash
     if params["warm_start_episodes"]:
         _warm_start(model, settings, params, out, progress_bar)
@@ -272,17 +287,26 @@ def _callbacks(
 
 
 def _learn(
-    model: BaseAlgorithm, settings: TrainSettings, total: int, callbacks: list[BaseCallback],
-    out: Path, progress_bar: bool, resumed: bool,
-) -> None:  # fmt: skip
+    model: BaseAlgorithm,
+    settings: TrainSettings,
+    total: int,
+    callbacks: list[BaseCallback],
+    out: Path,
+    progress_bar: bool,
+    resumed: bool,
+) -> None:
     """Learn up to ``total`` timesteps; an interrupted run checkpoints what it learnt."""
     planned = planned_timesteps(model, total)
     if planned != total:
         LOG.warning(
             "training runs to %s timesteps, not %s: %s learns from whole rollouts of "
-            "n_steps %s x %s environments", f"{planned:,}", f"{total:,}",
-            settings.algo, f"{model.n_steps:,}", model.n_envs,
-        )  # fmt: skip
+            "n_steps %s x %s environments",
+            f"{planned:,}",
+            f"{total:,}",
+            settings.algo,
+            f"{model.n_steps:,}",
+            model.n_envs,
+        )
     if progress_bar:
         callbacks = [*callbacks, TimestepBar(planned - model.num_timesteps)]
     try:
@@ -328,9 +352,12 @@ class TimestepBar(BaseCallback):
 
 
 def _warm_start(
-    model: BaseAlgorithm, settings: TrainSettings, params: dict[str, Any], out: Path,
+    model: BaseAlgorithm,
+    settings: TrainSettings,
+    params: dict[str, Any],
+    out: Path,
     progress_bar: bool,
-) -> None:  # fmt: skip
+) -> None:
     """Fit a fresh model's policy to hindsight labels (agents/warmstart.py) and checkpoint it
     as timestep 0, so that a resumed run does not fit it again."""
     losses = warm_start(

@@ -95,12 +95,16 @@ class NativeVecEnv(VecEnv):
         raise AttributeError(f"the native vector env's sub-environments cannot set {attr_name!r}")
 
     def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
         **method_kwargs: Any,
-    ) -> list[Any]:  # fmt: skip
+    ) -> list[Any]:
         if method_name != "action_masks":
-            raise AttributeError(f"the native vector env's sub-environments have no method "
-                                 f"{method_name!r}")  # fmt: skip
+            raise AttributeError(
+                f"the native vector env's sub-environments have no method {method_name!r}"
+            )
         masks = self.action_masks()
         return [masks[i] for i in self._get_indices(indices)]
 

@@ -123,8 +123,9 @@ def collect(
     recorder = _Recorder(*worlds(0), source.reward_scale)
     returns, seeds = [], []
     episodes = itertools.islice(source.seeds(), n_episodes)
-    for seed in tqdm(episodes, total=n_episodes, desc="warm start: pi-Now episodes",
-                     disable=not progress):  # fmt: skip
+    for seed in tqdm(
+        episodes, total=n_episodes, desc="warm start: pi-Now episodes", disable=not progress
+    ):
         world = recorder.use(*worlds(seed))
         start = len(recorder.rows)
         run_episode(world, [recorder], seed, after_decision=recorder.after_decision)
@@ -206,5 +207,6 @@ def warm_start(
 ) -> list[float]:
     """:func:`collect` then :func:`fit`; returns the fit's loss per epoch."""
     demos = collect(source, episodes, gamma, progress)
-    return fit(policy, demos, epochs=epochs, tau=tau, threshold=threshold, seed=seed,
-               progress=progress)  # fmt: skip
+    return fit(
+        policy, demos, epochs=epochs, tau=tau, threshold=threshold, seed=seed, progress=progress
+    )

@@ -76,18 +76,24 @@ def main() -> None:
     print(f"GuidanceInitiationEnv: {rate:,.0f} decision steps/s (resets included)")
     print(f"through gym.make wrappers: {wrapped_rate:,.0f} decision steps/s")
     print(f"with the paper's observation model: {paper_rate:,.0f} decision steps/s")
-    print(f"native vector env, {args.num_envs} worlds: {vector_rate:,.0f} decision steps/s "
-          f"({vector_rate / rate:.2f} x)")  # fmt: skip
-    print(json.dumps({
-        "domain": args.domain,
-        "inflow": args.inflow,
-        "env_steps_per_s": round(rate),
-        "env_steps_per_s_gym_make": round(wrapped_rate),
-        "env_steps_per_s_paper_observations": round(paper_rate),
-        "num_envs": args.num_envs,
-        "vector_env_steps_per_s": round(vector_rate),
-        "vector_over_env": round(vector_rate / rate, 2),
-    }))  # fmt: skip
+    print(
+        f"native vector env, {args.num_envs} worlds: {vector_rate:,.0f} decision steps/s "
+        f"({vector_rate / rate:.2f} x)"
+    )
+    print(
+        json.dumps(
+            {
+                "domain": args.domain,
+                "inflow": args.inflow,
+                "env_steps_per_s": round(rate),
+                "env_steps_per_s_gym_make": round(wrapped_rate),
+                "env_steps_per_s_paper_observations": round(paper_rate),
+                "num_envs": args.num_envs,
+                "vector_env_steps_per_s": round(vector_rate),
+                "vector_over_env": round(vector_rate / rate, 2),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -49,13 +49,23 @@ def warm_start_seconds(settings: TrainSettings) -> float:
     params = load_hyperparams(settings)
     factory = EnvFactory(settings, params["reward_scale"])
     n_slots = factory().unwrapped.codec.n_slots
-    model = MaskablePPO(MaskableSlotActorCriticPolicy, DummyVecEnv([factory]), device="cpu",
-                        policy_kwargs={**params["policy_kwargs"], "n_slots": n_slots})  # fmt: skip
+    model = MaskablePPO(
+        MaskableSlotActorCriticPolicy,
+        DummyVecEnv([factory]),
+        device="cpu",
+        policy_kwargs={**params["policy_kwargs"], "n_slots": n_slots},
+    )
     start = time.perf_counter()
-    warm_start(model.policy, factory, episodes=params["warm_start_episodes"],
-               epochs=params["warm_start_epochs"], tau=params["warm_start_tau"],
-               threshold=params["warm_start_threshold"], gamma=params["gamma"],
-               progress=False)  # fmt: skip
+    warm_start(
+        model.policy,
+        factory,
+        episodes=params["warm_start_episodes"],
+        epochs=params["warm_start_epochs"],
+        tau=params["warm_start_tau"],
+        threshold=params["warm_start_threshold"],
+        gamma=params["gamma"],
+        progress=False,
+    )
     return time.perf_counter() - start
 
 
@@ -82,8 +92,11 @@ def main() -> None:
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
         for vec_env, n_envs in CASES:
-            settings = TrainSettings(domain=args.domain, vec_env=vec_env,
-                                     hyperparams=without_warm_start(Path(tmp), n_envs))  # fmt: skip
+            settings = TrainSettings(
+                domain=args.domain,
+                vec_env=vec_env,
+                hyperparams=without_warm_start(Path(tmp), n_envs),
+            )
             rate = timesteps_per_second(settings, args.timesteps)
             name = f"{vec_env}_{n_envs}" if n_envs else vec_env
             figures[f"train_steps_per_s_{name}"] = round(rate, 1)

@@ -27,7 +27,6 @@ __version__ = "0.1.0"
 __all__ = ["ENV_IDS", "PROCEDURAL_ID", "PROCEDURAL_IDS", "parallel_env", "register_envs"]
 
 
-
 def parallel_env(**kwargs: Any) -> Any:
     """The PettingZoo ParallelEnv (:class:`guide_env.envs.parallel.GuidanceParallelEnv`), imported
     lazily."""

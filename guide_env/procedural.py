@@ -42,9 +42,20 @@ ELASTICITY = 3.0  # first guess of d log(mean) / d log(scale)
 _TARGET_STREAM, _SAMPLE_STREAM, _MAP_STREAM = 101, 102, 103
 POOL_STRIDE = 1_000_000  # pool s holds map seeds s * POOL_STRIDE + i: pools never share a map
 VERSION = 2  # of the generators and the calibration: cached maps of another are not used
-MODEL_FIELDS = ("dt", "max_travel_time", "speed", "label_radius", "fov", "look_rate",
-                "arrival_radius", "body_margin", "cell_size", "n_directions",
-                "isovist_tolerance", "max_cells")  # fmt: skip
+MODEL_FIELDS = (
+    "dt",
+    "max_travel_time",
+    "speed",
+    "label_radius",
+    "fov",
+    "look_rate",
+    "arrival_radius",
+    "body_margin",
+    "cell_size",
+    "n_directions",
+    "isovist_tolerance",
+    "max_cells",
+)
 
 
 def sampled_travel_times(
@@ -81,8 +92,9 @@ def calibrated_map(
         window = target_window(kind, (lo, hi), times)
         if window is not None:
             target = window[0] + where * (window[1] - window[0])
-            spec, times = _stretched(kind, seed, draw, config, target, (spec, times), sample,
-                                     overrides)  # fmt: skip
+            spec, times = _stretched(
+                kind, seed, draw, config, target, (spec, times), sample, overrides
+            )
             if row_miss(kind, times) == 0.0:
                 return spec
         if nearest is None or row_miss(kind, times) < nearest[0]:
@@ -148,8 +160,9 @@ def _stretched(
             break
         (x0, y0), (x1, y1) = points[-2:] if len(points) > 1 else (points[0], points[0])
         slope = (y1 - y0) / (x1 - x0) if x1 != x0 and y1 != y0 else ELASTICITY
-        wanted = float(np.clip(round(np.exp(x1 + (np.log(target) - y1) / max(slope, 0.5)), 3),
-                               *SCALE_RANGE))  # fmt: skip
+        wanted = float(
+            np.clip(round(np.exp(x1 + (np.log(target) - y1) / max(slope, 0.5)), 3), *SCALE_RANGE)
+        )
         if wanted == scale:
             break
         try:
@@ -213,11 +226,13 @@ def _map_key(kind: str, seed: int, config: Config, overrides: dict[str, Any]) ->
     and its discretisation; not the episode (inflow, duration), the robot or its perception."""
     model = {f: getattr(config, f) for f in MODEL_FIELDS}
     target = overrides.get("target_mean", TARGET_MEAN[kind])
-    params = dataclasses.asdict(kind_params(kind, **{k: v for k, v in overrides.items()
-                                                    if k != "target_mean"}))  # fmt: skip
+    params = dataclasses.asdict(
+        kind_params(kind, **{k: v for k, v in overrides.items() if k != "target_mean"})
+    )
     method = [SCALE_RANGE, PEDESTRIANS, STEPS, ELASTICITY, MARGIN, DRAWS]
-    blob = json.dumps([VERSION, kind, seed, params, target, model, method], sort_keys=True,
-                      default=str)  # fmt: skip
+    blob = json.dumps(
+        [VERSION, kind, seed, params, target, model, method], sort_keys=True, default=str
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 

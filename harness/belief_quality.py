@@ -221,12 +221,23 @@ def plot_quality(results: dict[str, Quality], path: Path) -> None:
         obs = [b["observed"] for b in q.reliability]
         ax1.plot(pred, obs, marker="o", label=f"{name} ({q.gain_over_uniform:+.2f} nats)")
         mid = [min(b["from_s"], 160.0) + 2.5 for b in q.destination_by_age]
-        ax2.plot(mid, [b["p_true_destination"] for b in q.destination_by_age], marker="o",
-                 label=name)  # fmt: skip
-    ax1.set(xlabel="P(uncertain), mean of the decile", ylabel="share truly searching",
-            title="Reliability of P(uncertain)", xlim=(0, 1), ylim=(0, 1))  # fmt: skip
-    ax2.set(xlabel="time in the map [s]", ylabel="mean P(true destination)", xscale="symlog",
-            title="Destination belief over time", ylim=(0, 1))  # fmt: skip
+        ax2.plot(
+            mid, [b["p_true_destination"] for b in q.destination_by_age], marker="o", label=name
+        )
+    ax1.set(
+        xlabel="P(uncertain), mean of the decile",
+        ylabel="share truly searching",
+        title="Reliability of P(uncertain)",
+        xlim=(0, 1),
+        ylim=(0, 1),
+    )
+    ax2.set(
+        xlabel="time in the map [s]",
+        ylabel="mean P(true destination)",
+        xscale="symlog",
+        title="Destination belief over time",
+        ylim=(0, 1),
+    )
     ax1.legend(fontsize=8)
     ax2.legend(fontsize=8)
     fig.tight_layout()
@@ -241,18 +252,23 @@ def main(argv: list[str] | None = None) -> int:
         description="Score the robot's belief against the hidden truth (robot keeping course).",
     )
     parser.add_argument(
-        "--domain", nargs="+", default=["I", "II", "III"],
+        "--domain",
+        nargs="+",
+        default=["I", "II", "III"],
         help="built-in domain ids or map files (default: I II III)",
-    )  # fmt: skip
+    )
     parser.add_argument("--seeds", type=int, default=6, help="episodes per domain (default 6)")
     parser.add_argument("--inflow", type=float, default=0.05, help="[1/s] (default 0.05)")
     parser.add_argument(
         "--duration", type=float, default=1000.0, help="[s] of arrivals per episode (1000)"
     )
     parser.add_argument(
-        "--observation-model", nargs="+", default=["model"], choices=["model", "paper"],
+        "--observation-model",
+        nargs="+",
+        default=["model"],
+        choices=["model", "paper"],
         help="one or both (default: model)",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--out", type=Path, default=None, help="folder for quality.json and belief_quality.png"
     )

@@ -45,8 +45,12 @@ def nested_bootstrap(per_map: Sequence[np.ndarray]) -> tuple[float, float, float
         seeds = rng.integers(0, k, size=(N_RESAMPLES, n_maps, k))
         means = table[picked[..., None], seeds].mean(axis=(1, 2))
     else:
-        means = np.array([np.mean([rng.choice(per_map[m], size=per_map[m].size).mean()
-                                   for m in row]) for row in picked])  # fmt: skip
+        means = np.array(
+            [
+                np.mean([rng.choice(per_map[m], size=per_map[m].size).mean() for m in row])
+                for row in picked
+            ]
+        )
     lo, hi = np.quantile(means, [(1.0 - LEVEL) / 2.0, (1.0 + LEVEL) / 2.0])
     return float(values.mean()), float(lo), float(hi)
 

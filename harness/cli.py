@@ -11,8 +11,12 @@ from pathlib import Path
 from guide_env.config import OBSERVATION_MODELS, Config, ConfigError
 from guide_env.versions import LATEST, VERSIONS, version_fields
 
-WORLD_ARGUMENTS = {"duration": "--duration", "inflow": "--inflow", "inflow_max": "--inflow-max",
-                   "kappa": "--kappa"}  # fmt: skip
+WORLD_ARGUMENTS = {
+    "duration": "--duration",
+    "inflow": "--inflow",
+    "inflow_max": "--inflow-max",
+    "kappa": "--kappa",
+}
 """``Config`` fields that ``evaluate.py`` and ``train.py`` take as arguments."""
 
 

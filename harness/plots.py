@@ -227,15 +227,25 @@ def _plot_buildings(summary: dict[str, Any], records: Sequence[dict[str, Any]], 
             ax.errorbar(k, s["mean"], yerr=[[lo], [hi]], fmt="none", ecolor="black", capsize=4)
             dots = [np.mean(v) for (q, _), v in per_map.items() if q == p]
             jitter = np.linspace(-0.25, 0.25, len(dots)) if len(dots) > 1 else [0.0]
-            ax.plot(k + np.asarray(jitter), dots, ".", color=colours[p], markeredgecolor="black",
-                    markeredgewidth=0.3, markersize=5)  # fmt: skip
+            ax.plot(
+                k + np.asarray(jitter),
+                dots,
+                ".",
+                color=colours[p],
+                markeredgecolor="black",
+                markeredgewidth=0.3,
+                markersize=5,
+            )
         ax.set_xticks(range(len(policies)))
         ax.set_xticklabels(policies, rotation=30, ha="right", fontsize=8)
         ax.set_title(f"{row['kind']}, {row['maps']} maps, {row['inflow']:g} ped/s", fontsize=10)
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("saved time [s]")
-    fig.suptitle("Across generated buildings: a dot per map (mean over seeds);\n"
-                 "bars: mean over maps and seeds, 95% interval over both", fontsize=10)  # fmt: skip
+    fig.suptitle(
+        "Across generated buildings: a dot per map (mean over seeds);\n"
+        "bars: mean over maps and seeds, 95% interval over both",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, path)
 
@@ -287,8 +297,11 @@ def record_episode(world: GuidanceWorld, agent: Agent, seed: int) -> dict[str, A
     recorder = EpisodeRecorder()
     run_episode(world, [agent], seed, after_decision=recorder)
     rec = recorder.recordings[-1]
-    return {"tracks": rec.tracks(), "steps": np.asarray(rec.steps, dtype=np.int64),
-            "services": rec.services()}  # fmt: skip
+    return {
+        "tracks": rec.tracks(),
+        "steps": np.asarray(rec.steps, dtype=np.int64),
+        "services": rec.services(),
+    }
 
 
 def _position_at(tracks: np.ndarray, steps: np.ndarray, ped: int, step: int) -> np.ndarray | None:
@@ -337,17 +350,38 @@ def plot_episode(
         if pos is None:
             continue
         ax.plot(
-            pos[0], pos[1], linestyle="none", markeredgecolor="black", markeredgewidth=0.8,
-            zorder=7, **style,
-        )  # fmt: skip
+            pos[0],
+            pos[1],
+            linestyle="none",
+            markeredgecolor="black",
+            markeredgewidth=0.8,
+            zorder=7,
+            **style,
+        )
     from matplotlib.lines import Line2D
 
     handles = [
-        Line2D([], [], marker="*", linestyle="none", color="#ffd700", markeredgecolor="black",
-               markersize=12, label="guidance began"),
-        Line2D([], [], marker="X", linestyle="none", color="#762a83", markeredgecolor="black",
-               markersize=8, label="switch failed / aborted"),
-    ]  # fmt: skip
+        Line2D(
+            [],
+            [],
+            marker="*",
+            linestyle="none",
+            color="#ffd700",
+            markeredgecolor="black",
+            markersize=12,
+            label="guidance began",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="X",
+            linestyle="none",
+            color="#762a83",
+            markeredgecolor="black",
+            markersize=8,
+            label="switch failed / aborted",
+        ),
+    ]
     ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.85)
     fig.suptitle(title, fontsize=12, y=0.995, va="top")
     return _save(fig, out)

@@ -39,8 +39,12 @@ def calibration(kind: str, maps: int, config: Config, pedestrians: int, progress
     """The share of ``maps`` maps of ``kind`` inside its paper row, and the spread over maps."""
     lo_m, hi_m, lo_s, hi_s = UNGUIDED_ROWS[PAPER_ROW[kind]]
     start = time.perf_counter()
-    stats = np.array([map_statistics(kind, seed, config, pedestrians)
-                      for seed in tqdm(range(maps), desc=kind, disable=not progress)])  # fmt: skip
+    stats = np.array(
+        [
+            map_statistics(kind, seed, config, pedestrians)
+            for seed in tqdm(range(maps), desc=kind, disable=not progress)
+        ]
+    )
     mean, std = stats[:, 0], stats[:, 1]
     mean_in = (mean >= lo_m) & (mean <= hi_m)
     std_in = (std >= lo_s) & (std <= hi_s)
@@ -59,8 +63,9 @@ def calibration(kind: str, maps: int, config: Config, pedestrians: int, progress
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m harness.procedural_calibration",
-                                     description=__doc__.splitlines()[0])  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="python -m harness.procedural_calibration", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--kind", nargs="+", choices=list(KINDS), default=list(KINDS))
     parser.add_argument("--maps", type=int, default=100, help="maps per kind (seeds 0 .. N-1)")
     parser.add_argument("--pedestrians", type=int, default=1000, help="sampled per map")
@@ -74,11 +79,13 @@ def main(argv: list[str] | None = None) -> int:
     for kind in args.kind:
         r = calibration(kind, args.maps, config, args.pedestrians, sys.stderr.isatty())
         lo_m, hi_m, lo_s, hi_s = UNGUIDED_ROWS[r["paper_row"]]
-        print(f"{kind:10s} inside row {r['paper_row']} (mean {lo_m}-{hi_m} s, std {lo_s}-{hi_s} "
-              f"s): {r['inside_share']:.0%} of {r['maps']} maps (mean {r['mean_inside_share']:.0%},"
-              f" std {r['std_inside_share']:.0%}; {r['redrawn_share']:.0%} redrawn); mean "
-              f"p10/50/90 {r['mean_s_p10_p50_p90']}, std {r['std_s_p10_p50_p90']}",
-              flush=True)  # fmt: skip
+        print(
+            f"{kind:10s} inside row {r['paper_row']} (mean {lo_m}-{hi_m} s, std {lo_s}-{hi_s} "
+            f"s): {r['inside_share']:.0%} of {r['maps']} maps (mean {r['mean_inside_share']:.0%},"
+            f" std {r['std_inside_share']:.0%}; {r['redrawn_share']:.0%} redrawn); mean "
+            f"p10/50/90 {r['mean_s_p10_p50_p90']}, std {r['std_s_p10_p50_p90']}",
+            flush=True,
+        )
         results[kind] = r
     print(json.dumps(results))
     return 0

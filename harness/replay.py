@@ -54,8 +54,9 @@ def write_replays(config: SweepConfig, count: int, folder: Path) -> list[Path]:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m harness.replay",
-                                     description=__doc__.splitlines()[0])  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="python -m harness.replay", description=__doc__.splitlines()[0]
+    )
     parser.add_argument(
         "--policy",
         default="vt",
@@ -72,9 +73,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     cli.add_observation_model(parser)
     cli.add_env_version(parser)
-    parser.add_argument("--out", type=Path, default=None,
-                        help="the HTML file (default: replay_<policy>_<domain>_<inflow>_seed<S>"
-                        ".html here)")  # fmt: skip
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the HTML file (default: replay_<policy>_<domain>_<inflow>_seed<S>.html here)",
+    )
     return parser.parse_args(argv)
 
 
@@ -95,8 +99,13 @@ def main(argv: list[str] | None = None) -> int:
             inflow=key.inflow,
             observation_model=args.observation_model,
         )
-        config = SweepConfig(policies=(key.policy,), domains=(key.domain,),
-                             inflows=(key.inflow,), seeds=key.seed + 1, world=world)  # fmt: skip
+        config = SweepConfig(
+            policies=(key.policy,),
+            domains=(key.domain,),
+            inflows=(key.inflow,),
+            seeds=key.seed + 1,
+            world=world,
+        )
         with jit.compile_notice():
             recording, metrics = record_key(key, config)
         path = write_replay(recording, out)

@@ -170,11 +170,14 @@ def print_tables(summary: dict[str, Any], stream: TextIO | None = None) -> None:
     buildings instead of a row each): a rich table when rich is installed, aligned plain text
     otherwise."""
     stream = sys.stdout if stream is None else stream
-    tables = [(summary[t]["title"], *table_rows(summary, t, generated=False))
-              for t in ("table_1", "table_2")]  # fmt: skip
+    tables = [
+        (summary[t]["title"], *table_rows(summary, t, generated=False))
+        for t in ("table_1", "table_2")
+    ]
     if "buildings" in summary:
-        tables.append((BUILDINGS_TITLE, *buildings_table(summary["buildings"],
-                                                         summary["policies"])))  # fmt: skip
+        tables.append(
+            (BUILDINGS_TITLE, *buildings_table(summary["buildings"], summary["policies"]))
+        )
     tables = [t for t in tables if t[2]]
     try:
         from rich.console import Console

@@ -60,7 +60,10 @@ def _row(stats: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m harness.travel_times", description=__doc__)
     parser.add_argument(
-        "--domain", nargs="+", default=["all"], help="I, II, III, a map file, procedural:KIND:SEED, or all"
+        "--domain",
+        nargs="+",
+        default=["all"],
+        help="I, II, III, a map file, procedural:KIND:SEED, or all",
     )
     parser.add_argument("--pedestrians", type=int, default=2000, help="sampled pedestrians")
     parser.add_argument("--seed", type=int, default=0)

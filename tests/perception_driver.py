@@ -51,9 +51,14 @@ class Driver:
         """Track the rows at model step ``step`` from their true positions ``x, y`` [m]."""
         p = self.perception
         perceive_rows(
-            self.tables, p.params, p.state, int(step), np.ascontiguousarray(x, np.float64),
-            np.ascontiguousarray(y, np.float64), np.ascontiguousarray(present, np.bool_),
-        )  # fmt: skip
+            self.tables,
+            p.params,
+            p.state,
+            int(step),
+            np.ascontiguousarray(x, np.float64),
+            np.ascontiguousarray(y, np.float64),
+            np.ascontiguousarray(present, np.bool_),
+        )
 
     def decide(self, present: np.ndarray) -> None:
         """A decision: the ``paper`` model's update of the rows in the map."""

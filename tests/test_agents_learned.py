@@ -251,8 +251,9 @@ def test_the_shipped_models_act_exactly_as_with_sb3s_loader(domain: str) -> None
     # the description is what describe_trusted derives from the file and its run's map hash
     data, _, _ = load_from_zip_file(path, device="cpu")
     spaces = (data["observation_space"], data["action_space"])
-    expected = describe(data["policy_class"], data["policy_kwargs"], *spaces,
-                        run_config(path)["map_hash"])  # fmt: skip
+    expected = describe(
+        data["policy_class"], data["policy_kwargs"], *spaces, run_config(path)["map_hash"]
+    )
     assert read_description(path) == expected
     assert expected["map_hash"] == build_world(domain, 1).spec.content_hash()
 

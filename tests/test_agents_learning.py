@@ -64,9 +64,12 @@ def test_a_short_run_learns_to_guide_and_beats_keep_course(tmp_path: Path) -> No
     # the starting point: the same network, untrained, keeps course
     env = EnvFactory(settings, 0.01)()
     untrained = DescribedMaskablePPO(  # its saves carry what the agent loads it by
-        MaskableSlotActorCriticPolicy, env, seed=0, device="cpu",
+        MaskableSlotActorCriticPolicy,
+        env,
+        seed=0,
+        device="cpu",
         policy_kwargs={"hidden": 32, "keep_bias": 1.0, "n_slots": 24},
-    )  # fmt: skip
+    )
     untrained.save(tmp_path / "untrained.zip")
     assert np.all(_net_values(world, f"ppo:{tmp_path / 'untrained.zip'}") == 0.0)
 

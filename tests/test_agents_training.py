@@ -69,8 +69,14 @@ def trained(files: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> 
 
 
 def test_a_run_writes_models_logs_and_its_configuration(trained: Path, files) -> None:
-    for name in ("run_config.json", "best_model.zip", "final_model.zip", "evaluations.npz",
-                 "references.json", "learning_curve.png"):  # fmt: skip
+    for name in (
+        "run_config.json",
+        "best_model.zip",
+        "final_model.zip",
+        "evaluations.npz",
+        "references.json",
+        "learning_curve.png",
+    ):
         assert (trained / name).is_file(), name
     assert any((trained / "tb").rglob("events.out.tfevents*"))
     assert latest_checkpoint(trained) == (trained / "checkpoints" / "model_128_steps.zip", 128)
@@ -108,7 +114,9 @@ def test_resume_continues_the_step_count(files, tmp_path: Path) -> None:
     train(_settings(files, timesteps=128, vec_env="dummy"), out, progress_bar=False)
     assert MaskablePPO.load(out / "final_model.zip", device="cpu").num_timesteps == 128
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
-        "model_128_steps.zip", "model_64_steps.zip"]  # fmt: skip
+        "model_128_steps.zip",
+        "model_64_steps.zip",
+    ]
     with np.load(out / "evaluations.npz") as data:
         assert data["timesteps"].tolist() == [0, 64, 128]  # the first leg's evaluations kept
     # a finished run started again trains no further
@@ -151,8 +159,12 @@ def test_choices_only_is_the_bare_env_with_keep_at_forced_decisions(files, kappa
     """Skipping forced decisions changes nothing but who presses 'keep': the bare env given
     the same actions at the choices, and keep elsewhere, shows the same observation at every
     choice, and the rewards between two choices add up (in order) to the step's reward."""
-    make = lambda: gym.make("GuideInit-Custom-v1", domain=files["map"], inflow=0.1,  # noqa: E731
-                            kappa=kappa, **WORLD)  # fmt: skip
+
+    def make() -> gym.Env:
+        return gym.make(
+            "GuideInit-Custom-v1", domain=files["map"], inflow=0.1, kappa=kappa, **WORLD
+        )
+
     wrapped, bare = ChoicesOnly(make(), reward_scale=0.5), make()
     rng = np.random.default_rng(1)
     obs, _ = wrapped.reset(options={"episode_seed": 2})
@@ -217,8 +229,13 @@ def test_train_cli_reports_bad_settings_with_exit_2(tmp_path: Path) -> None:
         train(TrainSettings(domain="x.json"), tmp_path / "y", progress_bar=False)
     assert not (tmp_path / "y").exists()  # nothing written for a run that cannot start
     argv = ["--inflow", "0.1", "--inflow-max", "0.05", "--out", str(tmp_path / "z")]
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *argv], capture_output=True,
-                          text=True, cwd=ROOT, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *argv],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert "argument --inflow-max: config field 'inflow_max' (0.05) must be 0" in proc.stderr
 
@@ -247,8 +264,20 @@ def test_the_shipped_runs_configuration_is_what_their_settings_give(domain: str)
 
 def test_evaluate_runs_a_trained_model_beside_scripted_agents(trained, files, tmp_path) -> None:
     model = trained / "best_model.zip"
-    argv = ["--policy", "now", f"ppo:{model}", "--domain", files["map"], "--inflow", "0.1",
-            "--seeds", "2", "--duration", "120", "--no-plots"]  # fmt: skip
+    argv = [
+        "--policy",
+        "now",
+        f"ppo:{model}",
+        "--domain",
+        files["map"],
+        "--inflow",
+        "0.1",
+        "--seeds",
+        "2",
+        "--duration",
+        "120",
+        "--no-plots",
+    ]
     assert evaluate.main([*argv, "--out", str(tmp_path / "ev"), "--workers", "1"]) == 0
     records = [json.loads(x) for x in (tmp_path / "ev" / "episodes.jsonl").read_text().splitlines()]
     assert sorted({r["policy"] for r in records}) == ["now", f"ppo:{model}"]
@@ -260,8 +289,14 @@ def test_evaluate_runs_a_trained_model_beside_scripted_agents(trained, files, tm
     assert sorted(map(strip_wall, again), key=record_key) == sorted(
         map(strip_wall, records), key=record_key
     )
-    missing = ["--policy", f"ppo:{tmp_path / 'none.zip'}", "--domain", files["map"],
-               "--out", str(tmp_path / "ev2")]  # fmt: skip
+    missing = [
+        "--policy",
+        f"ppo:{tmp_path / 'none.zip'}",
+        "--domain",
+        files["map"],
+        "--out",
+        str(tmp_path / "ev2"),
+    ]
     assert evaluate.main(missing) == 2
 
 
@@ -336,8 +371,13 @@ def test_a_model_trained_on_a_pool_runs_on_held_out_maps_and_a_builtin_domain(fi
     most destinations."""
     hp = tmp_path / "warm.yml"
     hp.write_text(TINY_HYPERPARAMS + "  warm_start_episodes: 4\n  warm_start_epochs: 1\n")
-    settings = TrainSettings(domain="procedural:corridors", hyperparams=str(hp), timesteps=64,
-                             pool=3, world=Config(inflow=0.1, **WORLD))  # fmt: skip
+    settings = TrainSettings(
+        domain="procedural:corridors",
+        hyperparams=str(hp),
+        timesteps=64,
+        pool=3,
+        world=Config(inflow=0.1, **WORLD),
+    )
     out = tmp_path / "run"
     best = train(settings, out, progress_bar=False)
     saved = json.loads((out / "run_config.json").read_text())

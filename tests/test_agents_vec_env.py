@@ -31,8 +31,15 @@ def _streams(n: int) -> list:
 
 
 def _native(n: int, **kw: object) -> NativeVecEnv:
-    venv = GuidanceVectorEnv(n, "II", choices_only=True, autoreset_mode="SameStep",
-                             episode_seeds=_streams(n), **WORLD, **kw)  # fmt: skip
+    venv = GuidanceVectorEnv(
+        n,
+        "II",
+        choices_only=True,
+        autoreset_mode="SameStep",
+        episode_seeds=_streams(n),
+        **WORLD,
+        **kw,
+    )
     return NativeVecEnv(venv, reward_scale=SCALE)
 
 
@@ -63,8 +70,9 @@ def test_native_steps_the_learning_problem_of_the_single_envs(kw: dict) -> None:
         assert r1.dtype == np.float32
         for i in np.flatnonzero(d1):
             ends += 1
-            np.testing.assert_array_equal(i1[i]["terminal_observation"],
-                                          i2[i]["terminal_observation"])  # fmt: skip
+            np.testing.assert_array_equal(
+                i1[i]["terminal_observation"], i2[i]["terminal_observation"]
+            )
             assert i1[i]["TimeLimit.truncated"] is False
             assert i1[i]["metrics"] == pytest.approx(i2[i]["metrics"])
     assert ends >= 3
@@ -98,14 +106,23 @@ def test_only_a_choices_only_same_step_env_is_taken() -> None:
     with pytest.raises(ValueError, match="choices_only=True"):
         NativeVecEnv(GuidanceVectorEnv(2, "II", **WORLD))
     with pytest.raises(ValueError, match="reward_scale"):
-        NativeVecEnv(GuidanceVectorEnv(2, "II", choices_only=True, autoreset_mode="SameStep"),
-                     reward_scale=0.0)  # fmt: skip
+        NativeVecEnv(
+            GuidanceVectorEnv(2, "II", choices_only=True, autoreset_mode="SameStep"),
+            reward_scale=0.0,
+        )
 
 
 def test_maskable_ppo_learns_on_it() -> None:
     env = _native(4)
-    model = MaskablePPO(MaskableSlotActorCriticPolicy, env, n_steps=16, batch_size=32,
-                        n_epochs=1, policy_kwargs={"hidden": 8, "n_slots": 24},
-                        device="cpu", seed=0)  # fmt: skip
+    model = MaskablePPO(
+        MaskableSlotActorCriticPolicy,
+        env,
+        n_steps=16,
+        batch_size=32,
+        n_epochs=1,
+        policy_kwargs={"hidden": 8, "n_slots": 24},
+        device="cpu",
+        seed=0,
+    )
     model.learn(64)
     assert model.num_timesteps == 64

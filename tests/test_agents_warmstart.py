@@ -87,8 +87,13 @@ def test_every_choice_is_labelled_with_the_twins_remaining_search(demos, files) 
 
 def _policy(files: dict[str, str]) -> MaskableSlotActorCriticPolicy:
     env = EnvFactory(_settings(files), SCALE)()
-    model = MaskablePPO(MaskableSlotActorCriticPolicy, env, seed=0, device="cpu",
-                        policy_kwargs={"hidden": 32, "n_slots": 24})  # fmt: skip
+    model = MaskablePPO(
+        MaskableSlotActorCriticPolicy,
+        env,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"hidden": 32, "n_slots": 24},
+    )
     return model.policy
 
 
@@ -119,8 +124,16 @@ def test_the_fit_ranks_candidates_by_their_labels_and_learns_when_to_keep(demos,
 
     policy = _policy(files)
     before, _ = near_best(policy)
-    losses = fit(policy, synthetic, epochs=80, tau=20.0, threshold=threshold,
-                 learning_rate=3e-3, batch_size=8, progress=False)  # fmt: skip
+    losses = fit(
+        policy,
+        synthetic,
+        epochs=80,
+        tau=20.0,
+        threshold=threshold,
+        learning_rate=3e-3,
+        batch_size=8,
+        progress=False,
+    )
     after, keeps = near_best(policy)
     assert several.sum() >= 20
     assert losses[-1] < 0.1 * losses[0]

@@ -87,9 +87,18 @@ def test_model_belief_is_reliable_in_the_corridors_domain_and_the_papers_is_not(
 def test_cli_prints_the_report_and_writes_json_and_plot(crossing_map, tmp_path, capsys):
     out = tmp_path / "q"
     argv = [
-        "--domain", crossing_map, "--seeds", "1", "--inflow", "0.1",
-        "--observation-model", "model", "paper", "--out", str(out),
-    ]  # fmt: skip
+        "--domain",
+        crossing_map,
+        "--seeds",
+        "1",
+        "--inflow",
+        "0.1",
+        "--observation-model",
+        "model",
+        "paper",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "information gain over the even prior" in text and "reliability" in text

@@ -32,19 +32,29 @@ def _records() -> list[dict]:
             for seed in range(2):
                 base = 100.0 * (m + 1) + seed
                 for policy, saved in (("now", base), ("vt", base + gain)):
-                    out.append({"policy": policy, "domain": f"procedural:{kind}:{m}",
-                                "inflow": 0.05, "seed": seed, "saved_time": saved,
-                                "guided": 10.0 + m, "undeployed_time": 500.0,
-                                "attempted_switches": 12.0, "net_value": saved,
-                                "wall_time": 0.1})  # fmt: skip
+                    out.append(
+                        {
+                            "policy": policy,
+                            "domain": f"procedural:{kind}:{m}",
+                            "inflow": 0.05,
+                            "seed": seed,
+                            "saved_time": saved,
+                            "guided": 10.0 + m,
+                            "undeployed_time": 500.0,
+                            "attempted_switches": 12.0,
+                            "net_value": saved,
+                            "wall_time": 0.1,
+                        }
+                    )
     return out
 
 
 def test_across_buildings__means_paired_differences_and_shares():
     rows = across_buildings(_records(), ["now", "vt"])
     assert [(r["kind"], r["inflow"], r["maps"]) for r in rows] == [
-        ("corridors", 0.05, 3), ("rooms", 0.05, 3),
-    ]  # fmt: skip
+        ("corridors", 0.05, 3),
+        ("rooms", 0.05, 3),
+    ]
     corridors, rooms = rows
     now, vt = corridors["policies"]["now"], corridors["policies"]["vt"]
     assert now["saved_time"]["mean"] == pytest.approx(np.mean([100, 101, 200, 201, 300, 301]))
@@ -91,11 +101,33 @@ def test_domain_names_of_generated_buildings():
 def test_evaluate_runs_a_family_of_generated_buildings(tmp_path):
     out = tmp_path / "eval"
     proc = subprocess.run(
-        [sys.executable, "evaluate.py", "--policy", "now", "keep", "--domain",
-         "procedural:corridors", "--maps", "2", "--seeds", "2", "--inflow", "0.1",
-         "--duration", "120", "--workers", "1", "--no-plots", "--out", str(out)],
-        cwd=ROOT, capture_output=True, text=True, timeout=900,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "evaluate.py",
+            "--policy",
+            "now",
+            "keep",
+            "--domain",
+            "procedural:corridors",
+            "--maps",
+            "2",
+            "--seeds",
+            "2",
+            "--inflow",
+            "0.1",
+            "--duration",
+            "120",
+            "--workers",
+            "1",
+            "--no-plots",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "Across generated buildings" in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
@@ -104,8 +136,10 @@ def test_evaluate_runs_a_family_of_generated_buildings(tmp_path):
     assert row["kind"] == "corridors" and row["maps"] == 2
     assert row["policies"]["keep"]["saved_time"]["mean"] == 0.0
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
-    now = {d: np.mean([r["saved_time"] for r in records if r["policy"] == "now"
-                       and r["domain"] == d]) for d in summary["domains"]}  # fmt: skip
+    now = {
+        d: np.mean([r["saved_time"] for r in records if r["policy"] == "now" and r["domain"] == d])
+        for d in summary["domains"]
+    }
     assert row["policies"]["keep"]["beats_now"] == np.mean([0.0 > v for v in now.values()])
     config = json.loads((out / "config.json").read_text())
     assert all(v.startswith("procedural:") for v in config["map_files"].values())

@@ -46,8 +46,11 @@ def run(
 ) -> subprocess.CompletedProcess:
     return subprocess.run(
         [*prefix, sys.executable, str(ROOT / script), *map(str, args)],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 # --- --out --------------------------------------------------------------------------------

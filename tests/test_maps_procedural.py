@@ -59,8 +59,10 @@ def test_procedural__same_seed_same_map_in_another_process_and_through_a_file(ki
     spec = generate(kind, 12)
     assert generate(kind, 12).content_hash() == spec.content_hash()
     assert generate(kind, 13).content_hash() != spec.content_hash()
-    code = (f"from guide_env.maps.procedural import generate; "
-            f"print(generate({kind!r}, 12).content_hash())")  # fmt: skip
+    code = (
+        f"from guide_env.maps.procedural import generate; "
+        f"print(generate({kind!r}, 12).content_hash())"
+    )
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert other.stdout.strip() == spec.content_hash()
     path = tmp_path / f"{kind}.json"

@@ -81,8 +81,9 @@ def test_procedural_env__one_observation_space_for_maps_with_different_destinati
     row = view.pedestrians.row_of(view.slots[0])
     start = 5 + len(SLOT_FEATURES)
     np.testing.assert_allclose(obs[start : start + n_g], view.pedestrians.belief[row, :n_g])
-    np.testing.assert_allclose(obs[start + padded:start + padded + n_g],
-                               view.pedestrians.belief[row, n_g:])  # fmt: skip
+    np.testing.assert_allclose(
+        obs[start + padded : start + padded + n_g], view.pedestrians.belief[row, n_g:]
+    )
     assert not obs[start + n_g : start + padded].any()
     # a map's own codec writes the same numbers unpadded
     own = ObservationCodec(env.world.geometry, env.config, env.codec.n_slots).encode(view)
@@ -102,8 +103,9 @@ def test_procedural_env__two_processes_give_the_same_maps_and_episodes():
         "print([m.content_hash() for m in env.unwrapped.map_specs]);"
         "print([_episode_hash(env, s) for s in (0, 1)])"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.splitlines()  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
     assert out == [str(maps), str(here)]
 
 
@@ -125,8 +127,9 @@ def test_the_native_vector_env_over_a_pool_is_n_single_envs(choices_only: bool) 
     """Every world draws its own maps, as a single env seeded alike does: the same maps,
     observations, rewards, episode ends and infos for the same seeds and actions."""
     kw = {"kind": "corridors", "pool": 3, "seed": 0, "choices_only": choices_only, **SHORT}
-    native = gym.make_vec("GuideInit-Procedural-v1", num_envs=3,
-                          vectorization_mode="vector_entry_point", **kw)  # fmt: skip
+    native = gym.make_vec(
+        "GuideInit-Procedural-v1", num_envs=3, vectorization_mode="vector_entry_point", **kw
+    )
     assert isinstance(native, ProceduralVectorEnv)
     sync = gym.vector.SyncVectorEnv([lambda: ProceduralGuidanceEnv(**kw)] * 3)
     maps = set()
@@ -138,11 +141,15 @@ def test_the_native_vector_env_over_a_pool_is_n_single_envs(choices_only: bool) 
         np.testing.assert_array_equal(masks, np.stack(sync.call("action_masks")))
         actions = [int(rng.choice(np.flatnonzero(m))) for m in masks]
         a, b = native.step(np.array(actions)), sync.step(np.array(actions))
-        for x, y, name in zip(a, b, ("obs", "reward", "terminated", "truncated", "info"),
-                              strict=True):  # fmt: skip
+        for x, y, name in zip(
+            a, b, ("obs", "reward", "terminated", "truncated", "info"), strict=True
+        ):
             assert data_equivalence(x, y, exact=True), f"{name} differs at step {t}"
-        maps |= {int(m) for m, have in zip(a[4].get("map", []), a[4].get("_map", []),
-                                             strict=True) if have}  # fmt: skip
+        maps |= {
+            int(m)
+            for m, have in zip(a[4].get("map", []), a[4].get("_map", []), strict=True)
+            if have
+        }
     assert len(maps) >= 2  # worlds changed maps at their autoresets
     _, info = native.reset(options={"episode_seed": [4, 5, 6]})
     assert info["map"].tolist() == [episode_map(e, 3) for e in (4, 5, 6)]

@@ -203,12 +203,30 @@ def test_replay_of_a_long_busy_episode_is_under_5_mb(tmp_path: Path):
 
 def test_replay_command_runs_the_evaluated_episode(tmp_path: Path, capsys):
     out = tmp_path / "ep.html"
-    assert replay_main(["--policy", "vt", "--domain", "I", "--inflow", "0.1", "--seed", "2",
-                        "--duration", "200", "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        replay_main(
+            [
+                "--policy",
+                "vt",
+                "--domain",
+                "I",
+                "--inflow",
+                "0.1",
+                "--seed",
+                "2",
+                "--duration",
+                "200",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert "open it in a browser" in capsys.readouterr().out
     data = page_data(out.read_text())
-    config = SweepConfig(policies=("vt",), domains=("I",), inflows=(0.1,), seeds=3,
-                         world=Config(duration=200.0))  # fmt: skip
+    config = SweepConfig(
+        policies=("vt",), domains=("I",), inflows=(0.1,), seeds=3, world=Config(duration=200.0)
+    )
     key = EpisodeKey("vt", "I", 0.1, 2)
     record = run_episode_key(key, config)
     _, metrics = record_key(key, config)
@@ -240,14 +258,30 @@ def test_replay_command_refuses_a_folder_as_out(tmp_path: Path, capsys):
 
 def test_evaluate_writes_replays_of_the_first_seeds(tmp_path: Path, capsys):
     out = tmp_path / "run"
-    argv = ["--policy", "now", "keep", "--domain", "I", "--inflow", "0.1", "--seeds", "2",
-            "--duration", "150", "--no-plots", "--workers", "1"]  # fmt: skip
+    argv = [
+        "--policy",
+        "now",
+        "keep",
+        "--domain",
+        "I",
+        "--inflow",
+        "0.1",
+        "--seeds",
+        "2",
+        "--duration",
+        "150",
+        "--no-plots",
+        "--workers",
+        "1",
+    ]
     assert evaluate.main([*argv, "--replay", "1", "--out", str(out)]) == 0
     names = sorted(p.name for p in (out / "replays").iterdir())
     assert names == [replay_name(EpisodeKey(p, "I", 0.1, 0)) for p in ("keep", "now")]
-    records = {json.loads(line)["policy"]: json.loads(line)
-               for line in (out / "episodes.jsonl").read_text().splitlines()
-               if json.loads(line)["seed"] == 0}  # fmt: skip
+    records = {
+        json.loads(line)["policy"]: json.loads(line)
+        for line in (out / "episodes.jsonl").read_text().splitlines()
+        if json.loads(line)["seed"] == 0
+    }
     data = page_data((out / "replays" / replay_name(EpisodeKey("now", "I", 0.1, 0))).read_text())
     saved = decoded(data, "saved", "<f4")[-1]
     assert saved == pytest.approx(records["now"]["saved_time"], abs=1e-3)
@@ -256,8 +290,9 @@ def test_evaluate_writes_replays_of_the_first_seeds(tmp_path: Path, capsys):
 
 
 def test_a_recorder_follows_the_procedural_env_to_every_map():
-    env = gym.make("GuideInit-Procedural-v1", kind="corridors", pool=3, seed=0, duration=30.0,
-                   inflow=0.3)  # fmt: skip
+    env = gym.make(
+        "GuideInit-Procedural-v1", kind="corridors", pool=3, seed=0, duration=30.0, inflow=0.3
+    )
     recorder = EpisodeRecorder().attach(env)
     names = set()
     for k in range(3):

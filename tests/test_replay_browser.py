@@ -34,9 +34,17 @@ if CHROMIUM is None or CHROMEDRIVER is None:
     pytest.skip(reason, allow_module_level=True)
 
 # as a root process in a closed network needs them (no sandbox, no background connections)
-FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--window-size=1300,850")  # fmt: skip
+FLAGS = (
+    "--headless=new",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1300,850",
+)
 
 
 @pytest.fixture(scope="module")

@@ -106,8 +106,14 @@ def test_guidance_is_not_failed_by_the_target_leaving() -> None:
 
 
 def _state(r: Robot) -> tuple:
-    return (r.mode, r.target, r.remaining_steps, r.undeployed_steps, r.deployed_steps,
-            [dataclasses.astuple(s) for s in r.services])  # fmt: skip
+    return (
+        r.mode,
+        r.target,
+        r.remaining_steps,
+        r.undeployed_steps,
+        r.deployed_steps,
+        [dataclasses.astuple(s) for s in r.services],
+    )
 
 
 @settings(max_examples=200, deadline=None)

@@ -24,8 +24,12 @@ def evaluate(*args: str | Path, stderr: int = subprocess.PIPE, env: dict | None 
     """``python evaluate.py ARGS`` started in the background (a ``subprocess.Popen``)."""
     return subprocess.Popen(
         [sys.executable, str(ROOT / "evaluate.py"), *map(str, args)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=stderr, text=True, env=env,
-    )  # fmt: skip
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=stderr,
+        text=True,
+        env=env,
+    )
 
 
 def _stat(pid: int) -> list[str] | None:

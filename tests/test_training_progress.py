@@ -38,9 +38,12 @@ def test_the_bar_counts_the_timesteps_that_run_and_the_rounding_is_said(
 ) -> None:
     files = training_files(tmp_path, TINY_HYPERPARAMS)  # n_steps 32 x 2 envs: rollouts of 64
     settings = TrainSettings(
-        domain=files["map"], hyperparams=files["hp"], world=Config(inflow=0.1, duration=120.0),
-        timesteps=100, vec_env="dummy",
-    )  # fmt: skip
+        domain=files["map"],
+        hyperparams=files["hp"],
+        world=Config(inflow=0.1, duration=120.0),
+        timesteps=100,
+        vec_env="dummy",
+    )
     out = tmp_path / "run"
     with caplog.at_level(logging.WARNING, logger="agents.training"):
         train(settings, out, progress_bar=True)

@@ -21,9 +21,19 @@ from harness.replay import record_key
 from harness.sweep import EpisodeKey, SweepConfig
 
 ROOT = Path(__file__).resolve().parents[2]
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--hide-scrollbars", "--window-size=1300,760", "--virtual-time-budget=3000"]  # fmt: skip
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--hide-scrollbars",
+    "--window-size=1300,760",
+    "--virtual-time-budget=3000",
+]
 
 
 def main() -> None:
@@ -34,18 +44,25 @@ def main() -> None:
     if chromium is None:
         raise SystemExit("needs chromium: apt-get install chromium")
     key = EpisodeKey("vt", "II", 0.05, 0)
-    config = SweepConfig(policies=("vt",), domains=("II",), inflows=(0.05,), seeds=1,
-                         world=Config())  # fmt: skip
+    config = SweepConfig(
+        policies=("vt",), domains=("II",), inflows=(0.05,), seeds=1, world=Config()
+    )
     recording, _ = record_key(key, config)
     switch = next(e for e in recording.events if e["kind"] == "initiate" and e["t"] > 250)
     moment = f"t={switch['t'] + 12:g}&colour=uncertain&ghosts=1&select={switch['target']}"
     with tempfile.TemporaryDirectory() as tmp:
         page = write_replay(recording, Path(tmp) / "episode.html")
         subprocess.run(
-            [chromium, *FLAGS, f"--user-data-dir={tmp}/profile", f"--screenshot={args.out}",
-             f"{page.as_uri()}#{moment}"],
-            check=True, capture_output=True,
-        )  # fmt: skip
+            [
+                chromium,
+                *FLAGS,
+                f"--user-data-dir={tmp}/profile",
+                f"--screenshot={args.out}",
+                f"{page.as_uri()}#{moment}",
+            ],
+            check=True,
+            capture_output=True,
+        )
     print(f"{args.out} ({moment})")
 
 

@@ -86,8 +86,13 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100, help="validation episodes")
     parser.add_argument("--wait", type=float, nargs="+", default=[5.0, 20.0], help="[s]")
     parser.add_argument("--abort", type=float, nargs="+", default=[0.02, 0.3])
-    parser.add_argument("--vt-samples", type=int, nargs="+", default=[10],
-                        help="pi-Vt's sampled futures per candidate, K")  # fmt: skip
+    parser.add_argument(
+        "--vt-samples",
+        type=int,
+        nargs="+",
+        default=[10],
+        help="pi-Vt's sampled futures per candidate, K",
+    )
     args = parser.parse_args()
     seeds = validation_seeds(args.episodes)
     print("| domain | rule | saved time (s) | minus pi-Now, mean (standard error) | guided |")
@@ -104,8 +109,9 @@ def main() -> None:
             else:
                 d = saved - now
                 versus = f"{d.mean():+.0f} ({d.std(ddof=1) / np.sqrt(len(d)):.0f})"
-            print(f"| {domain} | {name} | {saved.mean():.0f} | {versus} | {guided:.1f} |",
-                  flush=True)  # fmt: skip
+            print(
+                f"| {domain} | {name} | {saved.mean():.0f} | {versus} | {guided:.1f} |", flush=True
+            )
 
 
 if __name__ == "__main__":

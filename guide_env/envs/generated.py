@@ -45,10 +45,10 @@ class PoolWorlds:
     def __call__(self, k: int) -> tuple[GuidanceWorld, ObservationCodec]:
         if k not in self._kept:
             spec = self.specs[k]
-            world = GuidanceWorld(spec, get_geometry(spec, self.config), self.config, 1,
-                                  self.n_slots)  # fmt: skip
-            codec = ObservationCodec(world.geometry, self.config, self.n_slots,
-                                     self.n_destinations)  # fmt: skip
+            world = GuidanceWorld(
+                spec, get_geometry(spec, self.config), self.config, 1, self.n_slots
+            )
+            codec = ObservationCodec(world.geometry, self.config, self.n_slots, self.n_destinations)
             self._kept[k] = (world, codec)
             while len(self._kept) > WORLDS_KEPT:
                 self._kept.popitem(last=False)
@@ -174,8 +174,10 @@ class ProceduralVectorEnv(GuidanceVectorEnv):
     def _build_worlds(
         self, num_envs: int, domain: Any, n_slots: int, config: Config
     ) -> tuple[list[GuidanceWorld], ObservationCodec]:
-        self._pools = [PoolWorlds(self.map_specs, self._cfg, n_slots, self.n_destinations)
-                       for _ in range(num_envs)]  # fmt: skip
+        self._pools = [
+            PoolWorlds(self.map_specs, self._cfg, n_slots, self.n_destinations)
+            for _ in range(num_envs)
+        ]
         firsts = [pool(0) for pool in self._pools]
         return [world for world, _ in firsts], firsts[0][1]
 

@@ -30,9 +30,7 @@ def register_envs() -> None:
         for name, domain in _DOMAINS.items():
             _register(env_id(name, version), _ENTRY, _VECTOR_ENTRY, {"domain": domain, **fields})
         kwargs = {**_POOL, **fields}
-        _register(
-            env_id(PROCEDURAL, version), _PROCEDURAL_ENTRY, _PROCEDURAL_VECTOR_ENTRY, kwargs
-        )
+        _register(env_id(PROCEDURAL, version), _PROCEDURAL_ENTRY, _PROCEDURAL_VECTOR_ENTRY, kwargs)
 
 
 def _register(ident: str, entry: str, vector_entry: str, kwargs: dict[str, Any]) -> None:

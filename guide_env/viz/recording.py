@@ -55,8 +55,13 @@ class Recording:
     def start(cls, world: GuidanceWorld, label: str) -> Recording:
         """A recording of the episode ``world`` runs, from its first decision on (frame 0 then
         is the empty start) or, attached later, from the one that just ran."""
-        parts = {"crowd": world.crowd, "robots": world.robots, "served": world.served,
-                 "twin_time": world.twin_time, "actual_time": world.actual_time}  # fmt: skip
+        parts = {
+            "crowd": world.crowd,
+            "robots": world.robots,
+            "served": world.served,
+            "twin_time": world.twin_time,
+            "actual_time": world.actual_time,
+        }
         rec = cls(world, label, world.seed, world.inflow, parts)
         rec.rows = {"ids": [], "xy": [], "mode": [], "p_uncertain": [], "p_destination": []}
         if world.decision == 1:
@@ -86,8 +91,9 @@ class Recording:
         self.last_decision = world.decision
 
     def _event(self, t: float, kind: str, robot: int, target: int, **extra: Any) -> None:
-        self.events.append({"t": round(t, 3), "kind": kind, "robot": robot,
-                            "target": int(target), **extra})  # fmt: skip
+        self.events.append(
+            {"t": round(t, 3), "kind": kind, "robot": robot, "target": int(target), **extra}
+        )
 
     def _frame(self, w: GuidanceWorld, empty: bool = False) -> None:
         # the view's rows are the pedestrians in the map, in id order
@@ -100,12 +106,19 @@ class Recording:
         self.steps.append(0 if empty else int(w.crowd.step_index))
         self.counts.append(int(ids.size))
         for key, value in (
-            ("ids", ids), ("xy", np.stack([s.x[ids], s.y[ids]], axis=1)), ("mode", mode),
-            ("p_uncertain", p_uncertain(belief)), ("p_destination", destination_marginal(belief)),
-        ):  # fmt: skip
+            ("ids", ids),
+            ("xy", np.stack([s.x[ids], s.y[ids]], axis=1)),
+            ("mode", mode),
+            ("p_uncertain", p_uncertain(belief)),
+            ("p_destination", destination_marginal(belief)),
+        ):
             self.rows[key].append(value)
-        self.robots.append(np.array([[int(r.mode), r.target, r.remaining_steps * w.config.dt]
-                                     for r in w.robots], dtype=float))  # fmt: skip
+        self.robots.append(
+            np.array(
+                [[int(r.mode), r.target, r.remaining_steps * w.config.dt] for r in w.robots],
+                dtype=float,
+            )
+        )
         saved = 0.0 if empty else float(w.saved[w.served].sum())
         undeployed = 0.0 if empty else sum(r.undeployed_steps for r in w.robots) * w.config.dt
         self.totals.append((saved, undeployed, 0 if empty else int(w.served.sum())))
@@ -143,9 +156,15 @@ class Recording:
 
     def services(self, robot: int = 0) -> list[dict[str, Any]]:
         """``robot``'s attempted switches: target, start and guidance step, outcome."""
-        return [{"target": int(sv.target), "start_step": int(sv.start_step),
-                 "guide_step": int(sv.guide_step), "outcome": str(sv.outcome)}
-                for sv in self.parts["robots"][robot].services]  # fmt: skip
+        return [
+            {
+                "target": int(sv.target),
+                "start_step": int(sv.start_step),
+                "guide_step": int(sv.guide_step),
+                "outcome": str(sv.outcome),
+            }
+            for sv in self.parts["robots"][robot].services
+        ]
 
 
 class EpisodeRecorder:

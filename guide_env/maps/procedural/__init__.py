@@ -48,15 +48,17 @@ def kind_params(kind: str, scale: float = 1.0, **overrides: Any) -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(overrides) - names)
     if unknown:
-        raise ValueError(f"unknown {kind} parameter(s) {', '.join(map(repr, unknown))}; valid "
-                         f"ones: {', '.join(sorted(names))}")  # fmt: skip
+        raise ValueError(
+            f"unknown {kind} parameter(s) {', '.join(map(repr, unknown))}; valid "
+            f"ones: {', '.join(sorted(names))}"
+        )
     if not (isinstance(scale, int | float) and 0.1 <= scale <= 10.0):
         raise ValueError(f"scale must be a number in [0.1, 10], got {scale!r}")
     params = cls(**overrides)
     if scale != 1.0:
-        params = dataclasses.replace(params, **{
-            f: tuple(v * scale for v in getattr(params, f)) for f in SIZES[kind]
-        })  # fmt: skip
+        params = dataclasses.replace(
+            params, **{f: tuple(v * scale for v in getattr(params, f)) for f in SIZES[kind]}
+        )
     params.check()
     return params
 

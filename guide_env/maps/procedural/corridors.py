@@ -34,17 +34,24 @@ class CorridorsParams:
         check_range("corridors", "length", self.length, 10.0)
         check_range("corridors", "width", self.width, 1.4)
         check_range("corridors", "crossings", self.crossings, 1, integer=True)
-        check_range("corridors", "network", self.network, self.length[1] + self.crossings[1]
-                    * 2 * (2 * END_KEEP + 1.0))  # fmt: skip
+        check_range(
+            "corridors",
+            "network",
+            self.network,
+            self.length[1] + self.crossings[1] * 2 * (2 * END_KEEP + 1.0),
+        )
         check_range("corridors", "entrances", self.entrances, 1, integer=True)
         check_range("corridors", "destinations", self.destinations, 1, integer=True)
         if not 0.0 <= self.t_chance <= 1.0:
-            raise ValueError(f"corridors parameter 't_chance' must be in [0, 1], got "
-                             f"{self.t_chance!r}")  # fmt: skip
+            raise ValueError(
+                f"corridors parameter 't_chance' must be in [0, 1], got {self.t_chance!r}"
+            )
         room = self.length[0] / (self.crossings[1] + 1)
         if room < 2 * END_KEEP + self.width[1] + 1.0:
-            raise ValueError(f"corridors parameters: a {self.length[0]:g} m main corridor has no "
-                             f"room for {self.crossings[1]} crossings")  # fmt: skip
+            raise ValueError(
+                f"corridors parameters: a {self.length[0]:g} m main corridor has no "
+                f"room for {self.crossings[1]} crossings"
+            )
 
 
 def generate_corridors(p: CorridorsParams, rng: np.random.Generator, name: str) -> Plan:
@@ -53,8 +60,9 @@ def generate_corridors(p: CorridorsParams, rng: np.random.Generator, name: str) 
     # crossings spread along the corridor: one per equal stretch, jittered inside it
     stretch = length / (n_cross + 1)
     jitter = max(0.0, stretch / 2 - END_KEEP - w)
-    xs = [draw(rng, (stretch * (k + 1) - jitter, stretch * (k + 1) + jitter))
-          for k in range(n_cross)]  # fmt: skip
+    xs = [
+        draw(rng, (stretch * (k + 1) - jitter, stretch * (k + 1) + jitter)) for k in range(n_cross)
+    ]
     plan = Plan(name, f"Corridors: a {length:g} m corridor with {n_cross} side corridor(s)")
     plan.free.append((0.0, -w / 2, length, w / 2))
     # (start, end) of each stretch of corridor along which doors can be, and its end points

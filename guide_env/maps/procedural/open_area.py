@@ -49,11 +49,15 @@ class OpenParams:
         check_range("open", "entrances", self.entrances, 1, integer=True)
         check_range("open", "destinations", self.destinations, 1, integer=True)
         if self.entrances[1] > 3:
-            raise ValueError(f"open parameter 'entrances' allows at most 3 (the plan's doors), "
-                             f"got {self.entrances!r}")  # fmt: skip
+            raise ValueError(
+                f"open parameter 'entrances' allows at most 3 (the plan's doors), "
+                f"got {self.entrances!r}"
+            )
         if self.hallway_width[1] > self.hall_depth[0] - 2.0:
-            raise ValueError("open parameter 'hallway_width' must leave 1 m of the hall's east "
-                             f"wall each side, got {self.hallway_width!r}")  # fmt: skip
+            raise ValueError(
+                "open parameter 'hallway_width' must leave 1 m of the hall's east "
+                f"wall each side, got {self.hallway_width!r}"
+            )
         if self.partition_length[1] > min(self.hall_width[0], self.hall_depth[0]) - 2 * (
             PARTITION_GAP + 1.0
         ):
@@ -72,8 +76,11 @@ def generate_open(p: OpenParams, rng: np.random.Generator, name: str) -> Plan:
     hall: Rect = (0.0, 0.0, hw, hd)
     hallway: Rect = (hw, hy, hw + wl, hy + ww)
     corridor: Rect = (hw + wl, cy, hw + wl + cl, cy + cw)
-    plan = Plan(name, f"Open area: a {hw:g} x {hd:g} m hall with partitions, a {ww:g} m "
-                      f"hallway and a {cw:g} m corridor")  # fmt: skip
+    plan = Plan(
+        name,
+        f"Open area: a {hw:g} x {hd:g} m hall with partitions, a {ww:g} m "
+        f"hallway and a {cw:g} m corridor",
+    )
     plan.free = [hall, hallway, corridor]
     plan.obstacles = _partitions(hall, draw_int(rng, p.partitions), p.partition_length, rng)
     doors = [

@@ -39,8 +39,10 @@ def check_range(kind: str, name: str, span: tuple, lowest: float, integer: bool 
         ok = ok and lowest <= span[0] <= span[1]
     if not ok:
         what = "integers" if integer else "numbers"
-        raise ValueError(f"{kind} parameter {name!r} must be a pair of {what} lowest <= lo <= hi "
-                         f"with lowest {lowest:g}, got {span!r}")  # fmt: skip
+        raise ValueError(
+            f"{kind} parameter {name!r} must be a pair of {what} lowest <= lo <= hi "
+            f"with lowest {lowest:g}, got {span!r}"
+        )
 
 
 def ring(r: Rect) -> list[list[float]]:

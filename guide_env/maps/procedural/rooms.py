@@ -49,15 +49,18 @@ class RoomsParams:
         check_range("rooms", "entrances", self.entrances, 1, integer=True)
         check_range("rooms", "destinations", self.destinations, 1, integer=True)
         if not 0.0 <= self.chain_chance <= 1.0:
-            raise ValueError(f"rooms parameter 'chain_chance' must be in [0, 1], got "
-                             f"{self.chain_chance!r}")  # fmt: skip
+            raise ValueError(
+                f"rooms parameter 'chain_chance' must be in [0, 1], got {self.chain_chance!r}"
+            )
         if not 0.05 <= self.wall <= 1.0:
             raise ValueError(f"rooms parameter 'wall' must be in [0.05, 1] m, got {self.wall!r}")
         if self.door_width[1] > self.room_depth[0] - 1.0 or self.door_width[1] > (
             self.room_width[0] - 1.0
         ):
-            raise ValueError("rooms parameter 'door_width' must leave 0.5 m of wall each side "
-                             f"in the smallest room, got {self.door_width!r}")  # fmt: skip
+            raise ValueError(
+                "rooms parameter 'door_width' must leave 0.5 m of wall each side "
+                f"in the smallest room, got {self.door_width!r}"
+            )
 
 
 def ring_cells(columns: int, rows: int) -> list[tuple[int, int]]:
@@ -71,8 +74,16 @@ def ring_cells(columns: int, rows: int) -> list[tuple[int, int]]:
 
 def outer_sides(cell: tuple[int, int], columns: int, rows: int) -> list[str]:
     c, r = cell
-    sides = [s for s, edge in (("south", r == 0), ("north", r == rows - 1),
-                               ("west", c == 0), ("east", c == columns - 1)) if edge]  # fmt: skip
+    sides = [
+        s
+        for s, edge in (
+            ("south", r == 0),
+            ("north", r == rows - 1),
+            ("west", c == 0),
+            ("east", c == columns - 1),
+        )
+        if edge
+    ]
     return sides
 
 
