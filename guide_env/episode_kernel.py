@@ -6,6 +6,8 @@ step and per stage would multiply (see benchmarks/bench_env.py).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
@@ -27,15 +29,64 @@ from guide_env.perception.model_filter import guided_row
 from guide_env.perception.state import Perception, PerceptionState, perceive_row, update_if_due
 from guide_env.view import assign_slots, offerable
 
+# The kernels take each named tuple as a plain tuple of its fields and name it again inside:
+# numba types a plain tuple about twice as fast as a named one, and the calls are made at every
+# decision.
+
+
+class KernelArgs(NamedTuple):
+    """The first five arguments of :func:`advance_observed` (:func:`kernel_args`)."""
+
+    geometry: tuple  # KernelGeometry's fields: the map's tables
+    params: tuple  # KernelParams': the crowd model's
+    crowd: tuple  # PedState's: every pedestrian's state, written in place
+    perception: tuple  # PerceptionState's: the tracker's and the belief's, written in place
+    belief: tuple  # BeliefParams': the observation model's
+
+
+class SharedArgs(NamedTuple):
+    """The first three arguments of :func:`advance_decisions`: what every kernel call of a
+    world's episodes shares (plain tuples, as in :class:`KernelArgs`)."""
+
+    geometry: tuple  # KernelGeometry's fields
+    params: tuple  # KernelParams'
+    belief: tuple  # BeliefParams'
+
+
+class RunArgs(NamedTuple):
+    """An episode's state as :func:`advance_decisions` reads and writes it (its ``world``, as a
+    plain tuple of these fields); the arrays are the world's own, renewed at every reset."""
+
+    crowd: tuple  # KernelArgs.crowd
+    perception: tuple  # KernelArgs.perception
+    stand_at: np.ndarray  # (n,) int64 model step a pedestrian's guidance begins, or -1
+    present: np.ndarray  # (n,) bool in the map after the run (written)
+    slots: np.ndarray  # (n_slots,) int64 pedestrian id per observation slot, or -1 (written)
+    served: np.ndarray  # (n,) bool already guided
+    targets: np.ndarray  # (n_robots,) int64 every robot's target, or -1
+
+
+class RunPlan(NamedTuple):
+    """One planned run of :func:`advance_decisions`: its arguments after the shared ones
+    (:func:`run_decisions` passes ``world`` as a plain tuple)."""
+
+    world: RunArgs
+    t0: int  # the model step the run starts at
+    n_steps: int  # model steps per decision
+    max_decisions: int  # decisions at most
+    stand_steps: int  # model steps a guided target stands
+    seek: bool  # a robot is available: stop where it could offer guidance
+    final: bool  # the run's last decision ends the episode
+
 
 def kernel_args(
     G: KernelGeometry, P: KernelParams, S: PedState, perception: Perception
-) -> tuple[tuple, tuple, tuple, tuple, tuple]:
-    """The first five arguments of :func:`advance_observed`: the geometry, the crowd's parameters
-    and state, the perception's state and belief parameters, each named tuple as a plain tuple of
-    its fields (numba types a plain tuple about twice as fast as a named one, and the call is made
-    at every decision)."""
-    return tuple(G), tuple(P), tuple(S), tuple(perception.state), tuple(perception.params)
+) -> KernelArgs:
+    """The geometry, the crowd's parameters and state, the perception's state and belief
+    parameters, each as a plain tuple of its fields."""
+    return KernelArgs(
+        tuple(G), tuple(P), tuple(S), tuple(perception.state), tuple(perception.params)
+    )
 
 
 @nb.njit(cache=True)
@@ -55,8 +106,8 @@ def advance_observed(
     """Advance every pedestrian through model steps ``t0 .. t0 + n_steps - 1``; a pedestrian
     whose guidance begins at step ``stand_at[i]`` stands from then on for ``stand_steps``. After
     each step the tracker observes those in the map; with ``update``, beliefs are then updated.
-    ``g, p, s, r, bp`` come from :func:`kernel_args`; ``present`` receives who is in the map at
-    the end."""
+    ``g, p, s, r, bp`` are the fields of a :class:`KernelArgs`; ``present`` receives who is in
+    the map at the end."""
     _advance(
         KernelGeometry(*g), KernelParams(*p), PedState(*s), PerceptionState(*r),
         BeliefParams(*bp), t0, n_steps, stand_at, stand_steps, update, present,
@@ -108,25 +159,33 @@ def advance_decisions(
     ending with the slots assigned, and stop early after a decision in which some robot's target
     left the map or, with ``seek`` (a robot is available), after one that leaves a slot a robot
     could name. With ``final`` the last decision ends the episode and its slots are left to the
-    caller (they follow the services carried through after it). ``world`` holds the crowd's and
-    the perception's states (as :func:`kernel_args`), then ``stand_at``, ``present``, ``slots``,
-    ``served`` and every robot's target. Returns the decisions run and at how many of them some
-    pedestrian found no slot."""
-    s, r, stand_at, present, slots, served, targets = world
+    caller (they follow the services carried through after it). ``world`` holds the fields of a
+    :class:`RunArgs`; ``g, p, bp`` those of a :class:`SharedArgs`. Returns the decisions run and
+    at how many of them some pedestrian found no slot."""
+    w = RunArgs(*world)
     G, P, BP = KernelGeometry(*g), KernelParams(*p), BeliefParams(*bp)
-    S, R = PedState(*s), PerceptionState(*r)
+    S, R = PedState(*w.crowd), PerceptionState(*w.perception)
     overflow = 0
     for d in range(max_decisions):
-        _advance(G, P, S, R, BP, t0 + d * n_steps, n_steps, stand_at, stand_steps, True, present)
+        t = t0 + d * n_steps
+        _advance(G, P, S, R, BP, t, n_steps, w.stand_at, stand_steps, True, w.present)
         if final and d == max_decisions - 1:
             break
-        overflow += assign_slots(present, slots)
-        for t in targets:
-            if t >= 0 and not present[t]:
+        overflow += assign_slots(w.present, w.slots)
+        for target in w.targets:
+            if target >= 0 and not w.present[target]:
                 return d + 1, overflow
-        if seek and nameable(slots, present, served, targets):
+        if seek and nameable(w.slots, w.present, w.served, w.targets):
             return d + 1, overflow
     return max_decisions, overflow
+
+
+def run_decisions(shared: SharedArgs, plan: RunPlan) -> tuple[int, int]:
+    """:func:`advance_decisions` as ``plan`` says (:meth:`GuidanceWorld.begin`)."""
+    return advance_decisions(
+        shared.geometry, shared.params, shared.belief, tuple(plan.world), plan.t0, plan.n_steps,
+        plan.max_decisions, plan.stand_steps, plan.seek, plan.final,
+    )  # fmt: skip
 
 
 @nb.njit(cache=True)

@@ -102,33 +102,33 @@ class RobotView(NamedTuple):
         return self.mode == RobotMode.AVAILABLE
 
 
+class ViewArgs(NamedTuple):
+    """What a world's views are built from (:func:`snapshot`): its per-pedestrian arrays,
+    indexed by id, every robot's target and the slots. The world's own arrays, read only here;
+    compiled calls take them as a plain tuple of these fields (faster to type than a named one)."""
+
+    present: np.ndarray  # (n,) bool in the map
+    window: np.ndarray  # (n, h + 1, 2) [m] the last tracked positions, the newest last
+    velocity: np.ndarray  # (n, 2) [m/s] estimated from the track
+    belief: np.ndarray  # (n, 2G) P(g, certain) for g < G, then P(g, uncertain)
+    heading: np.ndarray  # (n, D) P(heading sector k)
+    age: np.ndarray  # (n,) [model steps] since entry
+    served: np.ndarray  # (n,) bool already guided
+    attempted: np.ndarray  # (n,) bool some robot has switched towards them
+    targets: np.ndarray  # (n_robots,) int64 every robot's target, or -1
+    slots: np.ndarray  # (n_slots,) int64 pedestrian id per observation slot, or -1
+
+
 def snapshot(
-    present: np.ndarray,
-    window: np.ndarray,
-    velocity: np.ndarray,
-    belief: np.ndarray,
-    heading: np.ndarray,
-    age: np.ndarray,
-    served: np.ndarray,
-    attempted: np.ndarray,
-    targets: np.ndarray,
-    slots: np.ndarray,
-    robot: int,
-    available: bool,
-    switching: bool,
-    dt: float,
+    args: ViewArgs, robot: int, available: bool, switching: bool, dt: float
 ) -> tuple[PedestriansView, np.ndarray, np.ndarray]:
-    """The present pedestrians' rows, the slots and the action mask of ``robot``, from
-    per-pedestrian arrays (indexed by id) and every robot's target (-1: none), in one
+    """The present pedestrians' rows, the slots and the action mask of ``robot``, in one
     compiled call."""
-    ids, rows, flags, slots, mask = snapshot_rows(
-        present, window, velocity, belief, heading, age, served, attempted, targets, slots,
-        robot, available, switching, dt,
-    )  # fmt: skip
+    ids, rows, flags, slots, mask = snapshot_rows(tuple(args), robot, available, switching, dt)
     # what the actions of this decision mean, for everyone who reads its view: never edited
     slots.flags.writeable = False
     mask.flags.writeable = False
-    b = 5 + belief.shape[1]
+    b = 5 + args.belief.shape[1]
     peds = PedestriansView(
         ids, rows[:, 0:2], rows[:, 2:4], rows[:, 4], rows[:, 5:b], rows[:, b:],
         flags[:, 0], flags[:, 1], flags[:, 2],
@@ -137,39 +137,38 @@ def snapshot(
 
 
 @nb.njit(cache=True)
-def snapshot_rows(
-    present, window, velocity, belief, heading, age, served, attempted, targets, slots, robot,
-    available, switching, dt,
-):  # fmt: skip
+def snapshot_rows(args, robot, available, switching, dt):
     """Rows: x, y, vx, vy, time in map, belief, heading; flags: served, attempted, another
-    robot's target. One allocation each, so the call returns few arrays (fast to box)."""
+    robot's target; then the slots and the action mask. ``args``: the fields of a
+    :class:`ViewArgs`. One allocation each, so the call returns few arrays (fast to box)."""
+    v = ViewArgs(*args)
     m = 0
-    for pid in range(present.shape[0]):
-        m += present[pid]
-    last = window.shape[1] - 1
-    b = 5 + belief.shape[1]
+    for pid in range(v.present.shape[0]):
+        m += v.present[pid]
+    last = v.window.shape[1] - 1
+    b = 5 + v.belief.shape[1]
     ids = np.empty(m, np.int64)
-    rows = np.empty((m, b + heading.shape[1]))
+    rows = np.empty((m, b + v.heading.shape[1]))
     flags = np.zeros((m, 3), np.bool_)
     r = 0
-    for pid in range(present.shape[0]):
-        if not present[pid]:
+    for pid in range(v.present.shape[0]):
+        if not v.present[pid]:
             continue
         ids[r] = pid
         for a in range(2):
-            rows[r, a] = window[pid, last, a]
-            rows[r, 2 + a] = velocity[pid, a]
-        rows[r, 4] = age[pid] * dt
-        rows[r, 5:b] = belief[pid, :]
-        rows[r, b:] = heading[pid, :]
-        flags[r, 0] = served[pid]
-        flags[r, 1] = attempted[pid]
-        for k in range(targets.shape[0]):
-            if k != robot and targets[k] == pid:
+            rows[r, a] = v.window[pid, last, a]
+            rows[r, 2 + a] = v.velocity[pid, a]
+        rows[r, 4] = v.age[pid] * dt
+        rows[r, 5:b] = v.belief[pid, :]
+        rows[r, b:] = v.heading[pid, :]
+        flags[r, 0] = v.served[pid]
+        flags[r, 1] = v.attempted[pid]
+        for k in range(v.targets.shape[0]):
+            if k != robot and v.targets[k] == pid:
                 flags[r, 2] = True
         r += 1
-    mask = action_mask(slots, present, served, targets, available, switching)
-    return ids, rows, flags, slots.copy(), mask
+    mask = action_mask(v.slots, v.present, v.served, v.targets, available, switching)
+    return ids, rows, flags, v.slots.copy(), mask
 
 
 @nb.njit(cache=True)

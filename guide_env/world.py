@@ -23,7 +23,15 @@ from guide_env.crowd.kernels import (
     walk_to_exit,
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
-from guide_env.episode_kernel import advance_decisions, advance_observed, kernel_args, nameable
+from guide_env.episode_kernel import (
+    RunArgs,
+    RunPlan,
+    SharedArgs,
+    advance_observed,
+    kernel_args,
+    nameable,
+    run_decisions,
+)
 from guide_env.geometry import Geometry, get_geometry
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps import validate
@@ -33,7 +41,7 @@ from guide_env.perception import Perception
 from guide_env.perception.belief import belief_params
 from guide_env.procedural import parse_domain, procedural_map
 from guide_env.robot import Robot, RobotMode
-from guide_env.view import RobotView, assign_slots, snapshot
+from guide_env.view import RobotView, ViewArgs, assign_slots, snapshot
 
 DEFAULT_SLOTS = 24  # observation slots of the environments
 
@@ -61,8 +69,10 @@ class GuidanceWorld:
         self.n_decisions = config.n_decisions
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
-        # what every episode's kernel calls share, as kernel_args gives them
-        self.shared_args = tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
+        # what every episode's kernel calls share
+        self.shared_args = SharedArgs(
+            tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
+        )
         self._steps_per_decision = config.steps_per_decision
         self._walker = empty_state(1)  # a guided target's remaining walk, at its completion
         # watcher(world, actions, outcomes) after every decision; runs then go one at a time
@@ -93,7 +103,7 @@ class GuidanceWorld:
         self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
         self.stand_at = np.full(n, -1, dtype=np.int64)  # model step a guidance begins
         self._present = np.zeros(n, dtype=bool)
-        self._kernel_args = kernel_args(self._g, self._p, self.crowd.state, self.perception)
+        k = self._kernel_args = kernel_args(self._g, self._p, self.crowd.state, self.perception)
         self.decision = 0
         self.slots = np.full(self.n_slots, -1, dtype=np.int64)  # pedestrian id per slot
         self.overflow = 0  # decisions at which some pedestrian in the map had no slot
@@ -101,14 +111,14 @@ class GuidanceWorld:
         self._views: dict[int, RobotView] = {}
         self._targets = np.full(self.n_robots, -1, dtype=np.int64)  # each robot's, for kernels
         p = self.perception.state  # read by views, never written there
-        # what every view is built from (guide_env.view.snapshot), by batched observation too
-        self.view_args = (
+        # what every view is built from, by batched observation too
+        self.view_args = ViewArgs(
             self._present, p.window, p.velocity, p.belief, p.heading, self.crowd.state.age,
             self.served, self.attempted, self._targets, self.slots,
         )  # fmt: skip
-        self.run_args = (
-            self._kernel_args[2], self._kernel_args[3], self.stand_at, self._present, self.slots,
-            self.served, self._targets,
+        self.run_args = RunArgs(
+            k.crowd, k.perception, self.stand_at, self._present, self.slots, self.served,
+            self._targets,
         )  # fmt: skip
 
     @property
@@ -138,8 +148,7 @@ class GuidanceWorld:
 
     def decide(self, actions: list[Action]) -> list[Outcome]:
         """Apply one action per robot (in index order), then advance one decision period."""
-        step = self.begin(actions, 1)
-        return self.finish(*advance_decisions(*self.shared_args, *step))[0]
+        return self.finish(*run_decisions(self.shared_args, self.begin(actions, 1)))[0]
 
     def choose(self, action: Action) -> tuple[Outcome, int, list[Outcome]]:
         """Take ``action`` (the world's only robot's), then keep course until it can offer
@@ -148,8 +157,8 @@ class GuidanceWorld:
         the robot was deployed or a service ended."""
         self._one_robot()
         before = self.decision
-        step = self.begin([action], self.n_decisions - self.decision)  # may run on, keeping course
-        first, later = self.finish(*advance_decisions(*self.shared_args, *step))
+        plan = self.begin([action], self.n_decisions - self.decision)  # may run on, keeping course
+        first, later = self.finish(*run_decisions(self.shared_args, plan))
         _, more = self.advance_to_choice()
         return first[0], self.decision - before - 1, later + more
 
@@ -163,8 +172,8 @@ class GuidanceWorld:
         ran, out = 0, []
         while self.decision < until and not self.has_choice():
             before = self.decision
-            step = self.begin([Action.keep()], until - self.decision)
-            first, later = self.finish(*advance_decisions(*self.shared_args, *step))
+            plan = self.begin([Action.keep()], until - self.decision)
+            first, later = self.finish(*run_decisions(self.shared_args, plan))
             ran += self.decision - before
             out += [first[0], *later]
         return ran, out
@@ -179,10 +188,10 @@ class GuidanceWorld:
             self.slots, self._present, self.served, self._targets
         )
 
-    def begin(self, actions: list[Action], max_decisions: int) -> tuple:
+    def begin(self, actions: list[Action], max_decisions: int) -> RunPlan:
         """Apply one action per robot (in index order) and plan up to ``max_decisions``
-        decisions (keeping course after the first): the arguments of
-        :func:`~guide_env.episode_kernel.advance_decisions` after the shared ones. The run stops
+        decisions (keeping course after the first), for
+        :func:`~guide_env.episode_kernel.run_decisions`. The run stops
         early where a service ends or, if a robot is available, where it could offer guidance;
         :meth:`finish` accounts for it."""
         if self.done:
@@ -201,7 +210,7 @@ class GuidanceWorld:
                 limit = min(limit, -(-robot.steps_to_release() // spd))
         self._t0 = t0
         final = self.decision + limit == self.n_decisions
-        return self.run_args, t0, spd, limit, self.robots[0].guide_steps, seek, final
+        return RunPlan(self.run_args, t0, spd, limit, self.robots[0].guide_steps, seek, final)
 
     def finish(self, ran: int, overflow: int) -> tuple[list[Outcome], list[Outcome]]:
         """Account for the ``ran`` decisions the kernel ran since :meth:`begin`: the first
@@ -293,9 +302,10 @@ class GuidanceWorld:
             # a guided target stands until its guidance ends; a switch's target may leave at
             # any step, which ends the switch (and, with the last, the drain) there
             n = min(r.remaining_steps if r.mode == RobotMode.GUIDING else 1 for r in busy)
+            k = self._kernel_args
             advance_observed(
-                *self._kernel_args, t0, n, self.stand_at, self.robots[0].guide_steps, False,
-                self._present,
+                k.geometry, k.params, k.crowd, k.perception, k.belief, t0, n, self.stand_at,
+                self.robots[0].guide_steps, False, self._present,
             )  # fmt: skip
             self.crowd.step_index += n
             for robot, out in zip(self.robots, outcomes, strict=True):
@@ -324,8 +334,8 @@ class GuidanceWorld:
     def _build_view(self, robot: int) -> RobotView:
         me = self.robots[robot]
         peds, slots, mask = snapshot(
-            *self.view_args, robot, me.mode == RobotMode.AVAILABLE,
-            me.mode == RobotMode.SWITCHING, self.config.dt,
+            self.view_args, robot, me.mode == RobotMode.AVAILABLE, me.mode == RobotMode.SWITCHING,
+            self.config.dt,
         )  # fmt: skip
         return RobotView(
             self.time, self.decision, robot, me.mode, me.target, self.remaining_time(robot),

@@ -15,7 +15,7 @@ from gymnasium import spaces
 from guide_env.config import Config
 from guide_env.geometry import Geometry
 from guide_env.robot import RobotMode
-from guide_env.view import RobotView, snapshot_rows
+from guide_env.view import RobotView, ViewArgs, snapshot_rows
 from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
 ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
@@ -94,7 +94,7 @@ class ObservationCodec:
         ``masks``, in one compiled call and without building the views: each is
         ``codec.encode(world.view(0))`` and its mask, for a codec of this one's slots and
         destinations whose :attr:`constants` are ``constants[w]`` (worlds may be of different
-        maps). ``args`` is a typed list holding each world's ``view_args``."""
+        maps). ``args`` is a typed list holding each world's ``view_args`` as a plain tuple."""
         state = np.array([(int(w.robots[0].mode), w.remaining_time(0), w.decision,
                            w.robots[0].target) for w in worlds])  # fmt: skip
         _encode_worlds(args, state, constants, self.slot_size, obs, masks)
@@ -191,18 +191,15 @@ def _encode_worlds(
     constants). In this thread: a few microseconds a world, less than waking others would
     cost."""
     for w in range(len(worlds)):
-        present, window, velocity, belief, heading, age, served, attempted, targets, slots = worlds[
-            w
-        ]
+        args = worlds[w]
+        v = ViewArgs(*args)
         mode = int(state[w, 0])
-        ids, rows, flags, _, mask = snapshot_rows(
-            present, window, velocity, belief, heading, age, served, attempted, targets, slots,
-            0, mode == AVAILABLE, mode == SWITCHING, c[w, 6],
-        )  # fmt: skip
-        b = 5 + belief.shape[1]
+        ids, rows, flags, _, mask = snapshot_rows(args, 0, mode == AVAILABLE, mode == SWITCHING,
+                                                  c[w, 6])  # fmt: skip
+        b = 5 + v.belief.shape[1]
         obs[w, :] = 0.0
         _encode(
-            mode, state[w, 1], int(state[w, 2]), int(state[w, 3]), slots, ids, rows[:, 0:2],
+            mode, state[w, 1], int(state[w, 2]), int(state[w, 3]), v.slots, ids, rows[:, 0:2],
             rows[:, 2:4], rows[:, 4], flags[:, 0], flags[:, 1], rows[:, 5:b], c[w], slot_size,
             obs[w],
         )  # fmt: skip

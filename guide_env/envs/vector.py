@@ -106,9 +106,11 @@ class GuidanceVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self._displays = [Display(render_mode, 0) for _ in range(num_envs)] if render_mode else []
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
-        self._args = nb.typed.List()  # each world's kernel arguments, renewed at its reset
-        self._view_args = nb.typed.List()  # and what its views are built from
-        self._maps = nb.typed.List()  # and its map's and belief's tables (shared_args)
+        # each world's run_args and view_args (as plain tuples), renewed at its reset, and its
+        # map's and belief's tables (shared_args)
+        self._args = nb.typed.List()
+        self._view_args = nb.typed.List()
+        self._maps = nb.typed.List()
         self._beliefs = nb.typed.List()
         self._tables_of: list[GuidanceWorld | None] = [None] * num_envs  # whose tables those are
         self._consts = np.zeros((num_envs, self.codec.constants.size))  # each codec's constants
@@ -231,10 +233,11 @@ class GuidanceVectorEnv(VectorEnv):
         seed = episode_seed(self._rngs[i], options)
         world = self.worlds[i]
         world.reset(seed)
-        typed_args = [(self._args, world.run_args), (self._view_args, world.view_args)]
+        typed_args = [(self._args, tuple(world.run_args)),
+                      (self._view_args, tuple(world.view_args))]  # fmt: skip
         if self._tables_of[i] is not world:  # a first reset, or another map's world
-            g, _, bp = world.shared_args
-            typed_args += [(self._maps, g), (self._beliefs, bp)]
+            shared = world.shared_args
+            typed_args += [(self._maps, shared.geometry), (self._beliefs, shared.belief)]
             self._tables_of[i] = world
             self._consts[i] = self.codecs[i].constants
         for typed, args in typed_args:
@@ -296,10 +299,12 @@ class GuidanceVectorEnv(VectorEnv):
             most = world.n_decisions - world.decision if self.choices_only else 1
             keep = actions is None
             action = Action.keep() if keep else self.codec.decode(actions[i], world.slots)
-            _, t0[i], spd, limit[i], stand, seek[i], final[i] = world.begin([action], most)
+            plan = world.begin([action], most)  # its world is this env's self._args[i]
+            t0[i], limit[i], seek[i], final[i] = plan.t0, plan.max_decisions, plan.seek, plan.final
+            spd, stand = plan.n_steps, plan.stand_steps  # one config: the same for every world
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)
-        params = self.worlds[0].shared_args[1]  # one config: the same for every world
+        params = self.worlds[0].shared_args.params  # one config: the same for every world
         before = nb.set_parallel_chunksize(1)  # a world at a time (see advance_worlds)
         try:
             advance_worlds(self._maps, params, self._beliefs, self._args, t0, spd, limit, stand,
