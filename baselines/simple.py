@@ -6,10 +6,10 @@
 - ``uncertainty`` (:class:`UncertaintyAgent`, pi-UncertaintyDetect): whenever available, initiate
   to the unserved pedestrian with the highest P(uncertain), once that exceeds a threshold (0.9).
 
-Neither heuristic ever aborts a switch. Who counts as a candidate (decision): every pedestrian in
-view who is not yet served and is not another robot's target, *including* ones already attempted
-(a switch that was aborted leaves them unserved and still lost; a failed switch means they left,
-so they are no longer in view).
+Neither heuristic ever aborts a switch. Who counts as a candidate: every pedestrian the view
+offers (``RobotView.candidates``: not yet served and no robot's target), *including* ones
+already attempted (a switch that was aborted leaves them unserved and still lost; a failed switch
+means they left, so they are no longer in view).
 """
 
 from __future__ import annotations
@@ -49,9 +49,8 @@ class _ServingAgent(Agent):
         """The view row to initiate to among the ``candidates`` mask, or -1 to keep course."""
 
     def candidates(self, view: RobotView) -> np.ndarray:
-        """Mask of view rows that may be offered guidance: unserved, no other robot's target."""
-        peds = view.pedestrians
-        return ~peds.served & ~peds.other_target
+        """Mask of view rows that may be offered guidance (the view's)."""
+        return view.candidates
 
 
 class NowAgent(_ServingAgent):

@@ -17,7 +17,6 @@ import numpy as np
 from baselines.agent import Agent
 from baselines.forward import ForwardModel, Futures
 from baselines.registry import register
-from guide_env.robot import RobotMode
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 
@@ -77,10 +76,7 @@ class _ValueAgent(Agent):
 
     def candidates(self, view: RobotView) -> np.ndarray:
         """Rows of the view this robot may initiate to now (none while it is busy)."""
-        if view.mode != RobotMode.AVAILABLE:
-            return np.zeros(0, dtype=np.int64)
-        peds = view.pedestrians
-        return np.flatnonzero(~peds.served & ~peds.other_target)
+        return np.flatnonzero(view.candidates)
 
     def pays(self, saving: float) -> bool:
         """Whether an expected ``saving`` [s] is worth a service now: above its price and 0."""

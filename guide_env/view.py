@@ -3,8 +3,10 @@
 A :class:`RobotView` is the one way data leaves the world. It is a snapshot (its arrays are its
 own, so an agent may keep it), filled by one compiled call from the world's tracker and service
 state: the pedestrians in the map as the robot perceives them, in id (arrival) order, which of
-them another robot is serving, the robot's own task state, and the observation slots with the
-action mask. Scripted agents read the pedestrian rows; the Gymnasium observation
+them another robot is serving and which may be offered guidance, the robot's own task state,
+and the observation slots with the action mask. Who may be offered guidance is decided in one
+place, :func:`offerable`, for the mask, the rows and the world's check of an action alike.
+Scripted agents read the pedestrian rows; the Gymnasium observation
 (:mod:`guide_env.envs.codec`) is a plain encoding of the slots, so the environment and a learned
 agent that is handed the view see the same numbers and the same mask.
 
@@ -31,8 +33,8 @@ class PedestriansView:
     them (the slots and the action mask are read-only)."""
 
     __slots__ = (
-        "_p_uncertain", "attempted", "belief", "heading", "ids", "other_target", "position",
-        "served", "time_in_map", "velocity",
+        "_p_uncertain", "attempted", "belief", "heading", "ids", "offerable", "other_target",
+        "position", "served", "time_in_map", "velocity",
     )  # fmt: skip
 
     def __init__(
@@ -46,6 +48,7 @@ class PedestriansView:
         served: np.ndarray,  # (m,) bool: already guided (by any robot)
         attempted: np.ndarray,  # (m,) bool: some robot has switched towards them
         other_target: np.ndarray,  # (m,) bool: another robot is switching to or guiding them
+        offerable: np.ndarray,  # (m,) bool: may be offered guidance (:func:`offerable`)
     ) -> None:
         self.ids = ids
         self.position = position
@@ -56,6 +59,7 @@ class PedestriansView:
         self.served = served
         self.attempted = attempted
         self.other_target = other_target
+        self.offerable = offerable
         self._p_uncertain: np.ndarray | None = None
 
     @property
@@ -74,7 +78,7 @@ class PedestriansView:
         return PedestriansView(
             self.ids[rows], self.position[rows], self.velocity[rows], self.time_in_map[rows],
             self.belief[rows], self.heading[rows], self.served[rows], self.attempted[rows],
-            self.other_target[rows],
+            self.other_target[rows], self.offerable[rows],
         )  # fmt: skip
 
     def row_of(self, pedestrian: int) -> int:
@@ -100,6 +104,13 @@ class RobotView(NamedTuple):
     @property
     def can_initiate(self) -> bool:
         return self.mode == RobotMode.AVAILABLE
+
+    @property
+    def candidates(self) -> np.ndarray:
+        """(m,) bool: the rows this robot may initiate guidance to now, slotted or not (the
+        action mask's rule)."""
+        peds = self.pedestrians
+        return peds.offerable if self.can_initiate else np.zeros(len(peds), dtype=bool)
 
 
 class ViewArgs(NamedTuple):
@@ -131,7 +142,7 @@ def snapshot(
     b = 5 + args.belief.shape[1]
     peds = PedestriansView(
         ids, rows[:, 0:2], rows[:, 2:4], rows[:, 4], rows[:, 5:b], rows[:, b:],
-        flags[:, 0], flags[:, 1], flags[:, 2],
+        flags[:, 0], flags[:, 1], flags[:, 2], flags[:, 3],
     )  # fmt: skip
     return peds, slots, mask
 
@@ -139,7 +150,7 @@ def snapshot(
 @nb.njit(cache=True)
 def snapshot_rows(args, robot, available, switching, dt):
     """Rows: x, y, vx, vy, time in map, belief, heading; flags: served, attempted, another
-    robot's target; then the slots and the action mask. ``args``: the fields of a
+    robot's target, offerable; then the slots and the action mask. ``args``: the fields of a
     :class:`ViewArgs`. One allocation each, so the call returns few arrays (fast to box)."""
     v = ViewArgs(*args)
     m = 0
@@ -149,7 +160,7 @@ def snapshot_rows(args, robot, available, switching, dt):
     b = 5 + v.belief.shape[1]
     ids = np.empty(m, np.int64)
     rows = np.empty((m, b + v.heading.shape[1]))
-    flags = np.zeros((m, 3), np.bool_)
+    flags = np.zeros((m, 4), np.bool_)
     r = 0
     for pid in range(v.present.shape[0]):
         if not v.present[pid]:
@@ -166,6 +177,7 @@ def snapshot_rows(args, robot, available, switching, dt):
         for k in range(v.targets.shape[0]):
             if k != robot and v.targets[k] == pid:
                 flags[r, 2] = True
+        flags[r, 3] = offerable(pid, v.present, v.served, v.targets)
         r += 1
     mask = action_mask(v.slots, v.present, v.served, v.targets, available, switching)
     return ids, rows, flags, v.slots.copy(), mask

@@ -41,7 +41,7 @@ from guide_env.perception import Perception
 from guide_env.perception.belief import belief_params
 from guide_env.procedural import parse_domain, procedural_map
 from guide_env.robot import Robot, RobotMode
-from guide_env.view import RobotView, ViewArgs, assign_slots, snapshot
+from guide_env.view import RobotView, ViewArgs, assign_slots, offerable, snapshot
 
 DEFAULT_SLOTS = 24  # observation slots of the environments
 
@@ -69,7 +69,6 @@ class GuidanceWorld:
         self.n_decisions = config.n_decisions
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
-        # what every episode's kernel calls share
         self.shared_args = SharedArgs(
             tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         )
@@ -136,15 +135,16 @@ class GuidanceWorld:
         return v
 
     def eligible(self, pedestrian: int) -> str:
-        """Why ``pedestrian`` cannot be a target now, or "" if it can."""
-        n = len(self.served)
-        if not 0 <= pedestrian < n or not self._present[pedestrian]:
+        """Why ``pedestrian`` cannot be a target now, or "" if it can (the rule: offerable)."""
+        self._sync_targets()  # robots that acted before in this decision
+        inside = 0 <= pedestrian < len(self.served)
+        if inside and offerable(pedestrian, self._present, self.served, self._targets):
+            return ""
+        if not inside or not self._present[pedestrian]:
             return f"pedestrian {pedestrian} is not in the map"
         if self.served[pedestrian]:
             return f"pedestrian {pedestrian} was already guided"
-        if any(r.target == pedestrian for r in self.robots):
-            return f"pedestrian {pedestrian} is already another robot's target"
-        return ""
+        return f"pedestrian {pedestrian} is already another robot's target"
 
     def decide(self, actions: list[Action]) -> list[Outcome]:
         """Apply one action per robot (in index order), then advance one decision period."""

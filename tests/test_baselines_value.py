@@ -69,6 +69,7 @@ def _view(peds) -> RobotView:
             served=np.zeros(n, dtype=bool),
             attempted=np.zeros(n, dtype=bool),
             other_target=np.zeros(n, dtype=bool),
+            offerable=np.ones(n, dtype=bool),
         ),
         slots=np.arange(n),
         action_mask=np.r_[True, np.ones(n, dtype=bool), False],

@@ -33,7 +33,7 @@ class RemainingTimeOracle(Agent):
             return Action.keep()
         peds = view.pedestrians
         remaining = self.world.twin_time[peds.ids] - peds.time_in_map
-        ok = ~peds.served & (remaining > self.min_remaining)
+        ok = view.candidates & (remaining > self.min_remaining)
         if not ok.any():
             return Action.keep()
         return Action.initiate(int(peds.ids[np.argmax(np.where(ok, remaining, -np.inf))]))
@@ -56,7 +56,7 @@ class NowNotingRemaining(Agent):
     def act(self, view: RobotView) -> Action:
         if view.mode == RobotMode.AVAILABLE:
             peds = view.pedestrians
-            free = ~peds.served
+            free = view.candidates
             self.remaining.extend(self.world.twin_time[peds.ids[free]] - peds.time_in_map[free])
         return self.now.act(view)
 
