@@ -17,6 +17,7 @@ import numpy as np
 from baselines.agent import Agent
 from baselines.forward import ForwardModel, Futures
 from baselines.registry import register
+from guide_env.actions import deployment_cost
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 
@@ -60,7 +61,8 @@ class _ValueAgent(Agent):
         self.k = k
         self.estimator: Estimator = estimator
         self.service_cost = self.config.service_cost  # [s] robot time of one service
-        self.price = self.config.kappa * self.service_cost  # what that time costs in net value
+        # what that time costs in net value
+        self.price = -deployment_cost(self.config.kappa, self.service_cost)
         self.deferral_steps = (
             np.zeros(1, dtype=np.int64) if deferral_steps is None else deferral_steps
         )

@@ -30,6 +30,12 @@ class Action:
 _KEEP = Action(KEEP)
 
 
+def deployment_cost(kappa: float, deployed: float) -> float:
+    """The net value's term for ``deployed`` seconds of robot time, minus ``kappa`` times them:
+    a reward's ``deployment_cost``, and the episode report's net value less its saved time."""
+    return -kappa * deployed
+
+
 @dataclass
 class Outcome:
     """How a decision went for one robot."""
@@ -44,11 +50,11 @@ class Outcome:
     def reward_terms(self, kappa: float) -> dict[str, float]:
         """The decision's reward in its two terms: saved pedestrian time, minus ``kappa`` times
         the robot's deployed time."""
-        return {"saved_time": self.saved, "deployment_cost": -kappa * self.deployed}
+        return {"saved_time": self.saved, "deployment_cost": deployment_cost(kappa, self.deployed)}
 
     def reward(self, kappa: float) -> float:
         """The decision's reward: the sum of its :meth:`reward_terms`."""
-        return float(self.saved + -kappa * self.deployed)
+        return float(self.saved + deployment_cost(kappa, self.deployed))
 
     def step_info(self, kappa: float) -> tuple[float, dict]:
         """The reward of the decision and the info both environments report with it."""

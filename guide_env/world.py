@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
+from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome, deployment_cost
 from guide_env.config import Config, ConfigError
 from guide_env.crowd.kernels import (
     GAVE_UP,
@@ -363,7 +363,7 @@ class GuidanceWorld:
             "failed_switches": sum(r.failed_switches for r in self.robots),
             "undeployed_time": sum(r.undeployed_steps for r in self.robots) * cfg.dt,
             "deployed_time": deployed,
-            "net_value": saved - cfg.kappa * deployed,
+            "net_value": saved + deployment_cost(cfg.kappa, deployed),
             "arrivals": int(entered.sum()),
             "arrived": int((entered & ~self.actual_censored).sum()),
             "censored": int((entered & self.actual_censored).sum()),

@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from guide_env.actions import deployment_cost
 from guide_env.config import ConfigError
 from guide_env.envs.codec import ObservationCodec
 from guide_env.envs.reset_options import episode_seed
@@ -251,6 +252,6 @@ def choice_step_info(
     for outcome in outcomes:  # the terms as Outcome.reward_terms gives them
         reward += outcome.reward(kappa)
         saved += outcome.saved
-        cost += -kappa * outcome.deployed
+        cost += deployment_cost(kappa, outcome.deployed)
     terms = {"saved_time": saved, "deployment_cost": cost}
     return reward, {**info, "reward_terms": terms, "skipped_decisions": skipped}
