@@ -16,7 +16,12 @@ import numpy as np
 
 from baselines.agent import Agent
 from baselines.forward import ForwardModel, Futures
+<<<<<<< HEAD
 from guide_env.robot import RobotMode
+=======
+from baselines.registry import register
+from guide_env.actions import deployment_cost
+>>>>>>> tuples
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 
@@ -60,7 +65,8 @@ class _ValueAgent(Agent):
         self.k = k
         self.estimator: Estimator = estimator
         self.service_cost = self.config.service_cost  # [s] robot time of one service
-        self.price = self.config.kappa * self.service_cost  # what that time costs in net value
+        # what that time costs in net value
+        self.price = -deployment_cost(self.config.kappa, self.service_cost)
         self.deferral_steps = (
             np.zeros(1, dtype=np.int64) if deferral_steps is None else deferral_steps
         )
@@ -76,10 +82,7 @@ class _ValueAgent(Agent):
 
     def candidates(self, view: RobotView) -> np.ndarray:
         """Rows of the view this robot may initiate to now (none while it is busy)."""
-        if view.mode != RobotMode.AVAILABLE:
-            return np.zeros(0, dtype=np.int64)
-        peds = view.pedestrians
-        return np.flatnonzero(~peds.served & ~peds.other_target)
+        return np.flatnonzero(view.candidates)
 
     def pays(self, saving: float) -> bool:
         """Whether an expected ``saving`` [s] is worth a service now: above its price and 0."""

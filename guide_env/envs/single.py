@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from guide_env.actions import deployment_cost
 from guide_env.build import build_world
 from guide_env.config import Config, ConfigError
 from guide_env.domain import Domain
@@ -250,6 +251,6 @@ def choice_step_info(
     for outcome in outcomes:  # the terms as Outcome.reward_terms gives them
         reward += outcome.reward(kappa)
         saved += outcome.saved
-        cost += -kappa * outcome.deployed
+        cost += deployment_cost(kappa, outcome.deployed)
     terms = {"saved_time": saved, "deployment_cost": cost}
     return reward, {**info, "reward_terms": terms, "skipped_decisions": skipped}
