@@ -16,12 +16,7 @@ import numpy as np
 
 from baselines.agent import Agent
 from baselines.forward import ForwardModel, Futures
-<<<<<<< HEAD
-from guide_env.robot import RobotMode
-=======
-from baselines.registry import register
 from guide_env.actions import deployment_cost
->>>>>>> tuples
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 
@@ -76,9 +71,12 @@ class _ValueAgent(Agent):
     def reset(self, episode: int = 0) -> None:
         super().reset(episode)
         self.model = ForwardModel(
-            self.geometry, self.config, self.deferral_steps, seed=self.stream_key(),
+            self.geometry,
+            self.config,
+            self.deferral_steps,
+            seed=self.stream_key(),
             observed=self.observed,
-        )  # fmt: skip
+        )
 
     def candidates(self, view: RobotView) -> np.ndarray:
         """Rows of the view this robot may initiate to now (none while it is busy)."""

@@ -109,9 +109,18 @@ def advance_observed(
     ``g, p, s, r, bp`` are the fields of a :class:`KernelArgs`; ``present`` receives who is in
     the map at the end."""
     _advance(
-        KernelGeometry(*g), KernelParams(*p), PedState(*s), PerceptionState(*r),
-        BeliefParams(*bp), t0, n_steps, stand_at, stand_steps, update, present,
-    )  # fmt: skip
+        KernelGeometry(*g),
+        KernelParams(*p),
+        PedState(*s),
+        PerceptionState(*r),
+        BeliefParams(*bp),
+        t0,
+        n_steps,
+        stand_at,
+        stand_steps,
+        update,
+        present,
+    )
 
 
 @nb.njit(cache=True)
@@ -183,9 +192,17 @@ def advance_decisions(
 def run_decisions(shared: SharedArgs, plan: RunPlan) -> tuple[int, int]:
     """:func:`advance_decisions` as ``plan`` says (:meth:`GuidanceWorld.begin`)."""
     return advance_decisions(
-        shared.geometry, shared.params, shared.belief, tuple(plan.world), plan.t0, plan.n_steps,
-        plan.max_decisions, plan.stand_steps, plan.seek, plan.final,
-    )  # fmt: skip
+        shared.geometry,
+        shared.params,
+        shared.belief,
+        tuple(plan.world),
+        plan.t0,
+        plan.n_steps,
+        plan.max_decisions,
+        plan.stand_steps,
+        plan.seek,
+        plan.final,
+    )
 
 
 @nb.njit(cache=True)

@@ -33,9 +33,18 @@ class PedestriansView:
     them (the slots and the action mask are read-only)."""
 
     __slots__ = (
-        "_p_uncertain", "attempted", "belief", "heading", "ids", "offerable", "other_target",
-        "position", "served", "time_in_map", "velocity",
-    )  # fmt: skip
+        "_p_uncertain",
+        "attempted",
+        "belief",
+        "heading",
+        "ids",
+        "offerable",
+        "other_target",
+        "position",
+        "served",
+        "time_in_map",
+        "velocity",
+    )
 
     def __init__(
         self,
@@ -76,10 +85,17 @@ class PedestriansView:
         """The view of some of these pedestrians (``rows`` in increasing order keep the id
         order)."""
         return PedestriansView(
-            self.ids[rows], self.position[rows], self.velocity[rows], self.time_in_map[rows],
-            self.belief[rows], self.heading[rows], self.served[rows], self.attempted[rows],
-            self.other_target[rows], self.offerable[rows],
-        )  # fmt: skip
+            self.ids[rows],
+            self.position[rows],
+            self.velocity[rows],
+            self.time_in_map[rows],
+            self.belief[rows],
+            self.heading[rows],
+            self.served[rows],
+            self.attempted[rows],
+            self.other_target[rows],
+            self.offerable[rows],
+        )
 
     def row_of(self, pedestrian: int) -> int:
         """The row of ``pedestrian``, or -1 if it is not in the map."""
@@ -141,9 +157,17 @@ def snapshot(
     mask.flags.writeable = False
     b = 5 + args.belief.shape[1]
     peds = PedestriansView(
-        ids, rows[:, 0:2], rows[:, 2:4], rows[:, 4], rows[:, 5:b], rows[:, b:],
-        flags[:, 0], flags[:, 1], flags[:, 2], flags[:, 3],
-    )  # fmt: skip
+        ids,
+        rows[:, 0:2],
+        rows[:, 2:4],
+        rows[:, 4],
+        rows[:, 5:b],
+        rows[:, b:],
+        flags[:, 0],
+        flags[:, 1],
+        flags[:, 2],
+        flags[:, 3],
+    )
     return peds, slots, mask
 
 

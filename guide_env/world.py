@@ -12,11 +12,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome, deployment_cost
+from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
 from guide_env.config import Config
 from guide_env.crowd.kernels import (
     GAVE_UP,
-    WAITING,
     empty_state,
     kernel_params,
     start_guidance,
@@ -32,6 +31,7 @@ from guide_env.episode_kernel import (
     nameable,
     run_decisions,
 )
+from guide_env.episode_report import EpisodeReport
 from guide_env.geometry import Geometry
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps.model import MapSpec
@@ -43,7 +43,7 @@ from guide_env.view import RobotView, ViewArgs, assign_slots, offerable, snapsho
 DEFAULT_SLOTS = 24  # observation slots of the environments
 
 
-class GuidanceWorld:
+class GuidanceWorld(EpisodeReport):
     """The simulation behind both environments. Call :meth:`reset` before :meth:`decide`."""
 
     def __init__(
@@ -109,13 +109,26 @@ class GuidanceWorld:
         p = self.perception.state  # read by views, never written there
         # what every view is built from, by batched observation too
         self.view_args = ViewArgs(
-            self._present, p.window, p.velocity, p.belief, p.heading, self.crowd.state.age,
-            self.served, self.attempted, self._targets, self.slots,
-        )  # fmt: skip
-        self.run_args = RunArgs(
-            k.crowd, k.perception, self.stand_at, self._present, self.slots, self.served,
+            self._present,
+            p.window,
+            p.velocity,
+            p.belief,
+            p.heading,
+            self.crowd.state.age,
+            self.served,
+            self.attempted,
             self._targets,
-        )  # fmt: skip
+            self.slots,
+        )
+        self.run_args = RunArgs(
+            k.crowd,
+            k.perception,
+            self.stand_at,
+            self._present,
+            self.slots,
+            self.served,
+            self._targets,
+        )
 
     @property
     def time(self) -> float:
@@ -301,9 +314,18 @@ class GuidanceWorld:
             n = min(r.remaining_steps if r.mode == RobotMode.GUIDING else 1 for r in busy)
             k = self._kernel_args
             advance_observed(
-                k.geometry, k.params, k.crowd, k.perception, k.belief, t0, n, self.stand_at,
-                self.robots[0].guide_steps, False, self._present,
-            )  # fmt: skip
+                k.geometry,
+                k.params,
+                k.crowd,
+                k.perception,
+                k.belief,
+                t0,
+                n,
+                self.stand_at,
+                self.robots[0].guide_steps,
+                False,
+                self._present,
+            )
             self.crowd.step_index += n
             for robot, out in zip(self.robots, outcomes, strict=True):
                 target = robot.target
@@ -331,41 +353,24 @@ class GuidanceWorld:
     def _build_view(self, robot: int) -> RobotView:
         me = self.robots[robot]
         peds, slots, mask = snapshot(
-            self.view_args, robot, me.mode == RobotMode.AVAILABLE, me.mode == RobotMode.SWITCHING,
+            self.view_args,
+            robot,
+            me.mode == RobotMode.AVAILABLE,
+            me.mode == RobotMode.SWITCHING,
             self.config.dt,
-        )  # fmt: skip
+        )
         return RobotView(
-            self.time, self.decision, robot, me.mode, me.target, self.remaining_time(robot),
-            peds, slots, mask,
-        )  # fmt: skip
+            self.time,
+            self.decision,
+            robot,
+            me.mode,
+            me.target,
+            self.remaining_time(robot),
+            peds,
+            slots,
+            mask,
+        )
 
     def remaining_time(self, robot: int) -> float:
         """[s] left in ``robot``'s current switch or guidance (its view's ``remaining_time``)."""
         return self.robots[robot].remaining_steps * self.config.dt
-
-    def metrics(self) -> dict[str, float]:
-        """The episode's report (docs/MODEL.md section 6), for robots together; final once done."""
-        cfg = self.config
-        entered = self.crowd.state.mode != WAITING
-        if self.done:
-            entered = np.ones_like(entered)
-        guided = self.served & entered
-        deployed = sum(r.deployed_steps for r in self.robots) * cfg.dt
-        saved = float(self.saved[guided].sum())
-        twin, actual = self.twin_time[entered], self.actual_time[entered]
-        return {
-            "saved_time": saved,
-            "guided": int(guided.sum()),
-            "attempted_switches": sum(r.attempted_switches for r in self.robots),
-            "failed_switches": sum(r.failed_switches for r in self.robots),
-            "undeployed_time": sum(r.undeployed_steps for r in self.robots) * cfg.dt,
-            "deployed_time": deployed,
-            "net_value": saved + deployment_cost(cfg.kappa, deployed),
-            "arrivals": int(entered.sum()),
-            "arrived": int((entered & ~self.actual_censored).sum()),
-            "censored": int((entered & self.actual_censored).sum()),
-            "unguided_mean": float(twin.mean()) if twin.size else 0.0,
-            "unguided_std": float(twin.std()) if twin.size else 0.0,
-            "actual_mean": float(actual.mean()) if actual.size else 0.0,
-            "actual_std": float(actual.std()) if actual.size else 0.0,
-        }

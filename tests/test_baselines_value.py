@@ -281,9 +281,13 @@ def test_vt_serves_first_the_candidate_whose_value_decays_faster(world):
     view = _view([LOST_FAR, LOST_FAR])
     vt.futures = lambda view, rows, **_: futures
     v0.futures = lambda view, rows, **_: Futures(
-        futures.hypothesis, unguided, guided[:, :, :1], futures.posterior[:, :, :1], prior,
+        futures.hypothesis,
+        unguided,
+        guided[:, :, :1],
+        futures.posterior[:, :, :1],
+        prior,
         futures.gone[:, :, :1],
-    )  # fmt: skip
+    )
     assert vt.act(view).target == 1
     assert v0.act(view).target == 0
 

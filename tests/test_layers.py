@@ -18,8 +18,8 @@ Layers inside guide_env, from the bottom (a module imports only its own layer or
     perception  guide_env.perception.*
     robot       guide_env.robot, .actions
     view        guide_env.view (what the world shows an agent; the world builds it)
-    world       guide_env.world, .world_of, .episode_kernel, .procedural, .domain (names
-                parsed), .build (build_world)
+    world       guide_env.world, .world_of, .episode_kernel, .episode_report, .procedural,
+                .domain (names parsed), .build (build_world)
     viz         guide_env.viz.* (drawing, recording, rendering: below the adapters)
     envs        guide_env (the package: registers the ids), guide_env.envs.* (the adapters)
 
@@ -63,6 +63,7 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
         (
             "guide_env.world",
             "guide_env.world_of",
+            "guide_env.episode_report",
             "guide_env.episode_kernel",
             "guide_env.procedural",
             "guide_env.domain",

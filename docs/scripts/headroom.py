@@ -87,8 +87,11 @@ def main() -> None:
             x = _saved(world, RemainingTimeOracle(world, m), args.seeds)
             d = x - now
             se = d.std(ddof=1) / np.sqrt(len(d))
-            print(f"| {domain} | oracle, remaining > {m:g} s | {x.mean():.0f} | {d.mean():+.0f} "
-                  f"({se:.0f}) |", flush=True)  # fmt: skip
+            print(
+                f"| {domain} | oracle, remaining > {m:g} s | {x.mean():.0f} | {d.mean():+.0f} "
+                f"({se:.0f}) |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -20,8 +20,16 @@ from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
 ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
 SLOT_FEATURES = (
-    "present", "x", "y", "vx", "vy", "time_in_map", "served", "attempted", "is_target",
-)  # fmt: skip
+    "present",
+    "x",
+    "y",
+    "vx",
+    "vy",
+    "time_in_map",
+    "served",
+    "attempted",
+    "is_target",
+)
 MAX_SPEED = 3.0  # [m/s] velocity features are clipped at this
 AVAILABLE, SWITCHING = int(RobotMode.AVAILABLE), int(RobotMode.SWITCHING)
 
@@ -37,8 +45,10 @@ class ObservationCodec:
             raise ValueError(f"n_slots must be at least 1, got {n_slots}")
         n_g = geometry.n_destinations if n_destinations is None else n_destinations
         if n_g < geometry.n_destinations:
-            raise ValueError(f"n_destinations must be at least the map's "
-                             f"{geometry.n_destinations}, got {n_destinations}")  # fmt: skip
+            raise ValueError(
+                f"n_destinations must be at least the map's "
+                f"{geometry.n_destinations}, got {n_destinations}"
+            )
         self.n_slots = n_slots
         self.n_destinations = n_g  # belief entries per half: the map's, or a pool's most
         self.n_beliefs = 2 * n_g
@@ -48,11 +58,20 @@ class ObservationCodec:
         extent = np.array([geometry.nx, geometry.ny]) * geometry.cell_size
         # origin x, y; 1 / extent x, y; 1 / age limit in steps; 1 / speed limit; dt [s];
         # decisions per episode; steps of a switch and of a guidance
-        self._consts = np.array([
-            geometry.origin[0], geometry.origin[1], 1 / extent[0], 1 / extent[1],
-            config.dt / config.max_travel_time, 1.0 / MAX_SPEED, config.dt, config.n_decisions,
-            config.switch_steps, config.guide_steps,
-        ])  # fmt: skip
+        self._consts = np.array(
+            [
+                geometry.origin[0],
+                geometry.origin[1],
+                1 / extent[0],
+                1 / extent[1],
+                config.dt / config.max_travel_time,
+                1.0 / MAX_SPEED,
+                config.dt,
+                config.n_decisions,
+                config.switch_steps,
+                config.guide_steps,
+            ]
+        )
 
     @property
     def observation_space(self) -> spaces.Box:
@@ -76,10 +95,22 @@ class ObservationCodec:
         obs = np.zeros(self.size, dtype=np.float32)
         p = view.pedestrians
         _encode(
-            int(view.mode), view.remaining_time, view.decision, view.target, view.slots, p.ids,
-            p.position, p.velocity, p.time_in_map, p.served, p.attempted, p.belief, self._consts,
-            self.slot_size, obs,
-        )  # fmt: skip
+            int(view.mode),
+            view.remaining_time,
+            view.decision,
+            view.target,
+            view.slots,
+            p.ids,
+            p.position,
+            p.velocity,
+            p.time_in_map,
+            p.served,
+            p.attempted,
+            p.belief,
+            self._consts,
+            self.slot_size,
+            obs,
+        )
         return obs
 
     @property
@@ -88,15 +119,25 @@ class ObservationCodec:
         :meth:`encode_worlds` takes them per world."""
         return self._consts.copy()
 
-    def encode_worlds(self, worlds: list[GuidanceWorld], args: list, constants: np.ndarray,
-                      obs: np.ndarray, masks: np.ndarray) -> None:  # fmt: skip
+    def encode_worlds(
+        self,
+        worlds: list[GuidanceWorld],
+        args: list,
+        constants: np.ndarray,
+        obs: np.ndarray,
+        masks: np.ndarray,
+    ) -> None:
         """The observations and action masks of robot 0's views of ``worlds`` into ``obs`` and
         ``masks``, in one compiled call and without building the views: each is
         ``codec.encode(world.view(0))`` and its mask, for a codec of this one's slots and
         destinations whose :attr:`constants` are ``constants[w]`` (worlds may be of different
         maps). ``args`` is a typed list holding each world's ``view_args`` as a plain tuple."""
-        state = np.array([(int(w.robots[0].mode), w.remaining_time(0), w.decision,
-                           w.robots[0].target) for w in worlds])  # fmt: skip
+        state = np.array(
+            [
+                (int(w.robots[0].mode), w.remaining_time(0), w.decision, w.robots[0].target)
+                for w in worlds
+            ]
+        )
         _encode_worlds(args, state, constants, self.slot_size, obs, masks)
 
     def decode(self, action: int, slots: np.ndarray) -> Action:
@@ -194,13 +235,26 @@ def _encode_worlds(
         args = worlds[w]
         v = ViewArgs(*args)
         mode = int(state[w, 0])
-        ids, rows, flags, _, mask = snapshot_rows(args, 0, mode == AVAILABLE, mode == SWITCHING,
-                                                  c[w, 6])  # fmt: skip
+        ids, rows, flags, _, mask = snapshot_rows(
+            args, 0, mode == AVAILABLE, mode == SWITCHING, c[w, 6]
+        )
         b = 5 + v.belief.shape[1]
         obs[w, :] = 0.0
         _encode(
-            mode, state[w, 1], int(state[w, 2]), int(state[w, 3]), v.slots, ids, rows[:, 0:2],
-            rows[:, 2:4], rows[:, 4], flags[:, 0], flags[:, 1], rows[:, 5:b], c[w], slot_size,
+            mode,
+            state[w, 1],
+            int(state[w, 2]),
+            int(state[w, 3]),
+            v.slots,
+            ids,
+            rows[:, 0:2],
+            rows[:, 2:4],
+            rows[:, 4],
+            flags[:, 0],
+            flags[:, 1],
+            rows[:, 5:b],
+            c[w],
+            slot_size,
             obs[w],
-        )  # fmt: skip
+        )
         masks[w, :] = mask

@@ -90,8 +90,9 @@ class GuidanceVectorEnv(VectorEnv):
                 f"got {autoreset_mode!r}"
             )
         if episode_seeds is not None and len(episode_seeds) != num_envs:
-            raise ValueError(f"episode_seeds needs one iterator per env ({num_envs}), got "
-                             f"{len(episode_seeds)}")  # fmt: skip
+            raise ValueError(
+                f"episode_seeds needs one iterator per env ({num_envs}), got {len(episode_seeds)}"
+            )
         self.worlds, self.codec = self._build_worlds(
             num_envs, domain, n_slots, world_config(config, **overrides)
         )
@@ -129,8 +130,9 @@ class GuidanceVectorEnv(VectorEnv):
         chosen = options.pop("episode_seed", None)
         if chosen is not None and isinstance(chosen, list | tuple | np.ndarray):
             if len(chosen) != self.num_envs:
-                raise ValueError(f"options['episode_seed'] needs {self.num_envs} seeds, got "
-                                 f"{len(chosen)}")  # fmt: skip
+                raise ValueError(
+                    f"options['episode_seed'] needs {self.num_envs} seeds, got {len(chosen)}"
+                )
             per_env = list(chosen)
         else:
             per_env = [chosen] * self.num_envs
@@ -232,8 +234,10 @@ class GuidanceVectorEnv(VectorEnv):
         seed = episode_seed(self._rngs[i], options)
         world = self.worlds[i]
         world.reset(seed)
-        typed_args = [(self._args, tuple(world.run_args)),
-                      (self._view_args, tuple(world.view_args))]  # fmt: skip
+        typed_args = [
+            (self._args, tuple(world.run_args)),
+            (self._view_args, tuple(world.view_args)),
+        ]
         if self._tables_of[i] is not world:  # a first reset, or another map's world
             shared = world.shared_args
             typed_args += [(self._maps, shared.geometry), (self._beliefs, shared.belief)]
@@ -306,8 +310,20 @@ class GuidanceVectorEnv(VectorEnv):
         params = self.worlds[0].shared_args.params  # one config: the same for every world
         before = nb.set_parallel_chunksize(1)  # a world at a time (see advance_worlds)
         try:
-            advance_worlds(self._maps, params, self._beliefs, self._args, t0, spd, limit, stand,
-                           seek, final, ran, overflow)  # fmt: skip
+            advance_worlds(
+                self._maps,
+                params,
+                self._beliefs,
+                self._args,
+                t0,
+                spd,
+                limit,
+                stand,
+                seek,
+                final,
+                ran,
+                overflow,
+            )
         finally:
             nb.set_parallel_chunksize(before)
         out = {}

@@ -1,0 +1,57 @@
+"""The episode's report (docs/MODEL.md section 6): what a world's robots have achieved, final
+once the episode is done. Part of :class:`~guide_env.world.GuidanceWorld`, in a module of its
+own."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from guide_env.actions import deployment_cost
+from guide_env.config import Config
+from guide_env.crowd.kernels import WAITING
+from guide_env.crowd.population import Crowd
+from guide_env.robot import Robot
+
+
+class EpisodeReport:
+    """``metrics()``, read from the state of the world it is part of."""
+
+    config: Config
+    crowd: Crowd
+    robots: list[Robot]
+    served: np.ndarray  # (P,) bool: guided
+    saved: np.ndarray  # (P,) [s] time each guidance saved
+    twin_time: np.ndarray  # (P,) [s] unguided travel time
+    actual_time: np.ndarray  # (P,) [s] travel time as it went
+    actual_censored: np.ndarray  # (P,) bool: gave up
+
+    @property
+    def done(self) -> bool:  # the world's: every decision of the episode taken
+        raise NotImplementedError
+
+    def metrics(self) -> dict[str, float]:
+        """The episode's report (docs/MODEL.md section 6), for robots together; final once done."""
+        cfg = self.config
+        entered = self.crowd.state.mode != WAITING
+        if self.done:
+            entered = np.ones_like(entered)
+        guided = self.served & entered
+        deployed = sum(r.deployed_steps for r in self.robots) * cfg.dt
+        saved = float(self.saved[guided].sum())
+        twin, actual = self.twin_time[entered], self.actual_time[entered]
+        return {
+            "saved_time": saved,
+            "guided": int(guided.sum()),
+            "attempted_switches": sum(r.attempted_switches for r in self.robots),
+            "failed_switches": sum(r.failed_switches for r in self.robots),
+            "undeployed_time": sum(r.undeployed_steps for r in self.robots) * cfg.dt,
+            "deployed_time": deployed,
+            "net_value": saved + deployment_cost(cfg.kappa, deployed),
+            "arrivals": int(entered.sum()),
+            "arrived": int((entered & ~self.actual_censored).sum()),
+            "censored": int((entered & self.actual_censored).sum()),
+            "unguided_mean": float(twin.mean()) if twin.size else 0.0,
+            "unguided_std": float(twin.std()) if twin.size else 0.0,
+            "actual_mean": float(actual.mean()) if actual.size else 0.0,
+            "actual_std": float(actual.std()) if actual.size else 0.0,
+        }
