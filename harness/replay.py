@@ -16,6 +16,7 @@ from pathlib import Path
 
 import baselines
 from guide_env import jit
+from guide_env.domain import parse_domain
 from guide_env.viz.recording import EpisodeRecorder, Recording
 from guide_env.viz.replay_page import write_replay
 from harness import cli, policies
@@ -84,9 +85,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    key = EpisodeKey(args.policy, args.domain, float(args.inflow), args.seed)
-    out = args.out or Path(f"replay_{replay_name(key)}")
     try:
+        domain = parse_domain(args.domain)  # the name episode keys carry: "ii" is "II"
+        key = EpisodeKey(args.policy, domain.name, float(args.inflow), args.seed)
+        out = args.out or Path(f"replay_{replay_name(key)}")
         if args.seed < 0:
             raise cli.ArgumentError(f"argument --seed: must be >= 0, got {args.seed}")
         if out.is_dir():
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         config = SweepConfig(
             policies=(key.policy,),
-            domains=(key.domain,),
+            domains=(domain,),
             inflows=(key.inflow,),
             seeds=key.seed + 1,
             world=world,

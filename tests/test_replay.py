@@ -209,7 +209,7 @@ def test_replay_command_runs_the_evaluated_episode(tmp_path: Path, capsys):
                 "--policy",
                 "vt",
                 "--domain",
-                "I",
+                "domain_i",  # any spelling: the episode of "I"
                 "--inflow",
                 "0.1",
                 "--seed",
@@ -240,6 +240,7 @@ def test_replay_command_runs_the_evaluated_episode(tmp_path: Path, capsys):
     [
         (["--policy", "nope"], "unknown agent 'nope'"),
         (["--domain", "IV"], "'IV' is neither a built-in domain"),
+        (["--domain", "procedural:castle"], "unknown building kind 'castle'"),
         (["--inflow", "-1"], "argument --inflow"),
         (["--seed", "-3"], "argument --seed"),
     ],
