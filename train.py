@@ -78,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         world["inflow_max"] = args.inflow_max
     try:
         cli.check_out(args.out)  # the cheap checks first: nothing is built for a bad argument
+        cli.check_domain(args.domain)
         settings = TrainSettings(
             domain=args.domain,
             algo=args.algo,

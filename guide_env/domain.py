@@ -38,6 +38,15 @@ class Domain:
     kind: str | None = None
     seed: int | None = None
 
+    def __post_init__(self) -> None:
+        if sum(x is not None for x in (self.builtin, self.path, self.kind)) != 1 or (
+            self.seed is not None and self.kind is None
+        ):
+            raise ValueError(
+                "a Domain is exactly one of a built-in id, a map file or a kind of generated "
+                f"building (with a seed for one of its maps), got {self!r}"
+            )
+
     def __str__(self) -> str:
         return self.name
 
@@ -70,8 +79,7 @@ class Domain:
             from guide_env.procedural import pool_maps
 
             return pool_maps(self.kind, [self.seed], config)[0]
-        assert self.path is not None
-        if not self.path.exists():
+        if self.path is None or not self.path.exists():
             raise ValueError(
                 f"{self.name!r} is neither a built-in domain ({', '.join(BUILTIN_DOMAINS)}), "
                 "a generated one (procedural:KIND[:SEED]) nor an existing map file"

@@ -32,7 +32,9 @@ import numpy as np
 
 from guide_env.build import build_world
 from guide_env.crowd.kernels import EXPLORE, ROUTE, STAND
+from guide_env.domain import Domain
 from guide_env.world import Action, GuidanceWorld
+from harness import cli
 
 RULED_OUT = 1e-6  # [-] a truth this improbable counts as ruled out
 AGE_BINS = (0.0, 5.0, 10.0, 20.0, 40.0, 80.0, 160.0, math.inf)  # [s] time since entry
@@ -172,9 +174,10 @@ def score(rows: BeliefRows) -> Quality:
 
 
 def belief_quality(
-    domain: str, seeds: int | list[int], **overrides: Any
+    domain: str | Domain, seeds: int | list[int], **overrides: Any
 ) -> tuple[Quality, BeliefRows]:
-    """Score the belief on keep-course episodes of ``domain`` (a built-in id or a map file);
+    """Score the belief on keep-course episodes of ``domain`` (a built-in id, a map file or a
+    generated map, by name or parsed);
     ``seeds`` is a count (episode seeds 0..N-1) or a list; ``overrides`` are config fields."""
     world = build_world(domain, n_robots=1, **overrides)
     seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
@@ -255,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         "--domain",
         nargs="+",
         default=["I", "II", "III"],
-        help="built-in domain ids or map files (default: I II III)",
+        help="built-in domain ids, all, map files or procedural:KIND:SEED (default: I II III)",
     )
     parser.add_argument("--seeds", type=int, default=6, help="episodes per domain (default 6)")
     parser.add_argument("--inflow", type=float, default=0.05, help="[1/s] (default 0.05)")
@@ -275,8 +278,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error(f"--seeds must be at least 1, got {args.seeds}")
+    try:
+        domains = cli.check_maps(args.domain)
+    except cli.ArgumentError as exc:
+        parser.error(str(exc))
     results: dict[str, Quality] = {}
-    for domain in args.domain:
+    for domain in domains:
         for model in args.observation_model:
             try:
                 q, _ = belief_quality(

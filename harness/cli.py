@@ -6,9 +6,11 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from guide_env.config import OBSERVATION_MODELS, Config, ConfigError
+from guide_env.domain import Domain, parse_domain, parse_domains
 from guide_env.versions import LATEST, VERSIONS, version_fields
 
 WORLD_ARGUMENTS = {
@@ -82,3 +84,25 @@ def config_message(exc: ConfigError) -> str:
     """A ``ConfigError``'s message led by the arguments that set its fields, if any."""
     named = [WORLD_ARGUMENTS[f] for f in exc.fields if f in WORLD_ARGUMENTS]
     return f"argument {'/'.join(named)}: {exc}" if named else str(exc)
+
+
+def check_domain(name: str, argument: str = "--domain") -> Domain:
+    """The domain a command line's argument names; a malformed name raises
+    :class:`ArgumentError` naming the argument."""
+    try:
+        return parse_domain(name)
+    except ValueError as exc:
+        raise ArgumentError(f"argument {argument}: {exc}") from exc
+
+
+def check_maps(names: Sequence[str], argument: str = "--domain") -> tuple[Domain, ...]:
+    """The maps named for a tool that runs single maps: built-in ids, ``all``, map files and
+    generated maps (``procedural:KIND:SEED``); a family or a malformed name raises
+    :class:`ArgumentError` naming the argument."""
+    for name in names:
+        if name.strip().lower() != "all" and check_domain(name, argument).is_family:
+            raise ArgumentError(
+                f"argument {argument}: {name!r} is a family of generated buildings; "
+                f"name one of its maps ({name}:SEED)"
+            )
+    return parse_domains(names, maps=1)

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import baselines
 from guide_env import jit
-from guide_env.domain import parse_domain
 from guide_env.viz.recording import EpisodeRecorder, Recording
 from guide_env.viz.replay_page import write_replay
 from harness import cli, policies
@@ -86,7 +85,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        domain = parse_domain(args.domain)  # the name episode keys carry: "ii" is "II"
+        domain = cli.check_domain(args.domain)  # the name episode keys carry: "ii" is "II"
         key = EpisodeKey(args.policy, domain.name, float(args.inflow), args.seed)
         out = args.out or Path(f"replay_{replay_name(key)}")
         if args.seed < 0:

@@ -16,10 +16,11 @@ import numpy as np
 
 from guide_env.config import Config
 from guide_env.crowd.population import Crowd, sample_arrivals, unguided_travel_times
-from guide_env.domain import Domain, parse_domains
+from guide_env.domain import Domain
 from guide_env.geometry import get_geometry
 from guide_env.maps import MapError
 from guide_env.maps.builtin import UNGUIDED_ROWS
+from harness import cli
 
 
 def domain_statistics(domain: Domain, config: Config, n: int, seed: int) -> dict:
@@ -73,9 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.pedestrians < 1:
         parser.error(f"--pedestrians must be at least 1, got {args.pedestrians}")
     try:
-        domains = parse_domains(args.domain, maps=1)
+        domains = cli.check_maps(args.domain)
         config = Config(inflow=args.inflow)
-    except ValueError as exc:  # a malformed procedural: name, a ConfigError
+    except ValueError as exc:  # an ArgumentError, a ConfigError
         parser.error(str(exc))
     if not args.json:
         print(
@@ -86,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             stats = domain_statistics(domain, config, args.pedestrians, args.seed)
         except (MapError, ValueError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"{parser.prog}: error: {exc}", file=sys.stderr)
             return 2
         print(json.dumps(stats) if args.json else _row(stats), flush=True)
     return 0

@@ -190,6 +190,8 @@ def test_train_refuses_a_seed_out_of_range_before_any_work(tmp_path: Path, seed:
         (["--kappa", "-0.5"], "--kappa", "-0.5"),
         (["--out", "FILE"], "--out", "not a folder"),
         (["--out", "FILE/run"], "--out", "not a folder"),
+        (["--domain", "procedural:castle"], "--domain", "unknown building kind 'castle'"),
+        (["--domain", "procedural:rooms:x"], "--domain", "got 'x'"),
     ],
 )
 def test_train_refuses_bad_arguments_in_one_line(
@@ -203,3 +205,24 @@ def test_train_refuses_bad_arguments_in_one_line(
     line = refused(capsys, train.main(["--out", str(tmp_path / "run"), *args]), "train.py")
     assert f"argument {argument}: " in line and shown in line
     assert tree(tmp_path) == ["file"]
+
+
+# --- the analysis tools ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("names", "shown"),
+    [
+        (["procedural:rooms"], "'procedural:rooms' is a family of generated buildings"),
+        (["II", "procedural:castle"], "unknown building kind 'castle'"),
+    ],
+)
+def test_the_single_map_tools_refuse_a_family_or_a_malformed_name(names, shown) -> None:
+    with pytest.raises(cli.ArgumentError, match="argument --domain: ") as refused_:
+        cli.check_maps(names)
+    assert shown in str(refused_.value)
+
+
+def test_the_single_map_tools_read_all_and_any_spelling() -> None:
+    names = [d.name for d in cli.check_maps(["all", "domain_ii", "procedural:open:3"])]
+    assert names == ["I", "II", "III", "procedural:open:3"]

@@ -85,3 +85,12 @@ def test_command_line_names() -> None:
     names = [d.name for d in parse_domains(["all", "ii", "procedural:open", "II"], maps=2)]
     assert names == ["I", "II", "III", "procedural:open:0", "procedural:open:1"]
     assert parse_domains(["ALL"], maps=1) == parse_domains(["I", "II", "III"], maps=1)
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [{}, {"builtin": "II", "kind": "rooms"}, {"builtin": "II", "seed": 3}, {"seed": 3}],
+)
+def test_a_domain_is_one_kind_of_map(fields: dict) -> None:
+    with pytest.raises(ValueError, match="exactly one of"):
+        Domain("x", **fields)

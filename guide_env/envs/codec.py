@@ -56,20 +56,19 @@ class ObservationCodec:
         self.size = len(ROBOT_FEATURES) + n_slots * self.slot_size
         self._map_destinations = geometry.n_destinations
         extent = np.array([geometry.nx, geometry.ny]) * geometry.cell_size
-        # origin x, y; 1 / extent x, y; 1 / age limit in steps; 1 / speed limit; dt [s];
-        # decisions per episode; steps of a switch and of a guidance
+        # read by position in the compiled encoder
         self._consts = np.array(
             [
-                geometry.origin[0],
+                geometry.origin[0],  # 0, 1: origin x, y
                 geometry.origin[1],
-                1 / extent[0],
+                1 / extent[0],  # 2, 3: 1 / extent x, y
                 1 / extent[1],
-                config.dt / config.max_travel_time,
-                1.0 / MAX_SPEED,
-                config.dt,
-                config.n_decisions,
-                config.switch_steps,
-                config.guide_steps,
+                config.dt / config.max_travel_time,  # 4: 1 / age limit in steps
+                1.0 / MAX_SPEED,  # 5: 1 / speed limit
+                config.dt,  # 6: [s]
+                config.n_decisions,  # 7: decisions per episode
+                config.switch_steps,  # 8: steps of a switch
+                config.guide_steps,  # 9: steps of a guidance
             ]
         )
 

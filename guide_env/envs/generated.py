@@ -86,9 +86,8 @@ def pool_of(
     kind: str, pool: int, seed: int, config: Config, progress: bool
 ) -> tuple[list[MapSpec], int]:
     """The maps of pool ``seed`` of ``pool`` maps of ``kind`` and their padded destinations."""
-    return pool_maps(kind, pool_seeds(pool, seed), config, progress), kind_params(
-        kind
-    ).destinations[1]
+    destinations = kind_params(kind).destinations[1]
+    return pool_maps(kind, pool_seeds(pool, seed), config, progress), destinations
 
 
 class ProceduralGuidanceEnv(GuidanceInitiationEnv):

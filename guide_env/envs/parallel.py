@@ -45,8 +45,9 @@ services under way are carried through and paid in that step's rewards. Nothing 
 ``domain`` (``"I"``, ``"II"``, ``"III"``, a map file, a ``MapSpec`` or a ``Domain``), ``n_robots``
 (2), ``n_slots`` (24), ``render_mode`` (``None``, ``"rgb_array"`` or ``"human"``: a live window, the
 ``render`` extra), ``version`` (``"v1"``; ``"v0"`` runs the first release, as the Gymnasium ids of
-that version do: :mod:`guide_env.versions`), ``config`` (a whole ``guide_env.config.Config``) and
-any field of ``Config`` (docs/MODEL.md section 9), which overrides the version's.
+that version do: :mod:`guide_env.versions`), ``config`` (a whole ``guide_env.config.Config``,
+whose version fields the ``version``'s override) and any field of ``Config`` (docs/MODEL.md
+section 9), which overrides both.
 ``reset(seed=...)`` seeds the generator that draws each episode's seed
 (``infos[agent]["episode_seed"]``);
 ``reset(options={"episode_seed": s})`` runs episode ``s`` itself, the one ``evaluate.py`` runs

@@ -122,7 +122,8 @@ class GuidanceInitiationEnv(gym.Env):
     | `render_mode` | `None` | `"rgb_array"`, or `"human"`: a live window (the `render` extra) |
     | `n_slots` | 24 | pedestrian slots of the observation and the action |
     | `choices_only` | `False` | a step keeps course on through the decisions that offer no choice |
-    | `config` | `Config()` | the world's whole `guide_env.config.Config` |
+    | `config` | `Config()` | the world's whole `guide_env.config.Config` (the id's version fields |
+    | | | override it: pass them too to keep its own, `versions.version_overrides`) |
     | `**overrides` | | any field of `Config` over it (docs/MODEL.md section 9) |
 
     e.g. `inflow=0.1`, `kappa=0.5`, `switch_cost=30.0`, `observation_model="paper"`.
