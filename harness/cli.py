@@ -100,7 +100,7 @@ def check_maps(names: Sequence[str], argument: str = "--domain") -> tuple[Domain
     generated maps (``procedural:KIND:SEED``); a family or a malformed name raises
     :class:`ArgumentError` naming the argument."""
     for name in names:
-        if name.strip().lower() != "all" and check_domain(name, argument).is_family:
+        if check_domain(name, argument).is_family:  # ("all" reads as a map file here)
             raise ArgumentError(
                 f"argument {argument}: {name!r} is a family of generated buildings; "
                 f"name one of its maps ({name}:SEED)"
