@@ -1,8 +1,10 @@
 """The episode's report (docs/MODEL.md section 6): what a world's robots have achieved, final
-once the episode is done. Part of :class:`~guide_env.world.GuidanceWorld`, in a module of its
-own."""
+once the episode is done; :meth:`GuidanceWorld.metrics <guide_env.world.GuidanceWorld.metrics>`
+returns it."""
 
 from __future__ import annotations
+
+from typing import Protocol
 
 import numpy as np
 
@@ -13,8 +15,8 @@ from guide_env.crowd.population import Crowd
 from guide_env.robot import Robot
 
 
-class EpisodeReport:
-    """``metrics()``, read from the state of the world it is part of."""
+class ReportedWorld(Protocol):
+    """What the report reads of a world."""
 
     config: Config
     crowd: Crowd
@@ -26,32 +28,32 @@ class EpisodeReport:
     actual_censored: np.ndarray  # (P,) bool: gave up
 
     @property
-    def done(self) -> bool:  # the world's: every decision of the episode taken
-        raise NotImplementedError
+    def done(self) -> bool: ...  # every decision of the episode taken
 
-    def metrics(self) -> dict[str, float]:
-        """The episode's report (docs/MODEL.md section 6), for robots together; final once done."""
-        cfg = self.config
-        entered = self.crowd.state.mode != WAITING
-        if self.done:
-            entered = np.ones_like(entered)
-        guided = self.served & entered
-        deployed = sum(r.deployed_steps for r in self.robots) * cfg.dt
-        saved = float(self.saved[guided].sum())
-        twin, actual = self.twin_time[entered], self.actual_time[entered]
-        return {
-            "saved_time": saved,
-            "guided": int(guided.sum()),
-            "attempted_switches": sum(r.attempted_switches for r in self.robots),
-            "failed_switches": sum(r.failed_switches for r in self.robots),
-            "undeployed_time": sum(r.undeployed_steps for r in self.robots) * cfg.dt,
-            "deployed_time": deployed,
-            "net_value": saved + deployment_cost(cfg.kappa, deployed),
-            "arrivals": int(entered.sum()),
-            "arrived": int((entered & ~self.actual_censored).sum()),
-            "censored": int((entered & self.actual_censored).sum()),
-            "unguided_mean": float(twin.mean()) if twin.size else 0.0,
-            "unguided_std": float(twin.std()) if twin.size else 0.0,
-            "actual_mean": float(actual.mean()) if actual.size else 0.0,
-            "actual_std": float(actual.std()) if actual.size else 0.0,
-        }
+
+def episode_report(world: ReportedWorld) -> dict[str, float]:
+    """The episode's report, for robots together; final once done."""
+    cfg = world.config
+    entered = world.crowd.state.mode != WAITING
+    if world.done:
+        entered = np.ones_like(entered)
+    guided = world.served & entered
+    deployed = sum(r.deployed_steps for r in world.robots) * cfg.dt
+    saved = float(world.saved[guided].sum())
+    twin, actual = world.twin_time[entered], world.actual_time[entered]
+    return {
+        "saved_time": saved,
+        "guided": int(guided.sum()),
+        "attempted_switches": sum(r.attempted_switches for r in world.robots),
+        "failed_switches": sum(r.failed_switches for r in world.robots),
+        "undeployed_time": sum(r.undeployed_steps for r in world.robots) * cfg.dt,
+        "deployed_time": deployed,
+        "net_value": saved + deployment_cost(cfg.kappa, deployed),
+        "arrivals": int(entered.sum()),
+        "arrived": int((entered & ~world.actual_censored).sum()),
+        "censored": int((entered & world.actual_censored).sum()),
+        "unguided_mean": float(twin.mean()) if twin.size else 0.0,
+        "unguided_std": float(twin.std()) if twin.size else 0.0,
+        "actual_mean": float(actual.mean()) if actual.size else 0.0,
+        "actual_std": float(actual.std()) if actual.size else 0.0,
+    }

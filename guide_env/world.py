@@ -31,7 +31,7 @@ from guide_env.episode_kernel import (
     nameable,
     run_decisions,
 )
-from guide_env.episode_report import EpisodeReport
+from guide_env.episode_report import episode_report
 from guide_env.geometry import Geometry
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps.model import MapSpec
@@ -43,7 +43,7 @@ from guide_env.view import RobotView, ViewArgs, assign_slots, offerable, snapsho
 DEFAULT_SLOTS = 24  # observation slots of the environments
 
 
-class GuidanceWorld(EpisodeReport):
+class GuidanceWorld:
     """The simulation behind both environments. Call :meth:`reset` before :meth:`decide`."""
 
     def __init__(
@@ -374,3 +374,8 @@ class GuidanceWorld(EpisodeReport):
     def remaining_time(self, robot: int) -> float:
         """[s] left in ``robot``'s current switch or guidance (its view's ``remaining_time``)."""
         return self.robots[robot].remaining_steps * self.config.dt
+
+    def metrics(self) -> dict[str, float]:
+        """The episode's report (docs/MODEL.md section 6), for robots together; final once
+        done."""
+        return episode_report(self)
