@@ -118,23 +118,25 @@ def choose_heading(
         lo = k - half
         hi = k + half if 2 * half + 1 <= n_dir else k - half + n_dir - 1
         total = 0.0
-        for jj in range(lo, hi + 1):
-            j = jj % n_dir
+        j = lo % n_dir
+        for _ in range(hi - lo + 1):
             r = isovist_radius(G, row, j, x, y)
             if step_ok(G, P, r, j, x, y):
                 total += r * r
+            j = j + 1 if j + 1 < n_dir else 0  # round the circle, cheaper than a modulo
         if total > 0.0:
             target = u * total
             acc = 0.0
             last = -1
-            for jj in range(lo, hi + 1):
-                j = jj % n_dir
+            j = lo % n_dir
+            for _ in range(hi - lo + 1):
                 r = isovist_radius(G, row, j, x, y)
                 if step_ok(G, P, r, j, x, y):
                     acc += r * r
                     last = j
                     if acc > target:
                         return j
+                j = j + 1 if j + 1 < n_dir else 0
             return last
     return -1
 

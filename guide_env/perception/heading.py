@@ -56,9 +56,10 @@ def search_step(
     if e_gauss > 0.0:
         for k in range(n_dir):
             q[k] = 0.0
-        for jj in range(lo, hi + 1):
-            j = jj % n_dir
+        j = lo % n_dir
+        for _ in range(hi - lo + 1):
             q[j] = new[j] / e_gauss
+            j = j + 1 if j + 1 < n_dir else 0
     else:  # no free heading explains the step: keep the prediction
         _predict(P, row, n_dir, q, look_mass, around, width, new)
     return (1.0 - P.outlier) * e_gauss + floor
@@ -88,13 +89,21 @@ def _scored_sectors(
     carry = 0.0  # look mass landing on sector lo: the headings that have it in view
     holding = 0  # how many of those hold mass: none means exactly none lands, whatever
     # rounding the sliding sum has left
-    for d in range(n_dir) if everything else range(-half, half + 1):
-        m = look_mass[d] if everything else look_mass[(lo + d) % n_dir]
-        carry += m
-        holding += m > 0.0
+    if everything:
+        for d in range(n_dir):
+            carry += look_mass[d]
+            holding += look_mass[d] > 0.0
+    else:
+        d = (lo - half) % n_dir
+        for _ in range(2 * half + 1):
+            carry += look_mass[d]
+            holding += look_mass[d] > 0.0
+            d = d + 1 if d + 1 < n_dir else 0
     e_gauss = 0.0
-    for jj in range(lo, hi + 1):
-        j = jj % n_dir
+    j = lo % n_dir
+    enter = (lo + half + 1) % n_dir  # the sectors the window takes in and lets go next
+    leave = (lo - half) % n_dir
+    for _ in range(hi - lo + 1):
         new[j] = 0.0
         f = P.free_r2[row, j]
         if f > 0.0:
@@ -104,11 +113,14 @@ def _scored_sectors(
                 pred = f * (carry + around / width) + (1.0 - P.look_p) * q[j]
                 new[j] = pred * gauss(ex, ey, P.var_step)
                 e_gauss += new[j]
-        if not everything:  # slide the window on to sector jj + 1
-            enter = look_mass[(jj + half + 1) % n_dir]
-            leave = look_mass[(jj - half) % n_dir]
-            holding += (enter > 0.0) - (leave > 0.0)
-            carry = max(carry + enter - leave, 0.0) if holding > 0 else 0.0
+        if not everything:  # slide the window on to the next sector
+            m_in = look_mass[enter]
+            m_out = look_mass[leave]
+            holding += (m_in > 0.0) - (m_out > 0.0)
+            carry = max(carry + m_in - m_out, 0.0) if holding > 0 else 0.0
+        j = j + 1 if j + 1 < n_dir else 0
+        enter = enter + 1 if enter + 1 < n_dir else 0
+        leave = leave + 1 if leave + 1 < n_dir else 0
     return e_gauss
 
 
@@ -147,6 +159,7 @@ def _predict(
 ) -> None:
     """Replace the heading belief ``q`` by its one-step prediction (all sectors)."""
     half = P.half_sectors
+    everything = 2 * half + 1 >= n_dir
     total = 0.0
     for j in range(n_dir):
         f = P.free_r2[row, j]
@@ -154,8 +167,14 @@ def _predict(
         if f <= 0.0:
             continue
         carry = around / width
-        for d in range(-half, half + 1) if 2 * half + 1 < n_dir else range(n_dir):
-            carry += look_mass[(j + d) % n_dir] if 2 * half + 1 < n_dir else look_mass[d]
+        if everything:
+            for d in range(n_dir):
+                carry += look_mass[d]
+        else:
+            d = (j - half) % n_dir
+            for _ in range(2 * half + 1):
+                carry += look_mass[d]
+                d = d + 1 if d + 1 < n_dir else 0
         new[j] = f * carry + (1.0 - P.look_p) * q[j]
         total += new[j]
     if total > 0.0:
