@@ -68,7 +68,7 @@ class RunArgs(NamedTuple):
 
 class RunPlan(NamedTuple):
     """One planned run of :func:`advance_decisions`: its arguments after the shared ones
-    (:func:`run_decisions` passes ``world`` as a plain tuple)."""
+    (``GuidanceWorld.run`` passes ``world`` as a plain tuple)."""
 
     world: RunArgs
     t0: int  # the model step the run starts at
@@ -187,22 +187,6 @@ def advance_decisions(
         if seek and nameable(w.slots, w.present, w.served, w.targets):
             return d + 1, overflow
     return max_decisions, overflow
-
-
-def run_decisions(shared: SharedArgs, plan: RunPlan) -> tuple[int, int]:
-    """:func:`advance_decisions` as ``plan`` says (:meth:`GuidanceWorld.begin`)."""
-    return advance_decisions(
-        shared.geometry,
-        shared.params,
-        shared.belief,
-        tuple(plan.world),
-        plan.t0,
-        plan.n_steps,
-        plan.max_decisions,
-        plan.stand_steps,
-        plan.seek,
-        plan.final,
-    )
 
 
 @nb.njit(cache=True)

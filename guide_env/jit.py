@@ -19,6 +19,16 @@ from numba.core import event
 
 hot = nb.njit(cache=True, _nrt=False)
 
+
+def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """``kernel``'s machine code for the types of ``args`` (compiled or loaded from the cache
+    now if need be), to call directly with arguments of exactly those types. A compiled
+    function's own dispatch types every argument at every call, which for the episode kernel's
+    tuples of arrays costs as much as a decision's work; a world whose arrays keep their types
+    for an episode resolves it once."""
+    return kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
+
+
 COMPILING = "compiling numba kernels (first run only; cached for later runs)..."
 COMPILED = "numba kernels compiled in"  # the notice's closing line begins so
 

@@ -241,13 +241,28 @@ def action_mask(
 ) -> np.ndarray:
     """Keep is always possible; initiating to a slot while the robot is available, if its
     pedestrian is in the map, not yet guided and no robot's target; abort while switching."""
-    mask = np.zeros(slots.shape[0] + 2, dtype=np.bool_)
+    mask = np.empty(slots.shape[0] + 2, dtype=np.bool_)
+    write_action_mask(mask, slots, present, served, targets, available, switching)
+    return mask
+
+
+@nb.njit(cache=True)
+def write_action_mask(
+    mask: np.ndarray,
+    slots: np.ndarray,
+    present: np.ndarray,
+    served: np.ndarray,
+    targets: np.ndarray,
+    available: bool,
+    switching: bool,
+) -> None:
+    """:func:`action_mask` into ``mask`` (n_slots + 2,)."""
+    mask[:] = False
     mask[0] = True
     mask[-1] = switching
     if available:
         for k in range(slots.shape[0]):
             mask[k + 1] = offerable(slots[k], present, served, targets)
-    return mask
 
 
 @nb.njit(cache=True)

@@ -26,14 +26,15 @@ from guide_env.episode_kernel import (
     RunArgs,
     RunPlan,
     SharedArgs,
+    advance_decisions,
     advance_observed,
     kernel_args,
     nameable,
-    run_decisions,
 )
 from guide_env.episode_report import episode_report
 from guide_env.geometry import Geometry
 from guide_env.geometry.tables import kernel_geometry
+from guide_env.jit import compiled_for
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
 from guide_env.perception.belief import belief_params
@@ -129,6 +130,40 @@ class GuidanceWorld:
             self.served,
             self._targets,
         )
+        self.view_tuple = tuple(self.view_args)  # as compiled calls take them
+        self._run_tuple = tuple(self.run_args)
+        self._resolve_kernel()
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_advance", None)  # machine code: resolved again on unpickling
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "_run_tuple" in state:
+            self._resolve_kernel()
+
+    def _resolve_kernel(self) -> None:
+        """The episode kernel's machine code for this episode's arrays, called without
+        dispatch (:func:`~guide_env.jit.compiled_for`)."""
+        self._advance = compiled_for(
+            advance_decisions, *self.shared_args, self._run_tuple, 0, 1, 1, 1, False, False
+        )
+
+    def run(self, plan: RunPlan) -> tuple[int, int]:
+        """Run ``plan`` (:meth:`begin`'s) in the episode kernel: the decisions run and at how
+        many some pedestrian found no slot, for :meth:`finish`."""
+        return self._advance(
+            *self.shared_args,
+            self._run_tuple,
+            plan.t0,
+            plan.n_steps,
+            plan.max_decisions,
+            plan.stand_steps,
+            plan.seek,
+            plan.final,
+        )
 
     @property
     def time(self) -> float:
@@ -158,7 +193,7 @@ class GuidanceWorld:
 
     def decide(self, actions: list[Action]) -> list[Outcome]:
         """Apply one action per robot (in index order), then advance one decision period."""
-        return self.finish(*run_decisions(self.shared_args, self.begin(actions, 1)))[0]
+        return self.finish(*self.run(self.begin(actions, 1)))[0]
 
     def choose(self, action: Action) -> tuple[Outcome, int, list[Outcome]]:
         """Take ``action`` (the world's only robot's), then keep course until it can offer
@@ -168,7 +203,7 @@ class GuidanceWorld:
         self._one_robot()
         before = self.decision
         plan = self.begin([action], self.n_decisions - self.decision)  # may run on, keeping course
-        first, later = self.finish(*run_decisions(self.shared_args, plan))
+        first, later = self.finish(*self.run(plan))
         _, more = self.advance_to_choice()
         return first[0], self.decision - before - 1, later + more
 
@@ -183,7 +218,7 @@ class GuidanceWorld:
         while self.decision < until and not self.has_choice():
             before = self.decision
             plan = self.begin([Action.keep()], until - self.decision)
-            first, later = self.finish(*run_decisions(self.shared_args, plan))
+            first, later = self.finish(*self.run(plan))
             ran += self.decision - before
             out += [first[0], *later]
         return ran, out
@@ -201,7 +236,7 @@ class GuidanceWorld:
     def begin(self, actions: list[Action], max_decisions: int) -> RunPlan:
         """Apply one action per robot (in index order) and plan up to ``max_decisions``
         decisions (keeping course after the first), for
-        :func:`~guide_env.episode_kernel.run_decisions`. The run stops
+        :meth:`run`. The run stops
         early where a service ends or, if a robot is available, where it could offer guidance;
         :meth:`finish` accounts for it."""
         if self.done:

@@ -8,14 +8,17 @@ agent encode the same view, so they see the same numbers.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba as nb
 import numpy as np
 from gymnasium import spaces
 
 from guide_env.config import Config
 from guide_env.geometry import Geometry
+from guide_env.jit import compiled_for
 from guide_env.robot import RobotMode
-from guide_env.view import RobotView, ViewArgs, snapshot_rows
+from guide_env.view import RobotView, ViewArgs, write_action_mask
 from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
 ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
@@ -55,6 +58,9 @@ class ObservationCodec:
         self.slot_size = len(SLOT_FEATURES) + self.n_beliefs
         self.size = len(ROBOT_FEATURES) + n_slots * self.slot_size
         self._map_destinations = geometry.n_destinations
+        # the compiled encoder for the arrays of the episode last encoded (see encode_world)
+        self._encoder: Any = None
+        self._encoder_of: tuple | None = None
         extent = np.array([geometry.nx, geometry.ny]) * geometry.cell_size
         # read by position in the compiled encoder
         self._consts = np.array(
@@ -71,6 +77,11 @@ class ObservationCodec:
                 config.guide_steps,  # 9: steps of a guidance
             ]
         )
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_encoder"] = state["_encoder_of"] = None  # machine code: resolved on first use
+        return state
 
     @property
     def observation_space(self) -> spaces.Box:
@@ -111,6 +122,38 @@ class ObservationCodec:
             obs,
         )
         return obs
+
+    def encode_world(self, world: GuidanceWorld, robot: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The observation and action mask of ``robot``'s view of ``world``:
+        ``encode(world.view(robot))`` and its ``action_mask``, read straight from the world's
+        arrays without building the view (what an environment's step needs)."""
+        if world.n_slots != self.n_slots or world.geometry.n_destinations != self._map_destinations:
+            raise ValueError(
+                f"the world has {world.n_slots} slots and {world.geometry.n_destinations} "
+                f"destinations, this encoding {self.n_slots} and {self._map_destinations}"
+            )
+        obs = np.empty(self.size, dtype=np.float32)
+        mask = np.empty(self.n_slots + 2, dtype=np.bool_)
+        me = world.robots[robot]
+        if world.view_tuple is not self._encoder_of:  # another episode's arrays: type them
+            self._encoder = compiled_for(
+                _encode_world, world.view_tuple, robot, 0, 0.0, 0, 0, self._consts, 0, obs, mask
+            )
+            self._encoder_of = world.view_tuple
+        self._encoder(
+            world.view_tuple,
+            robot,
+            int(me.mode),
+            world.remaining_time(robot),
+            world.decision,
+            me.target,
+            self._consts,
+            self.slot_size,
+            obs,
+            mask,
+        )
+        mask.flags.writeable = False  # what the actions of this decision mean: never edited
+        return obs, mask
 
     @property
     def constants(self) -> np.ndarray:
@@ -167,6 +210,53 @@ class ObservationCodec:
 
 
 @nb.njit(cache=True)
+def _encode_robot(
+    mode: int, remaining_time: float, decision: int, c: np.ndarray, obs: np.ndarray
+) -> None:
+    """The robot's features into the zeroed ``obs``."""
+    obs[mode] = 1.0
+    if mode != AVAILABLE:
+        # the robot counts in whole model steps: the view's seconds are a multiple of dt
+        busy = c[8] if mode == SWITCHING else c[9]
+        obs[3] = min(1.0, np.rint(remaining_time / c[6]) / busy)
+    obs[4] = min(1.0, decision / c[7])
+
+
+@nb.njit(cache=True)
+def _encode_slot(
+    obs: np.ndarray,
+    o: int,
+    position: np.ndarray,
+    velocity: np.ndarray,
+    time_in_map: float,
+    served: bool,
+    attempted: bool,
+    is_target: bool,
+    belief: np.ndarray,
+    c: np.ndarray,
+    slot_size: int,
+) -> None:
+    """One filled slot's features, from offset ``o`` of ``obs``: ``position`` and ``velocity``
+    (2,), ``belief`` (2G,) the pedestrian's."""
+    n_feat = len(SLOT_FEATURES)
+    n_g = belief.shape[0] // 2
+    padded = (slot_size - n_feat) // 2  # a pool's destinations: each half padded to as many
+    obs[o] = 1.0
+    for a in range(2):
+        x = (position[a] - c[a]) * c[2 + a]
+        obs[o + 1 + a] = min(1.0, max(0.0, x))
+        obs[o + 3 + a] = min(1.0, max(-1.0, velocity[a] * c[5]))
+    # in model steps, as the tracker counts them (seconds are a multiple of dt)
+    obs[o + 5] = min(1.0, np.rint(time_in_map / c[6]) * c[4])
+    obs[o + 6] = served
+    obs[o + 7] = attempted
+    obs[o + 8] = is_target
+    for g in range(n_g):
+        obs[o + n_feat + g] = belief[g]
+        obs[o + n_feat + padded + g] = belief[n_g + g]
+
+
+@nb.njit(cache=True)
 def _encode(
     mode: int,
     remaining_time: float,
@@ -184,37 +274,71 @@ def _encode(
     slot_size: int,
     obs: np.ndarray,
 ) -> None:
-    """Write the robot's features, then those of each filled slot, into the zeroed ``obs``."""
-    obs[mode] = 1.0
-    dt = c[6]
-    if mode != AVAILABLE:
-        # the robot counts in whole model steps: the view's seconds are a multiple of dt
-        busy = c[8] if mode == SWITCHING else c[9]
-        obs[3] = min(1.0, np.rint(remaining_time / dt) / busy)
-    obs[4] = min(1.0, decision / c[7])
+    """Write the robot's features, then those of each filled slot, into the zeroed ``obs``
+    (from a view's rows)."""
+    _encode_robot(mode, remaining_time, decision, c, obs)
     start = len(ROBOT_FEATURES)
-    n_feat = len(SLOT_FEATURES)
-    n_g = belief.shape[1] // 2
-    padded = (slot_size - n_feat) // 2  # a pool's destinations: each half padded to as many
     for k in range(slots.shape[0]):
         pid = slots[k]
         if pid < 0:
             continue
         r = np.searchsorted(ids, pid)  # rows are in id order
-        o = start + k * slot_size
-        obs[o] = 1.0
-        for a in range(2):
-            x = (position[r, a] - c[a]) * c[2 + a]
-            obs[o + 1 + a] = min(1.0, max(0.0, x))
-            obs[o + 3 + a] = min(1.0, max(-1.0, velocity[r, a] * c[5]))
-        # in model steps, as the tracker counts them (seconds are a multiple of dt)
-        obs[o + 5] = min(1.0, np.rint(time_in_map[r] / dt) * c[4])
-        obs[o + 6] = served[r]
-        obs[o + 7] = attempted[r]
-        obs[o + 8] = pid == target
-        for g in range(n_g):
-            obs[o + n_feat + g] = belief[r, g]
-            obs[o + n_feat + padded + g] = belief[r, n_g + g]
+        _encode_slot(
+            obs,
+            start + k * slot_size,
+            position[r],
+            velocity[r],
+            time_in_map[r],
+            served[r],
+            attempted[r],
+            pid == target,
+            belief[r],
+            c,
+            slot_size,
+        )
+
+
+@nb.njit(cache=True)
+def _encode_world(
+    args: tuple,
+    robot: int,
+    mode: int,
+    remaining_time: float,
+    decision: int,
+    target: int,
+    c: np.ndarray,
+    slot_size: int,
+    obs: np.ndarray,
+    mask: np.ndarray,
+) -> None:
+    """:func:`_encode` of ``robot``'s view, read straight from a world's arrays (``args``: the
+    fields of its :class:`ViewArgs`) without building the view, and the view's action mask into
+    ``mask``."""
+    v = ViewArgs(*args)
+    obs[:] = 0.0
+    _encode_robot(mode, remaining_time, decision, c, obs)
+    start = len(ROBOT_FEATURES)
+    last = v.window.shape[1] - 1
+    for k in range(v.slots.shape[0]):
+        pid = v.slots[k]
+        if pid < 0:
+            continue
+        _encode_slot(
+            obs,
+            start + k * slot_size,
+            v.window[pid, last],
+            v.velocity[pid],
+            v.age[pid] * c[6],
+            v.served[pid],
+            v.attempted[pid],
+            pid == target,
+            v.belief[pid],
+            c,
+            slot_size,
+        )
+    write_action_mask(
+        mask, v.slots, v.present, v.served, v.targets, mode == AVAILABLE, mode == SWITCHING
+    )
 
 
 @nb.njit(cache=True)
@@ -226,34 +350,19 @@ def _encode_worlds(
     obs: np.ndarray,
     masks: np.ndarray,
 ) -> None:
-    """:func:`~guide_env.view.snapshot` then :func:`_encode` for each world's robot 0
-    (``state``: its mode, remaining time, decision and target; ``c[w]`` its codec's
-    constants). In this thread: a few microseconds a world, less than waking others would
-    cost."""
+    """:func:`_encode_world` for each world's robot 0 (``state``: its mode, remaining time,
+    decision and target; ``c[w]`` its codec's constants). In this thread: a few microseconds a
+    world, less than waking others would cost."""
     for w in range(len(worlds)):
-        args = worlds[w]
-        v = ViewArgs(*args)
-        mode = int(state[w, 0])
-        ids, rows, flags, _, mask = snapshot_rows(
-            args, 0, mode == AVAILABLE, mode == SWITCHING, c[w, 6]
-        )
-        b = 5 + v.belief.shape[1]
-        obs[w, :] = 0.0
-        _encode(
-            mode,
+        _encode_world(
+            worlds[w],
+            0,
+            int(state[w, 0]),
             state[w, 1],
             int(state[w, 2]),
             int(state[w, 3]),
-            v.slots,
-            ids,
-            rows[:, 0:2],
-            rows[:, 2:4],
-            rows[:, 4],
-            flags[:, 0],
-            flags[:, 1],
-            rows[:, 5:b],
             c[w],
             slot_size,
             obs[w],
+            masks[w],
         )
-        masks[w, :] = mask

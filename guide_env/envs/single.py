@@ -190,12 +190,12 @@ class GuidanceInitiationEnv(gym.Env):
         if self.choices_only:  # the last decision is handed over even if it offers no choice
             skipped, _ = self.world.advance_to_choice(until=self.world.n_decisions - 1)
             info["skipped_decisions"] = skipped
-        view = self.world.view(0)
         info["metrics"] = self.world.metrics()
-        info["action_mask"] = view.action_mask.astype(np.int8)
+        obs, self._mask = self.codec.encode_world(self.world)
+        info["action_mask"] = self._mask.astype(np.int8)
         if self._screens.live:
             self.render()
-        return self.codec.encode(view), info
+        return obs, info
 
     def _select_world(self, options: dict[str, Any] | None) -> dict[str, Any] | None:
         """The world of the episode a reset begins (one map here: the same one); returns the
@@ -207,7 +207,7 @@ class GuidanceInitiationEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self.world.done:
             raise RuntimeError("the episode has ended: call reset()")
-        chosen = self.codec.decode(action, self.world.view(0).slots)
+        chosen = self.codec.decode(action, self.world.slots)  # this decision's, as observed
         if self.choices_only:
             outcome, skipped, outcomes = self.world.choose(chosen)
             reward, info = choice_step_info(
@@ -219,14 +219,16 @@ class GuidanceInitiationEnv(gym.Env):
             info["metrics"] = self.world.metrics()
         if self._screens.live:
             self.render()
-        view = self.world.view(0)
-        info["action_mask"] = view.action_mask.astype(np.int8)  # the dtype Discrete.sample takes
-        return self.codec.encode(view), reward, bool(self.world.done), False, info
+        obs, self._mask = self.codec.encode_world(self.world)
+        info["action_mask"] = self._mask.astype(np.int8)  # the dtype Discrete.sample takes
+        return obs, reward, bool(self.world.done), False, info
 
     def action_masks(self) -> np.ndarray:
         """Valid actions now, as bools (MaskablePPO reads this from the environment itself;
         a copy, since torch wants arrays it may write)."""
-        return self.view().action_mask.copy()
+        if not self._started:
+            raise RuntimeError("call reset() before reading the action mask")
+        return self._mask.copy()
 
     def view(self) -> RobotView:
         """The robot's view: the input of scripted agents, the source of the observation."""
