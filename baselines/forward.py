@@ -333,7 +333,8 @@ def _posteriors(
     n_b = R.belief.shape[1]
     last = deferrals.max()
     out = np.empty((n, deferrals.shape[0], n_b))
-    for i in nb.prange(n):
+    for k in nb.prange(n):
+        i = np.int64(k)  # prange counts in uint64: the steps are compiled for int64 rows
         scratch = np.zeros_like(R.scratch)
         j = 0
         for step in range(last + 1):

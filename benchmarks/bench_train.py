@@ -5,10 +5,14 @@ The shipped hyperparameters on domain II at inflow 0.05 with their native vector
 (``train_steps_per_s_native``: 32 environments in one compiled call per decision), then, in the
 same run, SubprocVecEnv (one process per environment) and DummyVecEnv (all in this process, one
 after the other) with the same rollout size (``n_steps`` x ``n_envs`` = 8192) and everything else
-shipped. The warm start, paid once before the first timestep, is timed on its own
-(``warm_start_s``) and left out of the rest. The last line is one JSON object.
+shipped. Each case is timed over one rollout and its update by default (``--timesteps``), after a
+first leg that pays start-up and compilation. The warm start, paid once before the first
+timestep, is timed on its own (``warm_start_s``, over ``warm_start_episodes`` of the shipped
+warm start's episodes and its epochs) and left out of the rest. ``--quick`` times only what a
+change's bars compare (native and subproc_2) and a tenth of the warm start's episodes. The last
+line is one JSON object.
 
-    python benchmarks/bench_train.py [--timesteps 32768]
+    python benchmarks/bench_train.py [--timesteps 8192] [--quick]
 """
 
 from __future__ import annotations
@@ -30,12 +34,13 @@ from agents.training import HYPERPARAMS_DIR, EnvFactory, TrainSettings, load_hyp
 from agents.warmstart import warm_start
 
 CASES = (("native", None), ("subproc", 2), ("subproc", 4), ("dummy", 4))  # None: shipped
+QUICK_CASES = CASES[:2]
 
 
 def timesteps_per_second(settings: TrainSettings, timesteps: int) -> float:
     """Two legs in one run folder: the first pays start-up and compilation, the second (a
-    resume to twice the steps) is timed. With the default 32,768 timesteps the timed leg holds
-    the periodic evaluations (every 20,000) and the closing one."""
+    resume to twice the steps) is timed, its closing evaluation included (from 20,000
+    timesteps on, the periodic ones too)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         train(dataclasses.replace(settings, timesteps=timesteps), out, progress_bar=False)
@@ -44,9 +49,12 @@ def timesteps_per_second(settings: TrainSettings, timesteps: int) -> float:
         return timesteps / (time.perf_counter() - start)
 
 
-def warm_start_seconds(settings: TrainSettings) -> float:
-    """The shipped warm start (episodes, epochs) on a fresh policy."""
+def warm_start_seconds(settings: TrainSettings, episodes: int | None) -> tuple[float, int]:
+    """The shipped warm start on a fresh policy, over ``episodes`` of its pi-Now episodes
+    (``None``: all it ships with): the seconds and the episodes."""
     params = load_hyperparams(settings)
+    if episodes is None:
+        episodes = params["warm_start_episodes"]
     factory = EnvFactory(settings, params["reward_scale"])
     n_slots = factory().unwrapped.codec.n_slots
     model = MaskablePPO(
@@ -59,14 +67,14 @@ def warm_start_seconds(settings: TrainSettings) -> float:
     warm_start(
         model.policy,
         factory,
-        episodes=params["warm_start_episodes"],
+        episodes=episodes,
         epochs=params["warm_start_epochs"],
         tau=params["warm_start_tau"],
         threshold=params["warm_start_threshold"],
         gamma=params["gamma"],
         progress=False,
     )
-    return time.perf_counter() - start
+    return time.perf_counter() - start, episodes
 
 
 def without_warm_start(folder: Path, n_envs: int | None) -> str:
@@ -86,12 +94,15 @@ def without_warm_start(folder: Path, n_envs: int | None) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--domain", default="II")
-    parser.add_argument("--timesteps", type=int, default=32768)
+    parser.add_argument("--timesteps", type=int, default=8192)
+    parser.add_argument(
+        "--quick", action="store_true", help="native and subproc_2 only, a tenth of the warm start"
+    )
     args = parser.parse_args()
     warnings.simplefilter("ignore", UserWarning)
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for vec_env, n_envs in CASES:
+        for vec_env, n_envs in QUICK_CASES if args.quick else CASES:
             settings = TrainSettings(
                 domain=args.domain,
                 vec_env=vec_env,
@@ -101,9 +112,14 @@ def main() -> None:
             name = f"{vec_env}_{n_envs}" if n_envs else vec_env
             figures[f"train_steps_per_s_{name}"] = round(rate, 1)
             print(f"{name:10s}: {rate:8.1f} timesteps/s", flush=True)
-    seconds = warm_start_seconds(TrainSettings(domain=args.domain))
+    native, subproc = figures["train_steps_per_s_native"], figures["train_steps_per_s_subproc_2"]
+    figures["native_over_subproc_2"] = round(native / subproc, 2)
+    shipped = load_hyperparams(TrainSettings(domain=args.domain))["warm_start_episodes"]
+    episodes = max(1, shipped // 10) if args.quick else None
+    seconds, episodes = warm_start_seconds(TrainSettings(domain=args.domain), episodes)
     figures["warm_start_s"] = round(seconds, 1)
-    print(f"warm start: {seconds:.1f} s", flush=True)
+    figures["warm_start_episodes"] = episodes
+    print(f"warm start: {seconds:.1f} s ({episodes} episodes)", flush=True)
     print(json.dumps(figures))
 
 

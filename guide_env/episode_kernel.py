@@ -35,7 +35,7 @@ from guide_env.view import assign_slots, offerable
 
 
 class KernelArgs(NamedTuple):
-    """The first five arguments of :func:`advance_observed` (:func:`kernel_args`)."""
+    """A world's kernel arguments, each a plain tuple of its fields (:func:`kernel_args`)."""
 
     geometry: tuple  # KernelGeometry's fields: the map's tables
     params: tuple  # KernelParams': the crowd model's
@@ -90,41 +90,11 @@ def kernel_args(
 
 
 @nb.njit(cache=True)
-def advance_observed(
-    g: tuple,
-    p: tuple,
-    s: tuple,
-    r: tuple,
-    bp: tuple,
-    t0: int,
-    n_steps: int,
-    stand_at: np.ndarray,
-    stand_steps: int,
-    update: bool,
-    present: np.ndarray,
-) -> None:
+def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present):
     """Advance every pedestrian through model steps ``t0 .. t0 + n_steps - 1``; a pedestrian
     whose guidance begins at step ``stand_at[i]`` stands from then on for ``stand_steps``. After
     each step the tracker observes those in the map; with ``update``, beliefs are then updated.
-    ``g, p, s, r, bp`` are the fields of a :class:`KernelArgs`; ``present`` receives who is in
-    the map at the end."""
-    _advance(
-        KernelGeometry(*g),
-        KernelParams(*p),
-        PedState(*s),
-        PerceptionState(*r),
-        BeliefParams(*bp),
-        t0,
-        n_steps,
-        stand_at,
-        stand_steps,
-        update,
-        present,
-    )
-
-
-@nb.njit(cache=True)
-def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present):
+    ``present`` receives who is in the map at the end."""
     no_record = np.zeros((0, 0, 2))
     for i in range(S.x.shape[0]):
         mode = S.mode[i]
@@ -163,22 +133,26 @@ def advance_decisions(
     stand_steps: int,
     seek: bool,
     final: bool,
+    update: bool,
 ) -> tuple[int, int]:
     """Run up to ``max_decisions`` decisions of ``n_steps`` model steps from step ``t0``, each
     ending with the slots assigned, and stop early after a decision in which some robot's target
     left the map or, with ``seek`` (a robot is available), after one that leaves a slot a robot
     could name. With ``final`` the last decision ends the episode and its slots are left to the
-    caller (they follow the services carried through after it). ``world`` holds the fields of a
-    :class:`RunArgs`; ``g, p, bp`` those of a :class:`SharedArgs`. Returns the decisions run and
-    at how many of them some pedestrian found no slot."""
+    caller (they follow the services carried through after it); without ``update`` the last
+    decision leaves the beliefs as they were (the services carried through after the episode).
+    ``world`` holds the fields of a :class:`RunArgs`; ``g, p, bp`` those of a
+    :class:`SharedArgs`. Returns the decisions run and at how many of them some pedestrian found
+    no slot."""
     w = RunArgs(*world)
     G, P, BP = KernelGeometry(*g), KernelParams(*p), BeliefParams(*bp)
     S, R = PedState(*w.crowd), PerceptionState(*w.perception)
     overflow = 0
     for d in range(max_decisions):
         t = t0 + d * n_steps
-        _advance(G, P, S, R, BP, t, n_steps, w.stand_at, stand_steps, True, w.present)
-        if final and d == max_decisions - 1:
+        last = d == max_decisions - 1
+        _advance(G, P, S, R, BP, t, n_steps, w.stand_at, stand_steps, update or not last, w.present)
+        if final and last:
             break
         overflow += assign_slots(w.present, w.slots)
         for target in w.targets:
@@ -235,4 +209,5 @@ def advance_worlds(
                 stand_steps,
                 seek[w],
                 final[w],
+                True,
             )

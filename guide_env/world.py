@@ -27,7 +27,6 @@ from guide_env.episode_kernel import (
     RunPlan,
     SharedArgs,
     advance_decisions,
-    advance_observed,
     kernel_args,
     nameable,
 )
@@ -100,7 +99,7 @@ class GuidanceWorld:
         self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
         self.stand_at = np.full(n, -1, dtype=np.int64)  # model step a guidance begins
         self._present = np.zeros(n, dtype=bool)
-        k = self._kernel_args = kernel_args(self._g, self._p, self.crowd.state, self.perception)
+        k = kernel_args(self._g, self._p, self.crowd.state, self.perception)
         self.decision = 0
         self.slots = np.full(self.n_slots, -1, dtype=np.int64)  # pedestrian id per slot
         self.overflow = 0  # decisions at which some pedestrian in the map had no slot
@@ -148,7 +147,7 @@ class GuidanceWorld:
         """The episode kernel's machine code for this episode's arrays, called without
         dispatch (:func:`~guide_env.jit.compiled_for`)."""
         self._advance = compiled_for(
-            advance_decisions, *self.shared_args, self._run_tuple, 0, 1, 1, 1, False, False
+            advance_decisions, *self.shared_args, self._run_tuple, 0, 1, 1, 1, False, False, True
         )
 
     def run(self, plan: RunPlan) -> tuple[int, int]:
@@ -163,6 +162,7 @@ class GuidanceWorld:
             plan.stand_steps,
             plan.seek,
             plan.final,
+            True,
         )
 
     @property
@@ -347,19 +347,16 @@ class GuidanceWorld:
             # a guided target stands until its guidance ends; a switch's target may leave at
             # any step, which ends the switch (and, with the last, the drain) there
             n = min(r.remaining_steps if r.mode == RobotMode.GUIDING else 1 for r in busy)
-            k = self._kernel_args
-            advance_observed(
-                k.geometry,
-                k.params,
-                k.crowd,
-                k.perception,
-                k.belief,
+            self._advance(
+                *self.shared_args,
+                self._run_tuple,
                 t0,
                 n,
-                self.stand_at,
+                1,
                 self.robots[0].guide_steps,
                 False,
-                self._present,
+                True,
+                False,  # nobody decides after the episode: beliefs stay as they were
             )
             self.crowd.step_index += n
             for robot, out in zip(self.robots, outcomes, strict=True):

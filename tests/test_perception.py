@@ -25,7 +25,7 @@ from guide_env.crowd.kernels import (
     kernel_params,
 )
 from guide_env.crowd.population import Crowd, arrival_state, sample_arrivals
-from guide_env.episode_kernel import advance_observed, kernel_args
+from guide_env.episode_kernel import advance_decisions, kernel_args
 from guide_env.geometry import Geometry, get_geometry
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps import map_from_dict
@@ -562,8 +562,14 @@ def _crowd_run(
     modes[:, 0] = state.mode
     no_guidance = np.full(n, -1, np.int64)
     present = np.zeros(n, bool)
+    no_robot = np.full(1, -1, np.int64)  # no slots and no robot's target
+    served = np.zeros(n, bool)
+    world = (args.crowd, args.perception, no_guidance, present, no_robot, served, no_robot)
     for d in range(1, n_steps // k + 1):
-        advance_observed(*args, (d - 1) * k, k, no_guidance, 0, True, present)
+        # one decision of k steps, beliefs updated at its end; the slots are not assigned
+        advance_decisions(
+            args.geometry, args.params, args.belief, world, (d - 1) * k, k, 1, 0, False, True, True
+        )
         if not present.any():
             break
         pu[present, d] = per.p_uncertain()[present]

@@ -265,8 +265,8 @@ def start_guidance(S: PedState, i: int, stand_steps: int) -> None:
 def advance(G: KernelGeometry, P: KernelParams, S: PedState, t0: int, n_steps: int) -> None:
     """Advance every pedestrian through model steps ``t0 .. t0 + n_steps - 1``."""
     no_record = np.zeros((0, 0, 2))
-    for i in nb.prange(S.x.shape[0]):
-        walk(G, P, S, i, t0, n_steps, no_record)
+    for k in nb.prange(S.x.shape[0]):
+        walk(G, P, S, np.int64(k), t0, n_steps, no_record)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -275,8 +275,8 @@ def advance_recording(
 ) -> None:
     """Like :func:`advance` for ``out.shape[1]`` steps, writing each pedestrian's position after
     every step into ``out[i, s]`` (NaN while it is not in the map)."""
-    for i in nb.prange(S.x.shape[0]):
-        walk(G, P, S, i, t0, out.shape[1], out)
+    for k in nb.prange(S.x.shape[0]):
+        walk(G, P, S, np.int64(k), t0, out.shape[1], out)
 
 
 @nb.njit(cache=True)
@@ -290,6 +290,7 @@ def walk_to_exit(G: KernelGeometry, P: KernelParams, S: PedState, i: int) -> Non
 def run_to_exit(G: KernelGeometry, P: KernelParams, S: PedState) -> None:
     """Advance every searching, guided or route-following pedestrian until it leaves."""
     no_record = np.zeros((0, 0, 2))
-    for i in nb.prange(S.x.shape[0]):
+    for k in nb.prange(S.x.shape[0]):
+        i = np.int64(k)  # prange counts in uint64: the steps are compiled for int64 rows
         if S.mode[i] != WAITING:
             walk(G, P, S, i, 0, -1, no_record)
