@@ -24,6 +24,7 @@ from guide_env.crowd.kernels import (
     walk,
 )
 from guide_env.geometry.tables import KernelGeometry
+from guide_env.jit import compiled_for
 from guide_env.perception.belief import BeliefParams, true_row
 from guide_env.perception.model_filter import guided_row
 from guide_env.perception.state import Perception, PerceptionState, perceive_row, update_if_due
@@ -68,7 +69,7 @@ class RunArgs(NamedTuple):
 
 class RunPlan(NamedTuple):
     """One planned run of :func:`advance_decisions`: its arguments after the shared ones
-    (``GuidanceWorld.run`` passes ``world`` as a plain tuple)."""
+    (:class:`EpisodeKernel` passes ``world`` as a plain tuple)."""
 
     world: RunArgs
     t0: int  # the model step the run starts at
@@ -161,6 +162,49 @@ def advance_decisions(
         if seek and nameable(w.slots, w.present, w.served, w.targets):
             return d + 1, overflow
     return max_decisions, overflow
+
+
+class EpisodeKernel:
+    """:func:`advance_decisions` bound to one episode's arrays: its machine code for their
+    types, resolved once (:func:`~guide_env.jit.compiled_for`) and called without numba's
+    dispatch, which would type the tuples of arrays again at every decision."""
+
+    def __init__(self, shared: SharedArgs, world: RunArgs) -> None:
+        self.shared = shared
+        self.world = tuple(world)
+        self._resolve()
+
+    def _resolve(self) -> None:
+        self._call = compiled_for(
+            advance_decisions, *self.shared, self.world, 0, 1, 1, 1, False, False, True
+        )
+
+    def __getstate__(self) -> dict:
+        return {"shared": self.shared, "world": self.world}  # machine code is not pickled
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._resolve()
+
+    def run(self, plan: RunPlan) -> tuple[int, int]:
+        """Run ``plan``: the decisions run and at how many some pedestrian found no slot."""
+        return self._call(
+            *self.shared,
+            self.world,
+            plan.t0,
+            plan.n_steps,
+            plan.max_decisions,
+            plan.stand_steps,
+            plan.seek,
+            plan.final,
+            True,
+        )
+
+    def carry_on(self, t0: int, n_steps: int, stand_steps: int) -> None:
+        """Model steps ``t0 .. t0 + n_steps - 1`` after the episode's last decision (the
+        services under way carried through): nobody decides after them, so the beliefs stay as
+        they were and the slots are left alone."""
+        self._call(*self.shared, self.world, t0, n_steps, 1, stand_steps, False, True, False)
 
 
 @nb.njit(cache=True)

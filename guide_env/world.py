@@ -23,17 +23,16 @@ from guide_env.crowd.kernels import (
 )
 from guide_env.crowd.population import Crowd, unguided_travel_times
 from guide_env.episode_kernel import (
+    EpisodeKernel,
     RunArgs,
     RunPlan,
     SharedArgs,
-    advance_decisions,
     kernel_args,
     nameable,
 )
 from guide_env.episode_report import episode_report
 from guide_env.geometry import Geometry
 from guide_env.geometry.tables import kernel_geometry
-from guide_env.jit import compiled_for
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
 from guide_env.perception.belief import belief_params
@@ -130,40 +129,12 @@ class GuidanceWorld:
             self._targets,
         )
         self.view_tuple = tuple(self.view_args)  # as compiled calls take them
-        self._run_tuple = tuple(self.run_args)
-        self._resolve_kernel()
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state.pop("_advance", None)  # machine code: resolved again on unpickling
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        if "_run_tuple" in state:
-            self._resolve_kernel()
-
-    def _resolve_kernel(self) -> None:
-        """The episode kernel's machine code for this episode's arrays, called without
-        dispatch (:func:`~guide_env.jit.compiled_for`)."""
-        self._advance = compiled_for(
-            advance_decisions, *self.shared_args, self._run_tuple, 0, 1, 1, 1, False, False, True
-        )
+        self.kernel = EpisodeKernel(self.shared_args, self.run_args)
 
     def run(self, plan: RunPlan) -> tuple[int, int]:
         """Run ``plan`` (:meth:`begin`'s) in the episode kernel: the decisions run and at how
         many some pedestrian found no slot, for :meth:`finish`."""
-        return self._advance(
-            *self.shared_args,
-            self._run_tuple,
-            plan.t0,
-            plan.n_steps,
-            plan.max_decisions,
-            plan.stand_steps,
-            plan.seek,
-            plan.final,
-            True,
-        )
+        return self.kernel.run(plan)
 
     @property
     def time(self) -> float:
@@ -347,17 +318,7 @@ class GuidanceWorld:
             # a guided target stands until its guidance ends; a switch's target may leave at
             # any step, which ends the switch (and, with the last, the drain) there
             n = min(r.remaining_steps if r.mode == RobotMode.GUIDING else 1 for r in busy)
-            self._advance(
-                *self.shared_args,
-                self._run_tuple,
-                t0,
-                n,
-                1,
-                self.robots[0].guide_steps,
-                False,
-                True,
-                False,  # nobody decides after the episode: beliefs stay as they were
-            )
+            self.kernel.carry_on(t0, n, self.robots[0].guide_steps)
             self.crowd.step_index += n
             for robot, out in zip(self.robots, outcomes, strict=True):
                 target = robot.target
