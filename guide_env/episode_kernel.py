@@ -110,7 +110,7 @@ def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present
                 start_guidance(S, i, stand_steps)
                 if BP.model:
                     guided_row(R.belief, i)  # the robot knows it is explaining the route
-            walk(G, P, S, i, step, 1, no_record)
+            walk(G, P, S, i, step, np.int64(1), no_record)  # not a literal: one compile
             m = S.mode[i]
             here = m == EXPLORE or m == ROUTE or m == STAND
             perceive_row(G, BP, R, i, step + 1, S.x[i], S.y[i], here, R.scratch)

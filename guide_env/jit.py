@@ -29,6 +29,19 @@ def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
     return kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
 
 
+@contextmanager
+def chunks_of(size: int) -> Iterator[None]:
+    """Within this block, numba's parallel loops hand their threads ``size`` iterations at a
+    time as each finishes (dynamic scheduling) instead of one equal block each: rows whose work
+    varies widely (a world's run to its next choice) then keep both cores busy to the end. The
+    results are the same either way."""
+    before = nb.set_parallel_chunksize(size)
+    try:
+        yield
+    finally:
+        nb.set_parallel_chunksize(before)
+
+
 COMPILING = "compiling numba kernels (first run only; cached for later runs)..."
 COMPILED = "numba kernels compiled in"  # the notice's closing line begins so
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -42,7 +40,6 @@ from guide_env.config import Config
 from harness import policies
 from harness.sweep import load_records, record_key, strip_wall
 
-ROOT = Path(__file__).resolve().parent.parent
 WORLD = {"duration": 120.0}
 
 
@@ -215,29 +212,20 @@ def test_hyperparameter_files_are_checked(files, tmp_path: Path) -> None:
             assert load_hyperparams(TrainSettings(domain=domain, algo=algo))["n_envs"] >= 1
 
 
-def test_train_cli_reports_bad_settings_with_exit_2(tmp_path: Path) -> None:
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "train.py"), "--domain", "x.json", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=120,
-    )
-    assert proc.returncode == 2
-    assert "domain 'x.json' cannot be used" in proc.stderr
+def test_train_cli_reports_bad_settings_with_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import train as train_cli
+
+    assert train_cli.main(["--domain", "x.json", "--out", str(tmp_path)]) == 2
+    assert "domain 'x.json' cannot be used" in capsys.readouterr().err
     with pytest.raises(TrainError, match=r"domain 'x\.json' cannot be used"):
         train(TrainSettings(domain="x.json"), tmp_path / "y", progress_bar=False)
     assert not (tmp_path / "y").exists()  # nothing written for a run that cannot start
     argv = ["--inflow", "0.1", "--inflow-max", "0.05", "--out", str(tmp_path / "z")]
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "train.py"), *argv],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=120,
-    )
-    assert proc.returncode == 2
-    assert "argument --inflow-max: config field 'inflow_max' (0.05) must be 0" in proc.stderr
+    assert train_cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "argument --inflow-max: config field 'inflow_max' (0.05) must be 0" in err
 
 
 def test_the_saved_configuration_keeps_its_layout_and_reads_earlier_runs(trained: Path) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -12,9 +13,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from guide_env import jit
+from guide_env.crowd.rng import derive_keys
 
 ROOT = Path(__file__).resolve().parents[1]
 ARGS = ["--policy", "now", "uncertainty", "--domain", "II", "--inflow", "0.05", "--no-plots"]
@@ -113,9 +116,18 @@ def test_a_killed_sweep_leaves_no_process_and_resumes_without_loss(tmp_path: Pat
     assert sorted(keys) == sorted((p, s) for p in ("now", "uncertainty") for s in range(40))
 
 
-@pytest.mark.slow
 def test_a_cold_cache_is_announced_once_and_a_warm_one_not(tmp_path: Path) -> None:
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # empty: a first run
+    # This pass's cache without the random streams' kernels: the workers compile those (a
+    # fraction of a second, where an empty cache would compile every kernel in each of them)
+    # and the run says so once; run again, everything loads and nothing is said.
+    derive_keys(np.uint64(1), 1, 0, 2)  # in this pass's cache, whatever ran before
+    cache = tmp_path / "numba"
+    shutil.copytree(os.environ["NUMBA_CACHE_DIR"], cache)
+    dropped = list(cache.rglob("rng.*.nb[ic]"))
+    assert dropped
+    for f in dropped:
+        f.unlink()
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
     args = ["--policy", "now", "--domain", "II", "--inflow", "0.05", "--seeds", "3"]
     args += ["--duration", "30", "--workers", "2", "--no-plots"]
     for run in ("cold", "warm"):
@@ -126,3 +138,6 @@ def test_a_cold_cache_is_announced_once_and_a_warm_one_not(tmp_path: Path) -> No
             assert err.count(jit.COMPILING) == 1 and "numba kernels compiled in " in err, err
         else:
             assert jit.COMPILING not in err
+    assert {f.name for f in cache.rglob("rng.*.nbi")} >= {
+        f.name for f in dropped if f.suffix == ".nbi"
+    }

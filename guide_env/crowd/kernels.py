@@ -3,6 +3,10 @@
 Each row of the state is one pedestrian (an episode's visitor, or one sampled future of a planner's
 rollout); rows never interact, so a call advances any mix of them in parallel. The readable
 statement of the same step is ``guide_env.crowd.reference``; the two agree draw for draw.
+
+Numbers handed to the per-row steps are ``np.int64(...)``, never literal constants, and rows of
+a parallel loop are made int64: numba compiles a function again for every literal value and for
+uint64 rows (a parallel loop's own), which would compile the walk and all it calls several times.
 """
 
 from __future__ import annotations
@@ -283,7 +287,7 @@ def advance_recording(
 def walk_to_exit(G: KernelGeometry, P: KernelParams, S: PedState, i: int) -> None:
     """:func:`run_to_exit` for row ``i`` alone, in the calling thread (cheaper for one row)."""
     if S.mode[i] != WAITING:
-        walk(G, P, S, i, 0, -1, np.zeros((0, 0, 2)))
+        walk(G, P, S, i, np.int64(0), np.int64(-1), np.zeros((0, 0, 2)))
 
 
 @nb.njit(cache=True, parallel=True)
@@ -293,4 +297,4 @@ def run_to_exit(G: KernelGeometry, P: KernelParams, S: PedState) -> None:
     for k in nb.prange(S.x.shape[0]):
         i = np.int64(k)  # prange counts in uint64: the steps are compiled for int64 rows
         if S.mode[i] != WAITING:
-            walk(G, P, S, i, 0, -1, no_record)
+            walk(G, P, S, i, np.int64(0), np.int64(-1), no_record)

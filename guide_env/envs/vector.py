@@ -28,6 +28,7 @@ from guide_env.envs.rendering import Screens
 from guide_env.envs.reset_options import episode_seed
 from guide_env.envs.single import choice_step_info
 from guide_env.episode_kernel import advance_worlds
+from guide_env.jit import chunks_of
 from guide_env.maps.model import MapSpec
 from guide_env.view import RobotView
 from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome
@@ -308,8 +309,7 @@ class GuidanceVectorEnv(VectorEnv):
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)
         params = self.worlds[0].shared_args.params  # one config: the same for every world
-        before = nb.set_parallel_chunksize(1)  # a world at a time (see advance_worlds)
-        try:
+        with chunks_of(1):  # a world at a time (see advance_worlds)
             advance_worlds(
                 self._maps,
                 params,
@@ -324,8 +324,6 @@ class GuidanceVectorEnv(VectorEnv):
                 ran,
                 overflow,
             )
-        finally:
-            nb.set_parallel_chunksize(before)
         out = {}
         for i in envs:
             first, later = self.worlds[i].finish(int(ran[i]), int(overflow[i]))
