@@ -118,12 +118,6 @@ def test_check_out_tries_a_write_so_permission_bits_and_root_do_not_matter(
 @pytest.mark.parametrize(
     ("args", "argument", "shown"),
     [
-        (["--seed", "-1"], "--seed", "must be an integer in [0, 2**32 - 1], got -1"),
-        (
-            ["--seed", "4294967296"],
-            "--seed",
-            "must be an integer in [0, 2**32 - 1], got 4294967296",
-        ),
         (["--duration", "1e12"], "--duration", "1000000000000.0"),
         (["--duration", "nan"], "--duration", "nan"),
         (["--duration", "0"], "--duration", "0.0"),

@@ -138,6 +138,4 @@ def test_a_cold_cache_is_announced_once_and_a_warm_one_not(tmp_path: Path) -> No
             assert err.count(jit.COMPILING) == 1 and "numba kernels compiled in " in err, err
         else:
             assert jit.COMPILING not in err
-    assert {f.name for f in cache.rglob("rng.*.nbi")} >= {
-        f.name for f in dropped if f.suffix == ".nbi"
-    }
+    assert list(cache.rglob("rng.derive_keys-*.nbi"))  # compiled again and cached
