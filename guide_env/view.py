@@ -203,7 +203,8 @@ def snapshot_rows(args, robot, available, switching, dt):
                 flags[r, 2] = True
         flags[r, 3] = offerable(pid, v.present, v.served, v.targets)
         r += 1
-    mask = action_mask(v.slots, v.present, v.served, v.targets, available, switching)
+    mask = np.empty(v.slots.shape[0] + 2, np.bool_)
+    write_action_mask(mask, v.slots, v.present, v.served, v.targets, available, switching)
     return ids, rows, flags, v.slots.copy(), mask
 
 
@@ -231,22 +232,6 @@ def assign_slots(present: np.ndarray, slots: np.ndarray) -> bool:
 
 
 @nb.njit(cache=True)
-def action_mask(
-    slots: np.ndarray,
-    present: np.ndarray,
-    served: np.ndarray,
-    targets: np.ndarray,
-    available: bool,
-    switching: bool,
-) -> np.ndarray:
-    """Keep is always possible; initiating to a slot while the robot is available, if its
-    pedestrian is in the map, not yet guided and no robot's target; abort while switching."""
-    mask = np.empty(slots.shape[0] + 2, dtype=np.bool_)
-    write_action_mask(mask, slots, present, served, targets, available, switching)
-    return mask
-
-
-@nb.njit(cache=True)
 def write_action_mask(
     mask: np.ndarray,
     slots: np.ndarray,
@@ -256,7 +241,9 @@ def write_action_mask(
     available: bool,
     switching: bool,
 ) -> None:
-    """:func:`action_mask` into ``mask`` (n_slots + 2,)."""
+    """The action mask into ``mask`` (n_slots + 2,): keep is always possible; initiating to a
+    slot while the robot is available, if its pedestrian is in the map, not yet guided and no
+    robot's target; abort while switching."""
     mask[:] = False
     mask[0] = True
     mask[-1] = switching
