@@ -59,8 +59,7 @@ class Outcome:
     def step_info(self, kappa: float) -> tuple[float, dict]:
         """The reward of the decision and the info both environments report with it."""
         terms = self.reward_terms(kappa)
-        reward = self.reward(kappa)
-        return reward, {
+        return float(terms["saved_time"] + terms["deployment_cost"]), {  # self.reward(kappa)
             "invalid_action": self.invalid,
             "invalid_reason": self.reason,
             "reward_terms": terms,

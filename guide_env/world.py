@@ -217,7 +217,6 @@ class GuidanceWorld:
         self._actions, self._first = actions, [self._apply(r, a) for r, a in enumerate(actions)]
         t0, spd = self.crowd.step_index, self._steps_per_decision
         limit = min(1 if self.watchers else max_decisions, self.n_decisions - self.decision)
-        self._sync_targets()
         seek = False
         for robot in self.robots:
             if robot.mode == RobotMode.AVAILABLE:
@@ -235,6 +234,7 @@ class GuidanceWorld:
         t0, spd = self._t0, self._steps_per_decision
         self.crowd.step_index = t0 + ran * spd
         first, later = self._first, []
+        changed = False  # some robot's target changed: the kernels' copy follows
         for robot, out in zip(self.robots, first, strict=True):
             target = robot.target
             deployed, event, at = robot.advance(t0, ran * spd, self._leave_step(target))
@@ -242,6 +242,7 @@ class GuidanceWorld:
             for d in range(1, -(-deployed // spd)):  # later decisions with deployment
                 later.append(Outcome(deployed=self._dt_sums[min(deployed - d * spd, spd)]))
             if event is not None:
+                changed = True
                 ended = out if at <= t0 + spd else later[-1]  # the run's last decision
                 if event == "completed":
                     self._complete(target, ended)
@@ -251,14 +252,18 @@ class GuidanceWorld:
         self.overflow += overflow
         if self.done:
             self._drain([later[-1]] if later else first)
-        self._sync_targets()
-        self._views = {}  # views of earlier decisions expire
+            changed = True
+        if changed:
+            self._sync_targets()
+        if self._views:
+            self._views = {}  # views of earlier decisions expire
         for watcher in self.watchers:
             watcher(self, self._actions, first)
         return first, later
 
     def _sync_targets(self) -> None:
-        """The kernels' copy of every robot's target, after actions and after services end."""
+        """The kernels' copy of every robot's target, after an action that sets or clears one
+        and after services end (nothing else changes a target)."""
         for k, robot in enumerate(self.robots):
             self._targets[k] = robot.target
 
@@ -279,6 +284,7 @@ class GuidanceWorld:
                 return Outcome(invalid=True, reason=f"robot {r} has no switch to abort")
             self.stand_at[robot.target] = -1
             robot.abort()
+            self._sync_targets()
             return Outcome()
         if action.kind != INITIATE:
             return Outcome(invalid=True, reason=f"unknown action kind {action.kind!r}")
@@ -290,6 +296,7 @@ class GuidanceWorld:
         # The target stands for the explanation once the switch is done, if it is still there.
         self.stand_at[action.target] = robot.initiate(action.target, self.crowd.step_index)
         self.attempted[action.target] = True
+        self._sync_targets()
         return Outcome()
 
     def _complete(self, pedestrian: int, out: Outcome) -> None:

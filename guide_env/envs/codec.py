@@ -127,15 +127,18 @@ class ObservationCodec:
         """The observation and action mask of ``robot``'s view of ``world``:
         ``encode(world.view(robot))`` and its ``action_mask``, read straight from the world's
         arrays without building the view (what an environment's step needs)."""
-        if world.n_slots != self.n_slots or world.geometry.n_destinations != self._map_destinations:
-            raise ValueError(
-                f"the world has {world.n_slots} slots and {world.geometry.n_destinations} "
-                f"destinations, this encoding {self.n_slots} and {self._map_destinations}"
-            )
         obs = np.empty(self.size, dtype=np.float32)
         mask = np.empty(self.n_slots + 2, dtype=np.bool_)
         me = world.robots[robot]
         if world.view_tuple is not self._encoder_of:  # another episode's arrays: type them
+            if (
+                world.n_slots != self.n_slots
+                or world.geometry.n_destinations != self._map_destinations
+            ):
+                raise ValueError(
+                    f"the world has {world.n_slots} slots and {world.geometry.n_destinations} "
+                    f"destinations, this encoding {self.n_slots} and {self._map_destinations}"
+                )
             self._encoder = compiled_for(
                 _encode_world, world.view_tuple, robot, 0, 0.0, 0, 0, self._consts, 0, obs, mask
             )
