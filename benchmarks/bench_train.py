@@ -5,14 +5,18 @@ The shipped hyperparameters on domain II at inflow 0.05 with their native vector
 (``train_steps_per_s_native``: 32 environments in one compiled call per decision), then, in the
 same run, SubprocVecEnv (one process per environment) and DummyVecEnv (all in this process, one
 after the other) with the same rollout size (``n_steps`` x ``n_envs`` = 8192) and everything else
-shipped. Each case is timed over one rollout and its update by default (``--timesteps``), after a
-first leg that pays start-up and compilation. The warm start, paid once before the first
-timestep, is timed on its own (``warm_start_s``, over ``warm_start_episodes`` of the shipped
-warm start's episodes and its epochs) and left out of the rest. ``--quick`` times only what a
-change's bars compare (native and subproc_2) and a tenth of the warm start's episodes. The last
-line is one JSON object.
+shipped. Each case is timed over a resumed run of one rollout by default (``--timesteps``):
+its start-up (the checkpoint loaded, the environments built again and, for SubprocVecEnv, their
+processes spawned), the rollout, its update and the closing evaluation, after a first leg that
+pays the compilation and the run folder's one-off work. The warm start, paid once before the first
+timestep, is timed on its own and left out of the rest: ``warm_start_s`` over the first
+``warm_start_episodes`` of its pi-Now episodes (``--warm-start-episodes``, 200 by default) and
+the fit over what they recorded, with the shipped epochs. Both grow with the episodes in
+proportion, so 200 time it as well as the 1,000 it ships with. ``--quick`` times only what a
+change's bars compare (native and subproc_2) and 50 warm-start episodes. The last line is one
+JSON object.
 
-    python benchmarks/bench_train.py [--timesteps 8192] [--quick]
+    python benchmarks/bench_train.py [--timesteps 8192] [--warm-start-episodes 200] [--quick]
 """
 
 from __future__ import annotations
@@ -38,9 +42,10 @@ QUICK_CASES = CASES[:2]
 
 
 def timesteps_per_second(settings: TrainSettings, timesteps: int) -> float:
-    """Two legs in one run folder: the first pays start-up and compilation, the second (a
-    resume to twice the steps) is timed, its closing evaluation included (from 20,000
-    timesteps on, the periodic ones too)."""
+    """Two legs in one run folder: the first pays compilation and the folder's one-off work
+    (the scripted references' returns, the first evaluation), the second (a resume to twice
+    the steps) is timed whole: its start-up, rollouts, updates and closing evaluation (from
+    20,000 timesteps on, the periodic ones too)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         train(dataclasses.replace(settings, timesteps=timesteps), out, progress_bar=False)
@@ -49,12 +54,10 @@ def timesteps_per_second(settings: TrainSettings, timesteps: int) -> float:
         return timesteps / (time.perf_counter() - start)
 
 
-def warm_start_seconds(settings: TrainSettings, episodes: int | None) -> tuple[float, int]:
-    """The shipped warm start on a fresh policy, over ``episodes`` of its pi-Now episodes
-    (``None``: all it ships with): the seconds and the episodes."""
+def warm_start_seconds(settings: TrainSettings, episodes: int) -> float:
+    """The shipped warm start on a fresh policy, over the first ``episodes`` of its pi-Now
+    episodes and with its epochs: the seconds."""
     params = load_hyperparams(settings)
-    if episodes is None:
-        episodes = params["warm_start_episodes"]
     factory = EnvFactory(settings, params["reward_scale"])
     n_slots = factory().unwrapped.codec.n_slots
     model = MaskablePPO(
@@ -74,7 +77,7 @@ def warm_start_seconds(settings: TrainSettings, episodes: int | None) -> tuple[f
         gamma=params["gamma"],
         progress=False,
     )
-    return time.perf_counter() - start, episodes
+    return time.perf_counter() - start
 
 
 def without_warm_start(folder: Path, n_envs: int | None) -> str:
@@ -96,9 +99,20 @@ def main() -> None:
     parser.add_argument("--domain", default="II")
     parser.add_argument("--timesteps", type=int, default=8192)
     parser.add_argument(
-        "--quick", action="store_true", help="native and subproc_2 only, a tenth of the warm start"
+        "--warm-start-episodes",
+        type=int,
+        default=None,
+        help="pi-Now episodes the warm start is timed over (default 200; --quick: 50)",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="native and subproc_2 only, 50 warm-start episodes"
     )
     args = parser.parse_args()
+    episodes = args.warm_start_episodes
+    if episodes is None:
+        episodes = 50 if args.quick else 200
+    if episodes < 1:
+        parser.error(f"--warm-start-episodes must be at least 1, got {episodes}")
     warnings.simplefilter("ignore", UserWarning)
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -114,9 +128,7 @@ def main() -> None:
             print(f"{name:10s}: {rate:8.1f} timesteps/s", flush=True)
     native, subproc = figures["train_steps_per_s_native"], figures["train_steps_per_s_subproc_2"]
     figures["native_over_subproc_2"] = round(native / subproc, 2)
-    shipped = load_hyperparams(TrainSettings(domain=args.domain))["warm_start_episodes"]
-    episodes = max(1, shipped // 10) if args.quick else None
-    seconds, episodes = warm_start_seconds(TrainSettings(domain=args.domain), episodes)
+    seconds = warm_start_seconds(TrainSettings(domain=args.domain), episodes)
     figures["warm_start_s"] = round(seconds, 1)
     figures["warm_start_episodes"] = episodes
     print(f"warm start: {seconds:.1f} s ({episodes} episodes)", flush=True)

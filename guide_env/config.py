@@ -22,6 +22,7 @@ ROBOT_OCCUPANCIES = ("switch", "switch_and_guide")
 FIRST_RELEASE = {"robot_occupancy": "switch_and_guide"}
 INFLOW_STREAM = 0x1F10  # the episode-inflow draw's own stream (apart from every crowd stream)
 MAX_ARRIVALS = 100_000  # [-] expected arrivals per episode (inflow * duration): memory and time
+MAX_DIRECTIONS = 720  # [-] heading sectors at most (the crowd kernel scores a look on the stack)
 
 
 class ConfigError(ValueError):
@@ -335,7 +336,7 @@ RULES: dict[str, Number | Choice] = {
     "arrival_radius": Number("(0, inf)", "m"),
     "body_margin": Number("(0, inf)", "m"),
     "cell_size": Number("(0, inf)", "m"),
-    "n_directions": Number("[8, 720]", integer=True),
+    "n_directions": Number(f"[8, {MAX_DIRECTIONS}]", integer=True),
     "isovist_tolerance": Number("(0, inf)", "m"),
     "max_cells": Number("[1, 2147483647]", integer=True),  # cells are indexed with int32
     "sigma_pos": Number("[0, 10]", "m"),  # 0: exact tracks; metres of noise say nothing

@@ -15,9 +15,29 @@ from contextlib import contextmanager
 from typing import Any
 
 import numba as nb
-from numba.core import event
+from numba import types
+from numba.core import cgutils, event
+from numba.extending import intrinsic
 
 hot = nb.njit(cache=True, _nrt=False)
+
+
+def stack_floats(capacity: int) -> Callable[[], Any]:
+    """A compiled function's work space of ``capacity`` float64 on its own stack, as a pointer
+    (``p[i]`` reads and writes element i): a per-call buffer where no array may be allocated
+    (:data:`hot` functions run without numba's reference counting, and they run in parallel
+    loops). Its contents start undefined, and it lives until the calling function returns."""
+
+    @intrinsic
+    def floats(typingctx: Any) -> tuple:
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            return cgutils.alloca_once(
+                builder, context.get_value_type(types.float64), size=capacity
+            )
+
+        return types.CPointer(types.float64)(), codegen
+
+    return floats
 
 
 def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:

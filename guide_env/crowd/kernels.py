@@ -16,11 +16,13 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from guide_env.config import Config
+from guide_env.config import MAX_DIRECTIONS, Config
 from guide_env.crowd.rng import uniform
 from guide_env.geometry.raycast import ray_distance
 from guide_env.geometry.tables import KernelGeometry, labels, row_at
-from guide_env.jit import hot
+from guide_env.jit import hot, stack_floats
+
+_sector_weights = stack_floats(MAX_DIRECTIONS)  # a look's r^2 per scanned sector
 
 # Pedestrian modes.
 EXPLORE = 0  # searching: isovist-driven exploration
@@ -116,27 +118,28 @@ def choose_heading(
     G: KernelGeometry, P: KernelParams, row: int, k: int, x: float, y: float, u: float
 ) -> int:
     """A look: a feasible sector in view, chosen with probability proportional to r^2 (the
-    sector's visible area); the full circle if none in view is feasible; -1 if none at all."""
+    sector's visible area); the full circle if none in view is feasible; -1 if none at all.
+    Each sector is scored once (its ray cast is the costly part): the pick reads the scores."""
     n_dir = G.dir_cos.shape[0]
+    weight = _sector_weights()  # r^2 of the s-th sector scanned, 0 where its step is blocked
     for half in (P.half_sectors, n_dir // 2):
         lo = k - half
         hi = k + half if 2 * half + 1 <= n_dir else k - half + n_dir - 1
         total = 0.0
         j = lo % n_dir
-        for _ in range(hi - lo + 1):
+        for s in range(hi - lo + 1):
             r = isovist_radius(G, row, j, x, y)
-            if step_ok(G, P, r, j, x, y):
-                total += r * r
+            weight[s] = r * r if step_ok(G, P, r, j, x, y) else 0.0  # free: r^2 > 0
+            total += weight[s]
             j = j + 1 if j + 1 < n_dir else 0  # round the circle, cheaper than a modulo
         if total > 0.0:
             target = u * total
             acc = 0.0
             last = -1
             j = lo % n_dir
-            for _ in range(hi - lo + 1):
-                r = isovist_radius(G, row, j, x, y)
-                if step_ok(G, P, r, j, x, y):
-                    acc += r * r
+            for s in range(hi - lo + 1):
+                if weight[s] > 0.0:
+                    acc += weight[s]
                     last = j
                     if acc > target:
                         return j
