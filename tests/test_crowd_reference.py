@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from guide_env.config import Config
+from guide_env.config import MAX_DIRECTIONS, Config
 from guide_env.crowd.kernels import (
     ARRIVED,
     EXPLORE,
@@ -16,6 +16,7 @@ from guide_env.crowd.kernels import (
 )
 from guide_env.crowd.population import arrival_state, sample_arrivals
 from guide_env.crowd.reference import ReferenceModel
+from guide_env.geometry.cache import get_geometry
 from guide_env.geometry.tables import kernel_geometry
 
 GUIDE_AT = 25  # [steps] when the kernels and the reference start guiding every third pedestrian
@@ -70,3 +71,12 @@ def test_kernels_match_reference_in_corridors(crossing, crossing_geometry, confi
     compared, seen = _compare(crossing, crossing_geometry, config, 7, n=12, n_steps=160)
     assert compared > 400
     assert {EXPLORE, ROUTE, STAND, ARRIVED} <= seen
+
+
+def test_kernels_match_reference_with_the_most_sectors_a_config_allows(crossing):
+    # a look scores the sectors it scans in a stack buffer of MAX_DIRECTIONS: the full circle
+    # of the finest heading grid must fit it
+    config = Config(n_directions=MAX_DIRECTIONS)
+    compared, seen = _compare(crossing, get_geometry(crossing, config), config, 7, n=3, n_steps=16)
+    assert compared > 40
+    assert EXPLORE in seen
