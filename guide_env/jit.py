@@ -162,3 +162,39 @@ def relay_compiles(queue: Any) -> Iterator[None]:
     finally:
         queue.put(None)
         thread.join()
+
+
+class CompiledList:
+    """A numba typed list filled only through cached compiled functions (``items`` is the typed
+    list, for compiled calls; None while empty). Numba compiles its typed lists' own methods
+    anew in every process when Python calls them, some seconds per item type, so an env would
+    pay them at every start; these load from the cache."""
+
+    def __init__(self) -> None:
+        self.items: Any = None
+
+    def put(self, i: int, item: Any) -> None:
+        """Item ``i`` becomes ``item``; ``i`` at the end appends it."""
+        if self.items is None:
+            if i != 0:
+                raise IndexError(f"item {i} of an empty list")
+            self.items = _list_of(item)
+        else:
+            _put(self.items, i, item)
+
+
+@nb.njit(cache=True)
+def _list_of(item: Any) -> Any:
+    out = nb.typed.List()
+    out.append(item)
+    return out
+
+
+@nb.njit(cache=True)
+def _put(items: Any, i: int, item: Any) -> None:
+    if i < len(items):
+        items[i] = item
+    elif i == len(items):
+        items.append(item)
+    else:
+        raise IndexError("a typed list grows one item at a time")

@@ -14,7 +14,6 @@ import os
 from collections.abc import Iterator, Sequence
 from typing import Any, ClassVar
 
-import numba as nb
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import VectorEnv
@@ -28,7 +27,7 @@ from guide_env.envs.rendering import Screens
 from guide_env.envs.reset_options import episode_seed
 from guide_env.envs.single import choice_step_info
 from guide_env.episode_kernel import advance_worlds
-from guide_env.jit import chunks_of
+from guide_env.jit import CompiledList, chunks_of
 from guide_env.maps.model import MapSpec
 from guide_env.view import RobotView
 from guide_env.world import DEFAULT_SLOTS, Action, GuidanceWorld, Outcome
@@ -112,10 +111,10 @@ class GuidanceVectorEnv(VectorEnv):
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         # each world's run_args and view_args (as plain tuples), renewed at its reset, and its
         # map's and belief's tables (shared_args)
-        self._args = nb.typed.List()
-        self._view_args = nb.typed.List()
-        self._maps = nb.typed.List()
-        self._beliefs = nb.typed.List()
+        self._args = CompiledList()
+        self._view_args = CompiledList()
+        self._maps = CompiledList()
+        self._beliefs = CompiledList()
         self._tables_of: list[GuidanceWorld | None] = [None] * num_envs  # whose tables those are
         self._consts = np.zeros((num_envs, self.codec.constants.size))  # each codec's constants
         self._masks = np.zeros((num_envs, self.codec.action_space.n), dtype=bool)
@@ -245,10 +244,7 @@ class GuidanceVectorEnv(VectorEnv):
             self._tables_of[i] = world
             self._consts[i] = self.codecs[i].constants
         for typed, args in typed_args:
-            if len(typed) <= i:
-                typed.append(args)
-            else:
-                typed[i] = args
+            typed.put(i, args)
         info: dict[str, Any] = {"episode_seed": seed}
         if self.choices_only:
             info["skipped_decisions"] = world.advance_to_choice(until=world.n_decisions - 1)[0]
@@ -280,7 +276,7 @@ class GuidanceVectorEnv(VectorEnv):
         """Every env's observation now, in one call; their masks go to ``infos`` as the
         single env's ``action_mask`` (int8) and are kept for :meth:`action_masks`."""
         obs = np.empty(self.observation_space.shape, dtype=np.float32)
-        self.codec.encode_worlds(self.worlds, self._view_args, self._consts, obs, self._masks)
+        self.codec.encode_worlds(self.worlds, self._view_args.items, self._consts, obs, self._masks)
         as_int8 = self._masks.astype(np.int8)
         for info, mask in zip(infos, as_int8, strict=True):
             info["action_mask"] = mask
@@ -311,10 +307,10 @@ class GuidanceVectorEnv(VectorEnv):
         params = self.worlds[0].shared_args.params  # one config: the same for every world
         with chunks_of(1):  # a world at a time (see advance_worlds)
             advance_worlds(
-                self._maps,
+                self._maps.items,
                 params,
-                self._beliefs,
-                self._args,
+                self._beliefs.items,
+                self._args.items,
                 t0,
                 spd,
                 limit,
