@@ -15,6 +15,7 @@ from contextlib import contextmanager
 from typing import Any
 
 import numba as nb
+import numpy as np
 from numba import types
 from numba.core import cgutils, event
 from numba.extending import intrinsic
@@ -45,8 +46,31 @@ def compiled_for(kernel: Any, *args: Any) -> Callable[..., Any]:
     now if need be), to call directly with arguments of exactly those types. A compiled
     function's own dispatch types every argument at every call, which for the episode kernel's
     tuples of arrays costs as much as a decision's work; a world whose arrays keep their types
-    for an episode resolves it once."""
-    return kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
+    for an episode resolves it once. Resolved entries are kept by the arguments' layout
+    (:func:`type_key`): numba's typing of some fifty arrays in nested tuples takes milliseconds,
+    about half of a world's reset, and the next episode's arrays have the same types."""
+    key = (kernel, type_key(args))
+    entry = _entries.get(key)
+    if entry is None:
+        entry = _entries[key] = kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
+    return entry
+
+
+_entries: dict[tuple, Callable[..., Any]] = {}
+
+
+def type_key(value: Any) -> Any:
+    """What numba's type of ``value`` depends on, cheaply: for an array its dtype, dimensions,
+    layout, alignment and writability; tuples item by item; for other values their Python type
+    (and for an int whether it fits int64, which numba types as int64, else as uint64)."""
+    if isinstance(value, np.ndarray):
+        f = value.flags
+        return (value.dtype, value.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+    if isinstance(value, tuple):
+        return (type(value), *(type_key(v) for v in value))
+    if type(value) is int:
+        return int, -(2**63) <= value < 2**63
+    return type(value)
 
 
 @contextmanager

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from guide_env.envs.vector import GuidanceVectorEnv
-from guide_env.jit import CompiledList
+from guide_env.jit import CompiledList, compiled_for, type_key
 
 
 @nb.njit(cache=True)
@@ -63,3 +63,30 @@ def test_a_vector_env_compiles_nothing_in_a_new_process_once_cached() -> None:
         [sys.executable, "-c", STEP_A_VECTOR_ENV], capture_output=True, text=True, check=True
     )
     assert out.stdout.strip() == "[]", out.stdout
+
+
+@nb.njit(cache=True)
+def _total(pair: tuple) -> float:
+    return pair[0].sum() + pair[1]
+
+
+def test_type_keys_tell_apart_what_numba_types_apart() -> None:
+    a = np.zeros((3, 2))
+    same = (np.ones((5, 4)), 7)
+    assert type_key((a, 1)) == type_key(same) and nb.typeof((a, 1)) == nb.typeof(same)
+    read_only = a.copy()
+    read_only.flags.writeable = False
+    others = [(a.astype(np.float32), 1), (a[0], 1), (a.T, 1), (a[:, 0], 1), (read_only, 1)]
+    others += [(a,), (a, 1.0), (a, 2**63)]
+    for other in others:  # each is typed otherwise by numba, and keyed otherwise
+        assert nb.typeof(other) != nb.typeof((a, 1)), other
+        assert type_key(other) != type_key((a, 1)), other
+
+
+def test_compiled_for_resolves_each_layout_of_arguments_once() -> None:
+    first = compiled_for(_total, (np.zeros(3), 1.0))
+    assert compiled_for(_total, (np.ones(5), 2.0)) is first  # the same types: kept
+    other = compiled_for(_total, (np.ones(5, dtype=np.float32), 2.0))
+    assert other is not first
+    assert other((np.ones(5, dtype=np.float32), 2.0)) == 7.0
+    assert first((np.arange(3.0), 0.5)) == 3.5
