@@ -60,17 +60,23 @@ _entries: dict[tuple, Callable[..., Any]] = {}
 
 
 def type_key(value: Any) -> Any:
-    """What numba's type of ``value`` depends on, cheaply: for an array its dtype, dimensions,
-    layout, alignment and writability; tuples item by item; for other values their Python type
-    (and for an int whether it fits int64, which numba types as int64, else as uint64)."""
+    """What numba's type of ``value`` depends on, cheaply: for an array its class, dtype,
+    dimensions, layout, alignment and writability; tuples item by item; an int whether it fits
+    int64 (numba types it as int64, else as uint64); a float, bool or NumPy scalar its type
+    and dtype. Anything else is keyed by numba's own type of it."""
     if isinstance(value, np.ndarray):
         f = value.flags
-        return (value.dtype, value.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+        flags = (f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+        return (type(value), value.dtype, value.ndim, *flags)
     if isinstance(value, tuple):
         return (type(value), *(type_key(v) for v in value))
     if type(value) is int:
         return int, -(2**63) <= value < 2**63
-    return type(value)
+    if type(value) in (float, bool):
+        return type(value)
+    if isinstance(value, np.generic):
+        return type(value), value.dtype
+    return nb.typeof(value)
 
 
 @contextmanager

@@ -77,10 +77,13 @@ def test_type_keys_tell_apart_what_numba_types_apart() -> None:
     read_only = a.copy()
     read_only.flags.writeable = False
     others = [(a.astype(np.float32), 1), (a[0], 1), (a.T, 1), (a[:, 0], 1), (read_only, 1)]
-    others += [(a,), (a, 1.0), (a, 2**63)]
+    others += [(a,), (a, 1.0), (a, 2**63), (a, np.int32(1))]
+    others += [(a, np.datetime64(1, "s")), (a, nb.typed.List([1.0]))]
     for other in others:  # each is typed otherwise by numba, and keyed otherwise
         assert nb.typeof(other) != nb.typeof((a, 1)), other
         assert type_key(other) != type_key((a, 1)), other
+    assert type_key(nb.typed.List([1])) != type_key(nb.typed.List([1.0]))
+    assert type_key(np.datetime64(1, "s")) != type_key(np.datetime64(1, "ms"))
 
 
 def test_compiled_for_resolves_each_layout_of_arguments_once() -> None:
