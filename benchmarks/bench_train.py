@@ -12,7 +12,7 @@ pays the compilation and the run folder's one-off work. The warm start, paid onc
 timestep, is timed on its own and left out of the rest: ``warm_start_s`` over the first
 ``warm_start_episodes`` of its pi-Now episodes (``--warm-start-episodes``, 200 by default) and
 the fit over what they recorded, with the shipped epochs. Both grow with the episodes in
-proportion, so 200 time it as well as the 1,000 it ships with. ``--quick`` times only what a
+proportion, so 200 give its rate without the 1,000 it ships with. ``--quick`` times only what a
 change's bars compare (native and subproc_2) and 50 warm-start episodes. The last line is one
 JSON object.
 
