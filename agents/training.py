@@ -179,23 +179,22 @@ def _vec_envs(
 ) -> tuple[VecEnv, VecEnv]:
     """The training environments as the run's ``vec_env`` steps them, and the evaluation's.
     The native vector env steps every env in one compiled call per decision, on numba's threads;
-    SubprocVecEnv steps them in parallel processes, DummyVecEnv one after the other. A native
-    evaluation spreads the validation episodes over as many envs as divide their number (up to
-    :data:`MAX_EVAL_ENVS`: one each, for the shipped 50), so that every evaluation runs each of
-    them once, all of them in one compiled call per decision."""
+    SubprocVecEnv steps them in parallel processes, DummyVecEnv one after the other. Whichever
+    steps the training, the evaluation is native: it spreads the validation episodes over as
+    many envs as divide their number (up to :data:`MAX_EVAL_ENVS`: one each, for the shipped
+    50), so that every evaluation runs each of them once, all of them in one compiled call per
+    decision (several times faster than one env taking them in turn)."""
     scale, n_eval = params["reward_scale"], params["n_eval_episodes"]
+    k = max(d for d in range(1, min(MAX_EVAL_ENVS, n_eval) + 1) if n_eval % d == 0)
+    seeds = validation_seeds(n_eval)
+    eval_env = native_vec_env(settings, scale, [itertools.cycle(seeds[i::k]) for i in range(k)])
     if params["vec_env"] == "native":
-        train_env = native_vec_env(settings, scale, [f.seeds() for f in factories])
-        k = max(d for d in range(1, min(MAX_EVAL_ENVS, n_eval) + 1) if n_eval % d == 0)
-        seeds = validation_seeds(n_eval)
-        return train_env, native_vec_env(
-            settings, scale, [itertools.cycle(seeds[i::k]) for i in range(k)]
-        )
-    if params["vec_env"] == "subproc" and len(factories) > 1:
-        train_env: VecEnv = SubprocVecEnv(factories, start_method="spawn")
+        train_env: VecEnv = native_vec_env(settings, scale, [f.seeds() for f in factories])
+    elif params["vec_env"] == "subproc" and len(factories) > 1:
+        train_env = SubprocVecEnv(factories, start_method="spawn")
     else:
         train_env = DummyVecEnv(factories)
-    return train_env, DummyVecEnv([EnvFactory(settings, scale, validation=n_eval)])
+    return train_env, eval_env
 
 
 def native_vec_env(
