@@ -185,16 +185,17 @@ def _vec_envs(
     50), so that every evaluation runs each of them once, all of them in one compiled call per
     decision (several times faster than one env taking them in turn)."""
     scale, n_eval = params["reward_scale"], params["n_eval_episodes"]
-    k = max(d for d in range(1, min(MAX_EVAL_ENVS, n_eval) + 1) if n_eval % d == 0)
-    seeds = validation_seeds(n_eval)
-    eval_env = native_vec_env(settings, scale, [itertools.cycle(seeds[i::k]) for i in range(k)])
     if params["vec_env"] == "native":
         train_env: VecEnv = native_vec_env(settings, scale, [f.seeds() for f in factories])
     elif params["vec_env"] == "subproc" and len(factories) > 1:
         train_env = SubprocVecEnv(factories, start_method="spawn")
     else:
         train_env = DummyVecEnv(factories)
-    return train_env, eval_env
+    k = max(d for d in range(1, min(MAX_EVAL_ENVS, n_eval) + 1) if n_eval % d == 0)
+    seeds = validation_seeds(n_eval)
+    return train_env, native_vec_env(
+        settings, scale, [itertools.cycle(seeds[i::k]) for i in range(k)]
+    )
 
 
 def native_vec_env(
