@@ -74,8 +74,8 @@ def test_kernels_match_reference_in_corridors(crossing, crossing_geometry, confi
 
 
 def test_kernels_match_reference_with_the_most_sectors_a_config_allows(crossing):
-    # a look scores the sectors it scans in a stack buffer of MAX_DIRECTIONS: the full circle
-    # of the finest heading grid must fit it
+    # a look scores the sectors it scans (at most a full circle: MAX_DIRECTIONS) in a stack
+    # buffer of that size; at the finest heading grid the field of view alone is 341 of them
     config = Config(n_directions=MAX_DIRECTIONS)
     compared, seen = _compare(crossing, get_geometry(crossing, config), config, 7, n=3, n_steps=16)
     assert compared > 40
