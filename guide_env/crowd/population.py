@@ -131,7 +131,9 @@ def unguided_trajectories(
     out = np.empty((len(arrivals), steps + 1, 2))
     out[:, 0, 0] = state.x
     out[:, 0, 1] = state.y
-    advance_recording(kernel_geometry(geometry), kernel_params(config), state, 0, out[:, 1:])
+    walked = np.empty((len(arrivals), steps, 2))  # contiguous, as the planner's: one compile
+    advance_recording(kernel_geometry(geometry), kernel_params(config), state, 0, walked)
+    out[:, 1:] = walked
     return out
 
 
