@@ -32,9 +32,8 @@ def stack_floats(capacity: int) -> Callable[[], Any]:
     @intrinsic
     def floats(typingctx: Any) -> tuple:
         def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            return cgutils.alloca_once(
-                builder, context.get_value_type(types.float64), size=capacity
-            )
+            size = context.get_constant(types.intp, capacity)
+            return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
 
         return types.CPointer(types.float64)(), codegen
 
