@@ -1,5 +1,7 @@
-"""The compile options shared by every per-element kernel, and the notice the command-line tools
-give while numba compiles.
+"""What the compiled code shares: the per-element kernels' compile options and their stack work
+space, calls into a kernel's machine code without numba's dispatch, typed lists filled through
+cached functions, parallel loops' scheduling, and the notice the command-line tools give while
+numba compiles.
 
 Per-step functions run without numba's reference counting: they allocate nothing, and NRT's atomic
 increments on every array passed or read cost about ten times the model's own work.
