@@ -24,9 +24,9 @@ from guide_env.crowd.kernels import (
     EXPLORE,
     ROUTE,
     PedState,
-    advance_recording,
     empty_state,
     kernel_params,
+    recorded_walk,
     run_to_exit,
 )
 from guide_env.crowd.rng import TAG_AGENT, derive_keys, seed_to_u64, uniform
@@ -191,13 +191,8 @@ class ForwardModel:
             np.ascontiguousarray(heading, dtype=np.float64),
             k,
         )
-        path = np.empty((n, self.horizon + 1, 2))
-        path[:, 0, 0] = state.x
-        path[:, 0, 1] = state.y
         age0 = state.age.copy()
-        steps = np.empty((n, self.horizon, 2))  # contiguous: the kernel writes it faster
-        advance_recording(self._g, self._p, state, 0, steps)
-        path[:, 1:] = steps
+        path = recorded_walk(self._g, self._p, state, self.horizon)
         run_to_exit(self._g, self._p, state)
         unguided = (state.exit_age - age0) * cfg.dt
         gone_at = np.where(state.exit_age >= 0, state.exit_age - age0, np.iinfo(np.int64).max)

@@ -58,9 +58,8 @@ class Outcome:
 
     def step_info(self, kappa: float) -> tuple[float, dict]:
         """The reward of the decision and the info both environments report with it."""
-        terms = self.reward_terms(kappa)
-        return float(terms["saved_time"] + terms["deployment_cost"]), {  # self.reward(kappa)
+        return self.reward(kappa), {
             "invalid_action": self.invalid,
             "invalid_reason": self.reason,
-            "reward_terms": terms,
+            "reward_terms": self.reward_terms(kappa),
         }

@@ -286,6 +286,20 @@ def advance_recording(
         walk(G, P, S, np.int64(k), t0, out.shape[1], out)
 
 
+def recorded_walk(G: KernelGeometry, P: KernelParams, S: PedState, n_steps: int) -> np.ndarray:
+    """Every row's position now (index 0) and after each of model steps ``0 .. n_steps - 1``
+    (:func:`advance_recording`, which advances ``S``): ``(n, n_steps + 1, 2)``, NaN while a
+    row is not in the map. The kernel writes a contiguous buffer of its own: faster, and one
+    compiled layout for every caller."""
+    out = np.empty((S.x.shape[0], n_steps + 1, 2))
+    out[:, 0, 0] = S.x
+    out[:, 0, 1] = S.y
+    walked = np.empty((S.x.shape[0], n_steps, 2))
+    advance_recording(G, P, S, 0, walked)
+    out[:, 1:] = walked
+    return out
+
+
 @nb.njit(cache=True)
 def walk_to_exit(G: KernelGeometry, P: KernelParams, S: PedState, i: int) -> None:
     """:func:`run_to_exit` for row ``i`` alone, in the calling thread (cheaper for one row)."""

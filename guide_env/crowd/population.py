@@ -19,9 +19,9 @@ from guide_env.crowd.kernels import (
     WAITING,
     PedState,
     advance,
-    advance_recording,
     empty_state,
     kernel_params,
+    recorded_walk,
     run_to_exit,
 )
 from guide_env.crowd.rng import TAG_ATTRIBUTES, TAG_PEDESTRIAN, derive_key, seed_to_u64, uniform
@@ -128,13 +128,7 @@ def unguided_trajectories(
     robot; NaN after it has left. ``n_steps`` defaults to the give-up age."""
     steps = config.max_steps if n_steps is None else n_steps
     state = arrival_state(geometry, arrivals, waiting=False)
-    out = np.empty((len(arrivals), steps + 1, 2))
-    out[:, 0, 0] = state.x
-    out[:, 0, 1] = state.y
-    walked = np.empty((len(arrivals), steps, 2))  # contiguous, as the planner's: one compile
-    advance_recording(kernel_geometry(geometry), kernel_params(config), state, 0, walked)
-    out[:, 1:] = walked
-    return out
+    return recorded_walk(kernel_geometry(geometry), kernel_params(config), state, steps)
 
 
 class Crowd:
