@@ -69,6 +69,8 @@ class ForwardModel:
             raise ValueError("deferrals must be whole decision periods (in model steps)")
         self.switch_steps = config.switch_steps
         self.guide_steps = config.guide_steps
+        self.acceptance = config.acceptance
+        self.refusal_stop = config.refusal_stop
         self.horizon = int(self.deferrals.max()) + self.switch_steps  # steps recorded
         self.observed = len(self.deferrals) if observed is None else int(observed)
         self.seed = seed_to_u64(seed)
@@ -113,6 +115,8 @@ class ForwardModel:
             self.deferrals,
             self.switch_steps,
             self.guide_steps,
+            self.acceptance,
+            self.refusal_stop,
             cfg.dt,
             cfg.speed,
             cfg.arrival_radius,
@@ -271,13 +275,17 @@ def _guided_times(
     deferrals: np.ndarray,
     switch_steps: int,
     guide_steps: int,
+    acceptance: float,
+    refusal_stop: float,
     dt: float,
     speed: float,
     arrival_r: float,
 ) -> np.ndarray:
     """Remaining time if a switch starts after each deferral: walk on through the switch, stand
     through the explanation, then the shortest path. If the sample leaves before the switch is
-    done, the guidance fails and it keeps its unguided time."""
+    done, the guidance fails and it keeps its unguided time. With ``acceptance`` below 1 it is
+    the expectation over the visitor's answer: declining, it keeps its unguided time and
+    ``refusal_stop`` [s] more (the model's visitor walks on exactly so, that much later)."""
     n = path.shape[0]
     out = np.empty((n, deferrals.shape[0]))
     for i in range(n):
@@ -290,7 +298,11 @@ def _guided_times(
             y = path[i, start, 1]
             row = nearest_row(G, BP, x, y)
             dist = via_waypoint(G.cell_wp, G.verts, G.vert_dist, row, x, y, dest[i])
-            out[i, j] = (start + guide_steps) * dt + max(0.0, dist - arrival_r) / speed
+            guided = (start + guide_steps) * dt + max(0.0, dist - arrival_r) / speed
+            if acceptance < 1.0:
+                declined = unguided[i] + refusal_stop
+                guided = acceptance * guided + (1.0 - acceptance) * declined
+            out[i, j] = guided
     return out
 
 

@@ -59,7 +59,7 @@ class _ValueAgent(Agent):
         estimate(np.zeros(10), estimator)  # refuse a bad estimator name now, not mid-episode
         self.k = k
         self.estimator: Estimator = estimator
-        self.service_cost = self.config.service_cost  # [s] robot time of one service
+        self.service_cost = self.config.offer_cost  # [s] robot time of one offer, expected
         # what that time costs in net value
         self.price = -deployment_cost(self.config.kappa, self.service_cost)
         self.deferral_steps = (
@@ -111,7 +111,7 @@ class _ValueAgent(Agent):
 
 class V0Agent(_ValueAgent):
     """pi-V0: guide the candidate with the largest expected saving now, if it beats the robot's
-    cost (kappa times the robot time a service takes: ``Config.service_cost``)."""
+    cost (kappa times the robot time an offer is expected to take: ``Config.offer_cost``)."""
 
     name = "v0"
 

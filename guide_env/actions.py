@@ -42,10 +42,12 @@ class Outcome:
 
     invalid: bool = False  # the action was not possible here and was ignored
     reason: str = ""
-    saved: float = 0.0  # [s] pedestrian time saved by services completed in this decision
+    saved: float = 0.0  # [s] pedestrian time saved by services ended in this decision (a
+    # declined offer's visitor loses its stop: negative as a rule)
     deployed: float = 0.0  # [s] robot time spent switching or guiding in this decision
     completed: int = 0
     failed: int = 0
+    refused: int = 0  # offers declined
 
     def reward_terms(self, kappa: float) -> dict[str, float]:
         """The decision's reward in its two terms: saved pedestrian time, minus ``kappa`` times

@@ -157,6 +157,9 @@ class Config:
     # the visitor then stands guide_cost while the robot is back at its task) or
     # "switch_and_guide" (switch_cost, then guide_cost with the robot beside the visitor)
     kappa: float = 0.0  # [-] weight of robot deployed seconds against saved pedestrian seconds
+    # --- the visitor's answer (docs/MODEL.md section 3.2) ---
+    acceptance: float = 1.0  # [-] chance that a visitor accepts an offer (1: everyone does)
+    refusal_stop: float = 3.0  # [s] a visitor who declines stands this long, then walks on
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -166,12 +169,17 @@ class Config:
 
     def _check_relations(self) -> None:
         """What no single field's range can say."""
-        for name in ("decision_period", "switch_cost", "guide_cost"):
+        for name, least in (
+            ("decision_period", 1),
+            ("switch_cost", 1),
+            ("guide_cost", 1),
+            ("refusal_stop", 0),
+        ):
             ratio = getattr(self, name) / self.dt
-            if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9:
+            if round(ratio) < least or abs(ratio - round(ratio)) > 1e-9:
                 raise ConfigError(
-                    f"config field {name!r} ({getattr(self, name)}) must be a whole number (>= 1) "
-                    f"of model steps of dt = {self.dt} s",
+                    f"config field {name!r} ({getattr(self, name)}) must be a whole number "
+                    f"(>= {least}) of model steps of dt = {self.dt} s",
                     name,
                 )
         if self.max_steps < 1:
@@ -253,6 +261,11 @@ class Config:
         return round(self.guide_cost / self.dt)
 
     @property
+    def refusal_steps(self) -> int:
+        """[-] steps a visitor who declines an offer stands."""
+        return round(self.refusal_stop / self.dt)
+
+    @property
     def robot_guides(self) -> bool:
         """Whether the robot stays through the guidance (``robot_occupancy="switch_and_guide"``)."""
         return self.robot_occupancy == "switch_and_guide"
@@ -266,6 +279,14 @@ class Config:
     def service_cost(self) -> float:
         """[s] robot time one completed service takes (what kappa prices)."""
         return self.switch_cost + (self.guide_cost if self.robot_guides else 0.0)
+
+    @property
+    def offer_cost(self) -> float:
+        """[s] the robot's expected time for an offer that reaches its visitor: a service's if
+        accepted, the switch's alone if declined (``acceptance``)."""
+        if not self.robot_guides:
+            return self.switch_cost
+        return self.switch_cost + self.acceptance * self.guide_cost
 
     @property
     def half_fov_sectors(self) -> int:
@@ -351,5 +372,7 @@ RULES: dict[str, Number | Choice] = {
     "observation_model": Choice(OBSERVATION_MODELS),
     "robot_occupancy": Choice(ROBOT_OCCUPANCIES),
     "kappa": Number("[0, inf)"),
+    "acceptance": Number("[0, 1]"),
+    "refusal_stop": Number("[0, 600]", "s"),
 }
 """Every field's admissible values; :meth:`Config.__post_init__` checks each against its rule."""

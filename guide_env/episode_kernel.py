@@ -16,11 +16,13 @@ from guide_env.crowd.kernels import (
     EXPLORE,
     GAVE_UP,
     ROUTE,
-    STAND,
     WAITING,
     KernelParams,
     PedState,
+    in_map,
+    searching,
     start_guidance,
+    start_pause,
     walk,
 )
 from guide_env.geometry.tables import KernelGeometry
@@ -63,8 +65,9 @@ class RunArgs(NamedTuple):
     stand_at: np.ndarray  # (n,) int64 model step a pedestrian's guidance begins, or -1
     present: np.ndarray  # (n,) bool in the map after the run (written)
     slots: np.ndarray  # (n_slots,) int64 pedestrian id per observation slot, or -1 (written)
-    served: np.ndarray  # (n,) bool already guided
+    closed: np.ndarray  # (n,) bool offered nothing more: guided, or declined an offer
     targets: np.ndarray  # (n_robots,) int64 every robot's target, or -1
+    declines: np.ndarray  # (n,) bool would decline an offer: stops instead of being guided
 
 
 class RunPlan(NamedTuple):
@@ -76,6 +79,7 @@ class RunPlan(NamedTuple):
     n_steps: int  # model steps per decision
     max_decisions: int  # decisions at most
     stand_steps: int  # model steps a guided target stands
+    pause_steps: int  # model steps a target that declines stands
     seek: bool  # a robot is available: stop where it could offer guidance
     final: bool  # the run's last decision ends the episode
 
@@ -91,11 +95,13 @@ def kernel_args(
 
 
 @nb.njit(cache=True)
-def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present):
+def _advance(G, P, S, R, BP, t0, n_steps, w, stand_steps, pause_steps, update):
     """Advance every pedestrian through model steps ``t0 .. t0 + n_steps - 1``; a pedestrian
-    whose guidance begins at step ``stand_at[i]`` stands from then on for ``stand_steps``. After
-    each step the tracker observes those in the map; with ``update``, beliefs are then updated.
-    ``present`` receives who is in the map at the end."""
+    whose guidance begins at step ``w.stand_at[i]`` stands from then on for ``stand_steps``, or
+    for ``pause_steps`` if it declines (``w.declines[i]``). After each step the tracker observes
+    those in the map; with ``update``, beliefs are then updated. ``w.present`` receives who is
+    in the map at the end."""
+    stand_at, present = w.stand_at, w.present
     no_record = np.zeros((0, 0, 2))
     for i in range(S.x.shape[0]):
         mode = S.mode[i]
@@ -107,19 +113,20 @@ def _advance(G, P, S, R, BP, t0, n_steps, stand_at, stand_steps, update, present
         for k in range(n_steps):
             step = t0 + k
             if stand_at[i] == step and (S.mode[i] == EXPLORE or S.mode[i] == ROUTE):
-                start_guidance(S, i, stand_steps)
-                if BP.model:
-                    guided_row(R.belief, i)  # the robot knows it is explaining the route
+                if w.declines[i]:
+                    start_pause(S, i, pause_steps)
+                else:
+                    start_guidance(S, i, stand_steps)
+                    if BP.model:
+                        guided_row(R.belief, i)  # the robot knows it is explaining the route
             walk(G, P, S, i, step, np.int64(1), no_record)  # not a literal: one compile
-            m = S.mode[i]
-            here = m == EXPLORE or m == ROUTE or m == STAND
+            here = in_map(S.mode[i])
             perceive_row(G, BP, R, i, step + 1, S.x[i], S.y[i], here, R.scratch)
-        m = S.mode[i]
-        present[i] = m == EXPLORE or m == ROUTE or m == STAND
+        present[i] = in_map(S.mode[i])
         if update and present[i]:
             update_if_due(G, BP, R, i)
             if BP.oracle:  # the diagnostic reads the truth the robot never sees otherwise
-                true_row(R.belief, i, S.dest[i], m == EXPLORE)
+                true_row(R.belief, i, S.dest[i], searching(S, i))
 
 
 @nb.njit(cache=True)
@@ -132,6 +139,7 @@ def advance_decisions(
     n_steps: int,
     max_decisions: int,
     stand_steps: int,
+    pause_steps: int,
     seek: bool,
     final: bool,
     update: bool,
@@ -152,14 +160,14 @@ def advance_decisions(
     for d in range(max_decisions):
         t = t0 + d * n_steps
         last = d == max_decisions - 1
-        _advance(G, P, S, R, BP, t, n_steps, w.stand_at, stand_steps, update or not last, w.present)
+        _advance(G, P, S, R, BP, t, n_steps, w, stand_steps, pause_steps, update or not last)
         if final and last:
             break
         overflow += assign_slots(w.present, w.slots)
         for target in w.targets:
             if target >= 0 and not w.present[target]:
                 return d + 1, overflow
-        if seek and nameable(w.slots, w.present, w.served, w.targets):
+        if seek and nameable(w.slots, w.present, w.closed, w.targets):
             return d + 1, overflow
     return max_decisions, overflow
 
@@ -176,7 +184,7 @@ class EpisodeKernel:
 
     def _resolve(self) -> None:
         self._call = compiled_for(
-            advance_decisions, *self.shared, self.world, 0, 1, 1, 1, False, False, True
+            advance_decisions, *self.shared, self.world, 0, 1, 1, 1, 1, False, False, True
         )
 
     def __getstate__(self) -> dict:
@@ -195,25 +203,28 @@ class EpisodeKernel:
             plan.n_steps,
             plan.max_decisions,
             plan.stand_steps,
+            plan.pause_steps,
             plan.seek,
             plan.final,
             True,
         )
 
-    def carry_on(self, t0: int, n_steps: int, stand_steps: int) -> None:
+    def carry_on(self, t0: int, n_steps: int, stand_steps: int, pause_steps: int) -> None:
         """Model steps ``t0 .. t0 + n_steps - 1`` after the episode's last decision (the
         services under way carried through): nobody decides after them, so the beliefs stay as
         they were and the slots are left alone."""
-        self._call(*self.shared, self.world, t0, n_steps, 1, stand_steps, False, True, False)
+        self._call(
+            *self.shared, self.world, t0, n_steps, 1, stand_steps, pause_steps, False, True, False
+        )
 
 
 @nb.njit(cache=True)
 def nameable(
-    slots: np.ndarray, present: np.ndarray, served: np.ndarray, targets: np.ndarray
+    slots: np.ndarray, present: np.ndarray, closed: np.ndarray, targets: np.ndarray
 ) -> bool:
     """Whether some slot holds a pedestrian a robot may offer guidance (the action mask's rule)."""
     for k in range(slots.shape[0]):
-        if offerable(slots[k], present, served, targets):
+        if offerable(slots[k], present, closed, targets):
             return True
     return False
 
@@ -228,6 +239,7 @@ def advance_worlds(
     n_steps: int,
     max_decisions: np.ndarray,
     stand_steps: int,
+    pause_steps: int,
     seek: np.ndarray,
     final: np.ndarray,
     ran: np.ndarray,
@@ -251,6 +263,7 @@ def advance_worlds(
                 n_steps,
                 max_decisions[w],
                 stand_steps,
+                pause_steps,
                 seek[w],
                 final[w],
                 True,

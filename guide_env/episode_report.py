@@ -22,7 +22,8 @@ class ReportedWorld(Protocol):
     crowd: Crowd
     robots: list[Robot]
     served: np.ndarray  # (P,) bool: guided
-    saved: np.ndarray  # (P,) [s] time each guidance saved
+    refused: np.ndarray  # (P,) bool: declined an offer
+    saved: np.ndarray  # (P,) [s] time each guidance (or declined offer) saved
     twin_time: np.ndarray  # (P,) [s] unguided travel time
     actual_time: np.ndarray  # (P,) [s] travel time as it went
     actual_censored: np.ndarray  # (P,) bool: gave up
@@ -39,13 +40,14 @@ def episode_report(world: ReportedWorld) -> dict[str, float]:
         entered = np.ones_like(entered)
     guided = world.served & entered
     deployed = sum(r.deployed_steps for r in world.robots) * cfg.dt
-    saved = float(world.saved[guided].sum())
+    saved = float(world.saved[guided | (world.refused & entered)].sum())
     twin, actual = world.twin_time[entered], world.actual_time[entered]
     return {
         "saved_time": saved,
         "guided": int(guided.sum()),
         "attempted_switches": sum(r.attempted_switches for r in world.robots),
         "failed_switches": sum(r.failed_switches for r in world.robots),
+        "refused_offers": sum(r.refused_offers for r in world.robots),
         "undeployed_time": sum(r.undeployed_steps for r in world.robots) * cfg.dt,
         "deployed_time": deployed,
         "net_value": saved + deployment_cost(cfg.kappa, deployed),

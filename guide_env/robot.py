@@ -6,7 +6,8 @@ for the joint grounding and route explanation (``guide_cost``). With ``robot_occ
 ``"switch"`` (the paper's accounting) the robot is back at its task when the switch ends; with
 ``"switch_and_guide"`` it is GUIDING beside the target until the explanation ends. A switch
 fails if the target leaves (arrives or gives up) before it completes; the robot may also abort
-it.
+it. A target may decline the offer when the switch completes (``acceptance`` below 1): the robot
+is then back at its task at once, in either accounting.
 """
 
 from __future__ import annotations
@@ -29,8 +30,9 @@ class Service:
 
     target: int  # pedestrian (arrival index)
     start_step: int  # model step the switch began
-    outcome: str = "switching"  # switching | guiding | completed | failed | aborted
-    guide_step: int = -1  # model step the guidance began
+    outcome: str = "switching"  # switching | guiding | completed | failed | aborted | refused
+    guide_step: int = -1  # model step the guidance began (or the offer was declined)
+    declines: bool = False  # the target will decline the offer (the world knows, not the robot)
 
 
 @dataclass
@@ -59,25 +61,30 @@ class Robot:
         """Switches that ended because the target left first."""
         return sum(s.outcome == "failed" for s in self.services)
 
+    @property
+    def refused_offers(self) -> int:
+        """Switches that ended with the target declining the offer."""
+        return sum(s.outcome == "refused" for s in self.services)
+
     def can_initiate(self) -> bool:
         return self.mode == RobotMode.AVAILABLE
 
-    def initiate(self, target: int, step: int) -> int:
+    def initiate(self, target: int, step: int, declines: bool = False) -> int:
         """Begin switching to ``target`` at model step ``step`` (the caller has checked the
-        target is eligible); returns the model step guidance will begin, the one place that
-        decides it."""
+        target is eligible; ``declines``: the target will turn the offer down); returns the
+        model step guidance will begin, the one place that decides it."""
         if not self.can_initiate():
             raise RuntimeError(f"robot is {self.mode.name}, it cannot initiate guidance")
         self.mode = RobotMode.SWITCHING
         self.target = target
         self.remaining_steps = self.switch_steps
-        self.services.append(Service(target=target, start_step=step))
+        self.services.append(Service(target=target, start_step=step, declines=declines))
         return step + self.switch_steps
 
     def steps_to_release(self) -> int:
         """Model steps until the service under way completes (0 if available), unless the
         target leaves during the switch."""
-        if self.mode == RobotMode.SWITCHING and self.guides:
+        if self.mode == RobotMode.SWITCHING and self.guides and not self.services[-1].declines:
             return self.remaining_steps + self.guide_steps
         return self.remaining_steps
 
@@ -91,7 +98,8 @@ class Robot:
         """Account model steps ``step + 1 .. step + n_steps``; the target is gone from model
         step ``leave_step`` on (any larger number: it stays). Returns the deployed steps (the
         first ones of the stretch: a robot is deployed until it is released), the service's end
-        in the stretch (``"completed"``, ``"failed"`` or None) and the step it ended at.
+        in the stretch (``"completed"``, ``"failed"``, ``"refused"`` or None) and the step it
+        ended at.
 
         A switch fails at the first step the target is gone, also the step it would complete;
         else the target's stand begins there. A robot that guides is GUIDING through the stand
@@ -110,6 +118,9 @@ class Robot:
             if switched > last:
                 return self._busy(n_steps)
             self.services[-1].guide_step = switched
+            if self.services[-1].declines:  # the offer is made and turned down
+                self.services[-1].outcome = "refused"
+                return self._end(step, switched, last, "refused")
             if not self.guides:
                 self.services[-1].outcome = "completed"
                 return self._end(step, switched, last, "completed")

@@ -144,6 +144,7 @@ class ViewArgs(NamedTuple):
     attempted: np.ndarray  # (n,) bool some robot has switched towards them
     targets: np.ndarray  # (n_robots,) int64 every robot's target, or -1
     slots: np.ndarray  # (n_slots,) int64 pedestrian id per observation slot, or -1
+    closed: np.ndarray  # (n,) bool offered nothing more: guided, or declined an offer
 
 
 def snapshot(
@@ -201,10 +202,10 @@ def snapshot_rows(args, robot, available, switching, dt):
         for k in range(v.targets.shape[0]):
             if k != robot and v.targets[k] == pid:
                 flags[r, 2] = True
-        flags[r, 3] = offerable(pid, v.present, v.served, v.targets)
+        flags[r, 3] = offerable(pid, v.present, v.closed, v.targets)
         r += 1
     mask = np.empty(v.slots.shape[0] + 2, np.bool_)
-    write_action_mask(mask, v.slots, v.present, v.served, v.targets, available, switching)
+    write_action_mask(mask, v.slots, v.present, v.closed, v.targets, available, switching)
     return ids, rows, flags, v.slots.copy(), mask
 
 
@@ -236,27 +237,27 @@ def write_action_mask(
     mask: np.ndarray,
     slots: np.ndarray,
     present: np.ndarray,
-    served: np.ndarray,
+    closed: np.ndarray,
     targets: np.ndarray,
     available: bool,
     switching: bool,
 ) -> None:
     """The action mask into ``mask`` (n_slots + 2,): keep is always possible; initiating to a
-    slot while the robot is available, if its pedestrian is in the map, not yet guided and no
-    robot's target; abort while switching."""
+    slot while the robot is available, if its pedestrian may be offered guidance
+    (:func:`offerable`); abort while switching."""
     mask[:] = False
     mask[0] = True
     mask[-1] = switching
     if available:
         for k in range(slots.shape[0]):
-            mask[k + 1] = offerable(slots[k], present, served, targets)
+            mask[k + 1] = offerable(slots[k], present, closed, targets)
 
 
 @nb.njit(cache=True)
-def offerable(pid: int, present: np.ndarray, served: np.ndarray, targets: np.ndarray) -> bool:
+def offerable(pid: int, present: np.ndarray, closed: np.ndarray, targets: np.ndarray) -> bool:
     """Whether pedestrian ``pid`` (-1: an empty slot) may be offered guidance: in the map, not
-    yet guided and no robot's target."""
-    if pid < 0 or not present[pid] or served[pid]:
+    yet guided, never having declined (``closed``: either) and no robot's target."""
+    if pid < 0 or not present[pid] or closed[pid]:
         return False
     for t in targets:
         if t == pid:

@@ -14,14 +14,8 @@ import numpy as np
 
 from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
 from guide_env.config import Config
-from guide_env.crowd.kernels import (
-    GAVE_UP,
-    empty_state,
-    kernel_params,
-    start_guidance,
-    walk_to_exit,
-)
-from guide_env.crowd.population import Crowd, unguided_travel_times
+from guide_env.crowd.kernels import empty_state, kernel_params
+from guide_env.crowd.population import Crowd, declines, unguided_travel_times, walk_on
 from guide_env.episode_kernel import (
     EpisodeKernel,
     RunArgs,
@@ -95,6 +89,9 @@ class GuidanceWorld:
         self.robots = [Robot(cfg) for _ in range(self.n_robots)]
         self.served = np.zeros(n, dtype=bool)
         self.attempted = np.zeros(n, dtype=bool)
+        self.refused = np.zeros(n, dtype=bool)  # declined an offer
+        self.closed = np.zeros(n, dtype=bool)  # offered nothing more: served or refused
+        self.declines = declines(self.seed, n, cfg.acceptance)  # hidden from every view
         self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
         self.stand_at = np.full(n, -1, dtype=np.int64)  # model step a guidance begins
         self._present = np.zeros(n, dtype=bool)
@@ -118,6 +115,7 @@ class GuidanceWorld:
             self.attempted,
             self._targets,
             self.slots,
+            self.closed,
         )
         self.run_args = RunArgs(
             k.crowd,
@@ -125,8 +123,9 @@ class GuidanceWorld:
             self.stand_at,
             self._present,
             self.slots,
-            self.served,
+            self.closed,
             self._targets,
+            self.declines,
         )
         self.view_tuple = tuple(self.view_args)  # as compiled calls take them
         self.kernel = EpisodeKernel(self.shared_args, self.run_args)
@@ -154,12 +153,14 @@ class GuidanceWorld:
         """Why ``pedestrian`` cannot be a target now, or "" if it can (the rule: offerable)."""
         self._sync_targets()  # robots that acted before in this decision
         inside = 0 <= pedestrian < len(self.served)
-        if inside and offerable(pedestrian, self._present, self.served, self._targets):
+        if inside and offerable(pedestrian, self._present, self.closed, self._targets):
             return ""
         if not inside or not self._present[pedestrian]:
             return f"pedestrian {pedestrian} is not in the map"
         if self.served[pedestrian]:
             return f"pedestrian {pedestrian} was already guided"
+        if self.refused[pedestrian]:
+            return f"pedestrian {pedestrian} has declined an offer"
         return f"pedestrian {pedestrian} is already another robot's target"
 
     def decide(self, actions: list[Action]) -> list[Outcome]:
@@ -201,7 +202,7 @@ class GuidanceWorld:
     def has_choice(self, robot: int = 0) -> bool:
         """Whether ``robot`` can offer guidance now: its action mask allows some pedestrian."""
         return self.robots[robot].mode == RobotMode.AVAILABLE and nameable(
-            self.slots, self._present, self.served, self._targets
+            self.slots, self._present, self.closed, self._targets
         )
 
     def begin(self, actions: list[Action], max_decisions: int) -> RunPlan:
@@ -225,7 +226,8 @@ class GuidanceWorld:
                 limit = min(limit, -(-robot.steps_to_release() // spd))
         self._t0 = t0
         final = self.decision + limit == self.n_decisions
-        return RunPlan(self.run_args, t0, spd, limit, self.robots[0].guide_steps, seek, final)
+        guide, pause = self.config.guide_steps, self.config.refusal_steps
+        return RunPlan(self.run_args, t0, spd, limit, guide, pause, seek, final)
 
     def finish(self, ran: int, overflow: int) -> tuple[list[Outcome], list[Outcome]]:
         """Account for the ``ran`` decisions the kernel ran since :meth:`begin`: the first
@@ -244,10 +246,7 @@ class GuidanceWorld:
             if event is not None:
                 changed = True
                 ended = out if at <= t0 + spd else later[-1]  # the run's last decision
-                if event == "completed":
-                    self._complete(target, ended)
-                else:
-                    ended.failed += 1
+                self._end_service(event, target, ended)
         self.decision += ran
         self.overflow += overflow
         if self.done:
@@ -294,27 +293,38 @@ class GuidanceWorld:
         if why:
             return Outcome(invalid=True, reason=why)
         # The target stands for the explanation once the switch is done, if it is still there.
-        self.stand_at[action.target] = robot.initiate(action.target, self.crowd.step_index)
+        declines = bool(self.declines[action.target])
+        self.stand_at[action.target] = robot.initiate(
+            action.target, self.crowd.step_index, declines
+        )
         self.attempted[action.target] = True
         self._sync_targets()
         return Outcome()
 
-    def _complete(self, pedestrian: int, out: Outcome) -> None:
-        """The target now knows its route: its travel time is that of its remaining walk."""
-        self.served[pedestrian] = True
-        s = self.crowd.state
-        walker = self._walker  # every field is overwritten from the target's row
-        for src, dst in zip(s, walker, strict=True):
-            dst[0] = src[pedestrian]
-        if self.stand_at[pedestrian] >= self.crowd.step_index:  # its stand is still ahead
-            start_guidance(walker, 0, self.config.guide_steps)
-        walk_to_exit(self._g, self._p, walker, 0)
-        self.actual_time[pedestrian] = walker.exit_age[0] * self.config.dt
-        self.actual_censored[pedestrian] = walker.mode[0] == GAVE_UP
+    def _end_service(self, event: str, pedestrian: int, out: Outcome) -> None:
+        """Account a service that ended with ``event`` (its robot's) into ``out``: a guided
+        or refused visitor's travel time is that of its remaining walk, a failed switch counts."""
+        if event == "failed":
+            out.failed += 1
+            return
+        guided = event == "completed"
+        cfg = self.config
+        ahead = self.stand_at[pedestrian] >= self.crowd.step_index  # its stand is still ahead
+        stand = (cfg.guide_steps if guided else cfg.refusal_steps) if ahead else 0
+        steps, self.actual_censored[pedestrian] = walk_on(
+            self._g, self._p, self.crowd.state, pedestrian, self._walker, stand, guided
+        )
+        self.actual_time[pedestrian] = steps * cfg.dt
         saved = self.twin_time[pedestrian] - self.actual_time[pedestrian]
         self.saved[pedestrian] = saved
+        self.closed[pedestrian] = True
+        if guided:
+            self.served[pedestrian] = True
+            out.completed += 1
+        else:
+            self.refused[pedestrian] = True
+            out.refused += 1
         out.saved += saved
-        out.completed += 1
 
     def _drain(self, outcomes: list[Outcome]) -> None:
         """Services under way when the episode ends are carried through and accounted in full;
@@ -325,17 +335,15 @@ class GuidanceWorld:
             # a guided target stands until its guidance ends; a switch's target may leave at
             # any step, which ends the switch (and, with the last, the drain) there
             n = min(r.remaining_steps if r.mode == RobotMode.GUIDING else 1 for r in busy)
-            self.kernel.carry_on(t0, n, self.robots[0].guide_steps)
+            self.kernel.carry_on(t0, n, self.config.guide_steps, self.config.refusal_steps)
             self.crowd.step_index += n
             for robot, out in zip(self.robots, outcomes, strict=True):
                 target = robot.target
                 deployed, event, _ = robot.advance(t0, n, self._leave_step(target))
                 for _ in range(deployed):  # step by step, as a decision adds them
                     out.deployed += self.config.dt
-                if event == "completed":
-                    self._complete(target, out)
-                elif event == "failed":
-                    out.failed += 1
+                if event is not None:
+                    self._end_service(event, target, out)
             for r, b in zip(self.robots, before, strict=True):
                 r.undeployed_steps = b  # the robot's own time after the episode is not counted
         self.overflow += bool(assign_slots(self._present, self.slots))

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from guide_env.build import build_world
-from guide_env.crowd.kernels import EXPLORE, ROUTE, STAND
+from guide_env.crowd.kernels import EXPLORE, PAUSE, ROUTE, STAND
 from guide_env.domain import Domain
 from guide_env.world import Action, GuidanceWorld
 from harness import cli
@@ -103,8 +103,9 @@ def collect_rows(world: GuidanceWorld, seeds: list[int]) -> BeliefRows:
             belief = world.perception.beliefs[ids]
             mode = state.mode[ids]
             dest = state.dest[ids].astype(np.int64)
-            searching = mode == EXPLORE
-            known = (mode == ROUTE) | (mode == STAND)
+            pausing = mode == PAUSE  # stands after declining an offer, route known or not
+            searching = (mode == EXPLORE) | (pausing & (state.wp[ids] < 0))
+            known = (mode == ROUTE) | (mode == STAND) | (pausing & (state.wp[ids] >= 0))
             if not np.all(searching | known):
                 raise RuntimeError("a pedestrian in the map is neither searching nor walking")
             col = np.where(searching, n_g + dest, dest)

@@ -18,6 +18,8 @@ WORLD_ARGUMENTS = {
     "inflow": "--inflow",
     "inflow_max": "--inflow-max",
     "kappa": "--kappa",
+    "acceptance": "--acceptance",
+    "refusal_stop": "--refusal-stop",
 }
 """``Config`` fields that ``evaluate.py`` and ``train.py`` take as arguments."""
 
@@ -68,6 +70,28 @@ def add_observation_model(parser: argparse.ArgumentParser) -> None:
         "(default) or the paper's straight/turn detector windows; oracle, a diagnostic: each "
         "pedestrian's true destination and certainty (an upper bound, not a perception)",
     )
+
+
+def add_answer(parser: argparse.ArgumentParser) -> None:
+    """``--acceptance`` and ``--refusal-stop``: how visitors answer the robot's offers."""
+    parser.add_argument(
+        "--acceptance",
+        type=float,
+        default=1.0,
+        help="the chance that a visitor accepts an offer (default 1: everyone does); one who "
+        "declines stands --refusal-stop seconds, then walks on",
+    )
+    parser.add_argument(
+        "--refusal-stop",
+        type=float,
+        default=3.0,
+        help="[s] how long a visitor who declines an offer stands (default 3)",
+    )
+
+
+def answer_fields(args: argparse.Namespace) -> dict[str, float]:
+    """The ``Config`` fields of :func:`add_answer`'s arguments."""
+    return {"acceptance": args.acceptance, "refusal_stop": args.refusal_stop}
 
 
 def check_world(version: str = LATEST, **overrides: object) -> Config:

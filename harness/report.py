@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from harness.buildings import building_kind, buildings_table
+from harness.stats import TABLES
 from harness.sweep import write_atomic
 
 BUILDINGS_TITLE = "Across generated buildings: saved time [guided], share of maps beating pi-Now"
@@ -41,9 +42,10 @@ def _fmt(stat: dict[str, float], digits: int = 1) -> str:
 def table_rows(
     summary: dict[str, Any], table: str, generated: bool = True
 ) -> tuple[list[str], list[list[str]]]:
-    """Header and text rows of ``table_1`` or ``table_2``: one row per (domain, inflow), one
-    column per policy, each cell ``main (CI) [bracket (CI)]`` as in the paper's tables; with
-    ``generated=False`` without the rows of generated maps (the buildings table sums them)."""
+    """Header and text rows of ``table_1``, ``table_2`` or ``table_3``: one row per (domain,
+    inflow), one column per policy, each cell ``main (CI) [bracket (CI)]`` as in the paper's
+    tables; with ``generated=False`` without the rows of generated maps (the buildings table
+    sums them)."""
     spec = summary[table]
     header = ["domain", "inflow", *summary["policies"]]
     rows = []
@@ -94,7 +96,7 @@ def markdown(summary: dict[str, Any]) -> str:
         f"Mean over seeds with {boot['level']:.0%} percentile-bootstrap confidence intervals "
         f"({boot['n_resamples']} resamples, rng seed {boot['seed']}).",
     ]
-    for table in ("table_1", "table_2"):
+    for table in (t for t in TABLES if t in summary):
         parts += ["", f"## {summary[table]['title']}", "", md_table(*table_rows(summary, table))]
     if "buildings" in summary:
         table = md_table(*buildings_table(summary["buildings"], summary["policies"]))
@@ -172,7 +174,8 @@ def print_tables(summary: dict[str, Any], stream: TextIO | None = None) -> None:
     stream = sys.stdout if stream is None else stream
     tables = [
         (summary[t]["title"], *table_rows(summary, t, generated=False))
-        for t in ("table_1", "table_2")
+        for t in TABLES
+        if t in summary
     ]
     if "buildings" in summary:
         tables.append(

@@ -27,6 +27,12 @@ TABLE_METRICS: dict[str, tuple[str, str, str]] = {
         "attempted_switches",
     ),
 }
+ANSWER_TABLE = (
+    "table_3",
+    ("Declined offers [attempted switches]", "refused_offers", "attempted_switches"),
+)
+"""The table a sweep's summary adds where some visitor declined an offer (``acceptance`` < 1)."""
+TABLES = ("table_1", "table_2", ANSWER_TABLE[0])  # in the order they are shown, where present
 PAIRED_METRICS: tuple[str, ...] = (
     "saved_time",
     "guided",
@@ -99,7 +105,8 @@ def summarise(
 
     - ``cells``: per (domain, inflow, policy), every metric's mean, CI and count over seeds;
     - ``table_1`` / ``table_2``: rows (domain, inflow) x columns (policies) of the two metrics
-      the paper's tables show, each as mean and CI;
+      the paper's tables show, each as mean and CI; ``table_3`` likewise of the declined
+      offers, where some visitor declined one;
     - ``paired``: per (domain, inflow, metric) and pair of policies (a, b), the paired
       difference a - b over the seeds both ran.
 
@@ -124,7 +131,10 @@ def summarise(
         "cells": cells,
     }
     cell_of = {(c["domain"], c["inflow"], c["policy"]): c for c in cells}
-    for name, (title, main, bracket) in TABLE_METRICS.items():
+    tables = dict(TABLE_METRICS)
+    if any(r.get("refused_offers", 0) for r in recs):
+        tables[ANSWER_TABLE[0]] = ANSWER_TABLE[1]
+    for name, (title, main, bracket) in tables.items():
         rows = _table_rows(cell_of, grid, pols, main, bracket)
         summary[name] = {"title": title, "main": main, "bracket": bracket, "rows": rows}
     summary["paired"] = _paired(by_cell, grid, pols)

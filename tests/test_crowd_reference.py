@@ -9,6 +9,7 @@ from guide_env.crowd.kernels import (
     ARRIVED,
     EXPLORE,
     GAVE_UP,
+    PAUSE,
     ROUTE,
     STAND,
     advance,
@@ -21,6 +22,7 @@ from guide_env.geometry.tables import kernel_geometry
 
 GUIDE_AT = 25  # [steps] when the kernels and the reference start guiding every third pedestrian
 STAND_STEPS = 40
+PAUSE_STEPS = 6  # and stop the next of every three, as a visitor who declines an offer
 
 
 def _compare(
@@ -45,6 +47,12 @@ def _compare(
                     state.stand[i] = STAND_STEPS
                     peds[i].mode = STAND
                     peds[i].stand = STAND_STEPS
+            for i in range(1, n, 3):
+                if state.mode[i] in (EXPLORE, ROUTE):
+                    state.mode[i] = PAUSE
+                    state.stand[i] = PAUSE_STEPS
+                    peds[i].mode = PAUSE
+                    peds[i].stand = PAUSE_STEPS
         advance(G, P, state, t, 1)
         for i, p in enumerate(peds):
             if p.mode in (ARRIVED, GAVE_UP) and state.mode[i] == p.mode:
@@ -64,13 +72,13 @@ def _compare(
 def test_kernels_match_reference_in_rooms(two_rooms, two_rooms_geometry, config, seed):
     compared, seen = _compare(two_rooms, two_rooms_geometry, config, seed, n=12, n_steps=160)
     assert compared > 400  # a few hundred steps of walking were compared
-    assert {EXPLORE, ROUTE, STAND, ARRIVED} <= seen
+    assert {EXPLORE, ROUTE, STAND, PAUSE, ARRIVED} <= seen
 
 
 def test_kernels_match_reference_in_corridors(crossing, crossing_geometry, config):
     compared, seen = _compare(crossing, crossing_geometry, config, 7, n=12, n_steps=160)
     assert compared > 400
-    assert {EXPLORE, ROUTE, STAND, ARRIVED} <= seen
+    assert {EXPLORE, ROUTE, STAND, PAUSE, ARRIVED} <= seen
 
 
 def test_kernels_match_reference_with_the_most_sectors_a_config_allows(crossing):

@@ -24,6 +24,11 @@ def map_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     return str(path)
 
 
+# Report columns added since the records were written, each at the value every -v0 episode
+# has (their features are off there): a new column is not a changed episode.
+ADDED_SINCE = {"refused_offers": 0}
+
+
 def test_v0_episodes_are_the_stored_ones(map_file):
     stored = json.loads(RECORDS.read_text())
     with warnings.catch_warnings():
@@ -31,6 +36,11 @@ def test_v0_episodes_are_the_stored_ones(map_file):
         now = all_digests(map_file)
     assert now.keys() == stored.keys()
     for name in stored:
+        if "metrics" in now[name]:
+            metrics = dict(now[name]["metrics"])
+            for key, off in ADDED_SINCE.items():
+                assert metrics.pop(key) == off, f"the -v0 episode {name!r} has {key} on"
+            now[name] = {**now[name], "metrics": metrics}
         assert now[name] == stored[name], f"the -v0 episode {name!r} changed"
 
 

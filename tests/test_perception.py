@@ -25,7 +25,7 @@ from guide_env.crowd.kernels import (
     kernel_params,
 )
 from guide_env.crowd.population import Crowd, arrival_state, sample_arrivals
-from guide_env.episode_kernel import advance_decisions, kernel_args
+from guide_env.episode_kernel import RunArgs, advance_decisions, kernel_args
 from guide_env.geometry import Geometry, get_geometry
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps import map_from_dict
@@ -563,12 +563,15 @@ def _crowd_run(
     no_guidance = np.full(n, -1, np.int64)
     present = np.zeros(n, bool)
     no_robot = np.full(1, -1, np.int64)  # no slots and no robot's target
-    served = np.zeros(n, bool)
-    world = (args.crowd, args.perception, no_guidance, present, no_robot, served, no_robot)
+    closed = declines = np.zeros(n, bool)  # nobody guided, nobody declining
+    world = RunArgs(
+        args.crowd, args.perception, no_guidance, present, no_robot, closed, no_robot, declines
+    )
     for d in range(1, n_steps // k + 1):
         # one decision of k steps, beliefs updated at its end; the slots are not assigned
+        t0 = (d - 1) * k
         advance_decisions(
-            args.geometry, args.params, args.belief, world, (d - 1) * k, k, 1, 0, False, True, True
+            args.geometry, args.params, args.belief, tuple(world), t0, k, 1, 0, 0, False, True, True
         )
         if not present.any():
             break

@@ -276,3 +276,39 @@ def test_make_vec_builds_the_native_vector_env(env_id: str, map_file: str) -> No
     assert reward.shape == terminated.shape == truncated.shape == (2,)
     assert terminated.dtype == truncated.dtype == np.bool_
     env.close()
+
+
+ANSWERS = {"acceptance": 0.5}  # half the visitors decline offers
+
+
+def test_the_checkers_pass_with_visitors_declining(map_file):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    for env_id in ("GuideInit-DomainII-v1", "GuideInit-Custom-v1"):
+        with warnings.catch_warnings(record=True) as records:
+            warnings.simplefilter("always")
+            gym_check_env(_make(env_id, map_file, **ANSWERS).unwrapped)
+            sb3_checker.check_env(_make(env_id, map_file, **ANSWERS).unwrapped, warn=True)
+        assert _unexpected(records) == []
+    parallel_api_test(_parallel(map_file, **ANSWERS), num_cycles=50)
+
+
+def test_the_vector_env_counts_refusals(map_file):
+    """Random valid offers in worlds where nobody accepts: every reported episode declines
+    what it offered (none guided), as the single env does."""
+    env = gym.make_vec("GuideInit-DomainII-v1", num_envs=2, **QUICK, acceptance=0.0)
+    rng = np.random.default_rng(0)
+    _, info = env.reset(seed=0)
+    reports = []
+    for _ in range(200):
+        actions = np.array([_valid(m[:-1], rng) for m in info["action_mask"]])  # no abort
+        info = env.step(actions)[4]
+        if "metrics" in info:  # batched as Gymnasium does: per key, an array over the envs
+            ended = np.flatnonzero(info["_metrics"])
+            reports += [{k: v[j] for k, v in info["metrics"].items()} for j in ended]
+        if len(reports) >= 2:
+            break
+    assert len(reports) >= 2
+    for report in reports:
+        assert report["guided"] == 0 and report["refused_offers"] > 0
+        assert report["saved_time"] == -3.0 * report["refused_offers"]
+    env.close()

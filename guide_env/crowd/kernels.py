@@ -31,6 +31,7 @@ STAND = 2  # being guided: stands still while the robot explains the route
 ARRIVED = 3  # reached the destination and left
 GAVE_UP = 4  # still searching at the time limit: censored
 WAITING = 5  # not yet entered
+PAUSE = 6  # declined an offer: stands a moment, then walks on as before (route known or not)
 
 
 SLOT_LOOK = 0  # draw deciding whether a voluntary look happens
@@ -61,6 +62,8 @@ class PedState(NamedTuple):
     key: np.ndarray  # uint64 own random stream
     exit_age: np.ndarray  # int32 [steps] travel time once ARRIVED or GAVE_UP, else -1
     entry_step: np.ndarray  # int64 model step at which a WAITING pedestrian starts searching
+    paused: np.ndarray  # int32 [steps] stood after declining offers: the search's draws skip
+    # them, so a visitor who declines walks on exactly as it would have, that much later
 
 
 def kernel_params(c: Config) -> KernelParams:
@@ -88,6 +91,7 @@ def empty_state(n: int) -> PedState:
         np.zeros(n, np.uint64),
         np.full(n, -1, np.int32),
         np.zeros(n, np.int64),
+        np.zeros(n, np.int32),
     )
 
 
@@ -219,13 +223,16 @@ def walk(
                 out[i, s, 1] = np.nan
             s += 1
             continue
-        if mode == STAND:
+        if mode == STAND or mode == PAUSE:
             S.stand[i] -= 1
+            if mode == PAUSE:
+                S.paused[i] += 1
             if S.stand[i] <= 0:
                 if S.wp[i] >= 0:
                     S.mode[i] = ROUTE  # was already walking its route: resume it
-                elif not learn_route(G, S, i, row_at(G, S.x[i], S.y[i])):
-                    S.mode[i] = EXPLORE  # no route from here (cannot happen on a validated map)
+                elif mode == PAUSE or not learn_route(G, S, i, row_at(G, S.x[i], S.y[i])):
+                    S.mode[i] = EXPLORE  # declined (or no route from here: cannot happen on a
+                    # validated map): searches on
         else:
             # Searchers only ever stand in walkable cells, so their row is valid.
             row = row_at(G, S.x[i], S.y[i]) if mode == EXPLORE else -1
@@ -235,7 +242,7 @@ def walk(
                 walk_route(G, S, i, P.step)
             else:
                 k = S.sector[i]
-                age = S.age[i]
+                age = S.age[i] - S.paused[i]  # the search's own steps count the draws
                 look = uniform(S.key[i], age, SLOT_LOOK) < P.look_p
                 if not look and not feasible(G, P, row, k, S.x[i], S.y[i]):
                     look = True  # forced: the next step would hit a wall
@@ -266,6 +273,27 @@ def start_guidance(S: PedState, i: int, stand_steps: int) -> None:
     """The robot explains the route: the pedestrian stands, then walks its shortest path."""
     S.mode[i] = STAND
     S.stand[i] = stand_steps
+
+
+@nb.njit(cache=True)
+def start_pause(S: PedState, i: int, stand_steps: int) -> None:
+    """The pedestrian declines the robot's offer: it stands, then walks on as it did."""
+    if stand_steps > 0:
+        S.mode[i] = PAUSE
+        S.stand[i] = stand_steps
+
+
+@nb.njit(cache=True)
+def in_map(mode: int) -> bool:
+    """Whether a pedestrian in ``mode`` is in the map (entered and not yet gone)."""
+    return mode == EXPLORE or mode == ROUTE or mode == STAND or mode == PAUSE
+
+
+@nb.njit(cache=True)
+def searching(S: PedState, i: int) -> bool:
+    """Whether pedestrian i is still looking for its destination (the hidden truth the
+    belief estimates): exploring, or standing after declining an offer without the route."""
+    return S.mode[i] == EXPLORE or (S.mode[i] == PAUSE and S.wp[i] < 0)
 
 
 @nb.njit(cache=True, parallel=True)

@@ -17,15 +17,28 @@ from guide_env.crowd.kernels import (
     EXPLORE,
     GAVE_UP,
     WAITING,
+    KernelParams,
     PedState,
     advance,
     empty_state,
     kernel_params,
     recorded_walk,
     run_to_exit,
+    start_guidance,
+    start_pause,
+    walk_to_exit,
 )
-from guide_env.crowd.rng import TAG_ATTRIBUTES, TAG_PEDESTRIAN, derive_key, seed_to_u64, uniform
-from guide_env.geometry.tables import Geometry, kernel_geometry
+from guide_env.crowd.rng import (
+    TAG_ANSWER,
+    TAG_ATTRIBUTES,
+    TAG_PEDESTRIAN,
+    derive_key,
+    derive_keys,
+    seed_to_u64,
+    uniform,
+    uniforms,
+)
+from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
 
 
 @dataclass(frozen=True)
@@ -119,6 +132,35 @@ def unguided_travel_times(
     state = arrival_state(geometry, arrivals, waiting=False)
     run_to_exit(kernel_geometry(geometry), kernel_params(config), state)
     return state.exit_age * config.dt, state.mode == GAVE_UP
+
+
+def declines(seed: int, n: int, acceptance: float) -> np.ndarray:
+    """Which of an episode's ``n`` arrivals would decline a robot's offer, with probability
+    ``1 - acceptance`` each: one draw per visitor from the episode seed (its own stream), so a
+    visitor answers the same whichever robot asks, and whenever."""
+    if acceptance >= 1.0:
+        return np.zeros(n, dtype=bool)
+    return uniforms(derive_keys(seed_to_u64(seed), TAG_ANSWER, 0, n), 0, 0) >= acceptance
+
+
+def walk_on(
+    G: KernelGeometry,
+    P: KernelParams,
+    state: PedState,
+    pedestrian: int,
+    walker: PedState,
+    stand_steps: int = 0,
+    learns: bool = True,
+) -> tuple[int, bool]:
+    """Pedestrian ``pedestrian``'s walk from its state now to its exit, alone in ``walker`` (a
+    one-row state, overwritten), first standing ``stand_steps`` (if any) to be guided
+    (``learns``) or after declining: its travel time [steps] and whether it gave up."""
+    for src, dst in zip(state, walker, strict=True):
+        dst[0] = src[pedestrian]
+    if stand_steps > 0:
+        (start_guidance if learns else start_pause)(walker, 0, stand_steps)
+    walk_to_exit(G, P, walker, 0)
+    return int(walker.exit_age[0]), bool(walker.mode[0] == GAVE_UP)
 
 
 def unguided_trajectories(

@@ -22,6 +22,7 @@ from guide_env.crowd.kernels import (
     ARRIVED,
     EXPLORE,
     GAVE_UP,
+    PAUSE,
     ROUTE,
     SLOT_HEADING,
     SLOT_LOOK,
@@ -45,6 +46,7 @@ class Pedestrian:
     age: int = 0
     stand: int = 0
     exit_age: int = -1
+    paused: int = 0  # steps stood after declining offers: the search's draws skip them
 
 
 class ReferenceModel:
@@ -223,11 +225,14 @@ class ReferenceModel:
         if p.mode in (ARRIVED, GAVE_UP):
             return
         cfg = self.config
-        if p.mode == STAND:
+        if p.mode in (STAND, PAUSE):
             p.stand -= 1
+            p.paused += p.mode == PAUSE
             if p.stand <= 0:
                 if p.route:
                     p.mode = ROUTE
+                elif p.mode == PAUSE:
+                    p.mode = EXPLORE  # declined an offer: searches on
                 else:
                     self.learn_route(p, self.searcher_cell(p))
         else:
@@ -238,11 +243,12 @@ class ReferenceModel:
             else:
                 c = self.searcher_cell(p)
                 k = p.sector
-                look = uniform(p.key, p.age, SLOT_LOOK) < cfg.look_probability
+                drawn = p.age - p.paused
+                look = uniform(p.key, drawn, SLOT_LOOK) < cfg.look_probability
                 if not look and not self.step_is_free(c, k, p.x, p.y):
                     look = True
                 if look:
-                    k = self.choose_heading(c, p, uniform(p.key, p.age, SLOT_HEADING))
+                    k = self.choose_heading(c, p, uniform(p.key, drawn, SLOT_HEADING))
                 if k >= 0:
                     p.sector = k
                     p.x += cfg.step_length * self.dir_cos[k]

@@ -24,6 +24,7 @@ TAG_PEDESTRIAN = 1  # a pedestrian's walking draws
 TAG_ATTRIBUTES = 2  # its arrival gap, entrance and destination
 TAG_AGENT = 3  # an agent's own forward-model samples
 TAG_TRACKER = 4  # the robot's tracking noise for one pedestrian
+TAG_ANSWER = 5  # whether a visitor accepts an offer
 
 
 @nb.njit(cache=True)
@@ -58,3 +59,12 @@ def derive_keys(seed: np.uint64, tag: np.int64, start: np.int64, count: np.int64
 def seed_to_u64(seed: int) -> np.uint64:
     """Any Python integer seed as a 64-bit key (negative and huge seeds are folded, not refused)."""
     return np.uint64(int(seed) % (1 << 64))
+
+
+@nb.njit(cache=True)
+def uniforms(keys: np.ndarray, counter: np.int64, slot: np.int64) -> np.ndarray:
+    """:func:`uniform` of every key in ``keys`` for one (counter, slot)."""
+    out = np.empty(keys.shape[0])
+    for i in range(keys.shape[0]):
+        out[i] = uniform(keys[i], counter, slot)
+    return out

@@ -340,7 +340,7 @@ def _encode_world(
             slot_size,
         )
     write_action_mask(
-        mask, v.slots, v.present, v.served, v.targets, mode == AVAILABLE, mode == SWITCHING
+        mask, v.slots, v.present, v.closed, v.targets, mode == AVAILABLE, mode == SWITCHING
     )
 
 

@@ -293,7 +293,7 @@ class GuidanceVectorEnv(VectorEnv):
         limit = np.zeros(n, dtype=np.int64)
         seek = np.zeros(n, dtype=bool)
         final = np.zeros(n, dtype=bool)
-        spd = stand = 0
+        spd = stand = pause = 0
         for i in envs:
             world = self.worlds[i]
             most = world.n_decisions - world.decision if self.choices_only else 1
@@ -301,7 +301,8 @@ class GuidanceVectorEnv(VectorEnv):
             action = Action.keep() if keep else self.codec.decode(actions[i], world.slots)
             plan = world.begin([action], most)  # its world is this env's self._args[i]
             t0[i], limit[i], seek[i], final[i] = plan.t0, plan.max_decisions, plan.seek, plan.final
-            spd, stand = plan.n_steps, plan.stand_steps  # one config: the same for every world
+            spd, stand, pause = plan.n_steps, plan.stand_steps, plan.pause_steps  # one config:
+            # the same for every world
         ran = np.zeros(n, dtype=np.int64)
         overflow = np.zeros(n, dtype=np.int64)
         params = self.worlds[0].shared_args.params  # one config: the same for every world
@@ -315,6 +316,7 @@ class GuidanceVectorEnv(VectorEnv):
                 spd,
                 limit,
                 stand,
+                pause,
                 seek,
                 final,
                 ran,

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from guide_env.actions import ABORT, INITIATE, Action, Outcome
-from guide_env.crowd.kernels import ROUTE, STAND
+from guide_env.crowd.kernels import PAUSE, ROUTE, STAND
 from guide_env.crowd.population import unguided_trajectories
 from guide_env.perception.belief import destination_marginal, p_uncertain
 from guide_env.world import GuidanceWorld
@@ -101,7 +101,8 @@ class Recording:
         ids = peds.ids if peds is not None else np.zeros(0, dtype=np.int64)
         belief = peds.belief if peds is not None else np.zeros((0, 2 * w.geometry.n_destinations))
         s = w.crowd.state
-        mode = np.where(s.mode[ids] == ROUTE, KNOWS_ROUTE, SEARCHING)
+        knows = (s.mode[ids] == ROUTE) | ((s.mode[ids] == PAUSE) & (s.wp[ids] >= 0))
+        mode = np.where(knows, KNOWS_ROUTE, SEARCHING)
         mode[(s.mode[ids] == STAND) | w.served[ids]] = GUIDED
         self.steps.append(0 if empty else int(w.crowd.step_index))
         self.counts.append(int(ids.size))
