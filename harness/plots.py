@@ -321,8 +321,8 @@ def plot_episode(
 ) -> Path:
     """Run one episode (see :func:`record_episode`) and draw it to the PNG ``path``: the map,
     every pedestrian's true trajectory (sampled once per decision), and a star where each guided
-    pedestrian stood when guidance began (a cross where a switch failed or was aborted, at its
-    start). Returns the path."""
+    pedestrian stood when guidance began (a circle where the offer was declined; a cross where a
+    switch failed or was aborted, at its start). Returns the path."""
     _require_matplotlib()
     from guide_env.viz import draw as mdraw
 
@@ -341,7 +341,10 @@ def plot_episode(
     mdraw.draw_trajectories(ax, tracks if tracks.shape[1] >= 2 else None)
     mdraw.draw_places(ax, world.spec)
     for sv in services:
-        if sv["guide_step"] >= 0:
+        if sv["outcome"] == "refused":
+            pos = _position_at(tracks, steps, sv["target"], sv["guide_step"])
+            style = {"marker": "o", "markersize": 9, "color": "#dd6b20"}
+        elif sv["guide_step"] >= 0:
             pos = _position_at(tracks, steps, sv["target"], sv["guide_step"])
             style = {"marker": "*", "markersize": 16, "color": "#ffd700"}
         else:
@@ -382,6 +385,19 @@ def plot_episode(
             label="switch failed / aborted",
         ),
     ]
+    if any(sv["outcome"] == "refused" for sv in services):
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                linestyle="none",
+                color="#dd6b20",
+                markeredgecolor="black",
+                markersize=7,
+                label="offer declined",
+            )
+        )
     ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.85)
     fig.suptitle(title, fontsize=12, y=0.995, va="top")
     return _save(fig, out)

@@ -104,6 +104,13 @@ def test_plot_episode(tmp_path: Path) -> None:
         assert 0 <= sv["target"] < tracks.shape[0]
         assert sv["guide_step"] == -1 or sv["guide_step"] >= sv["start_step"]
 
+    declining = build_world("II", 1, duration=120.0, inflow=0.1, acceptance=0.0)
+    refusals = record_episode(declining, baselines.make("now", declining), 1)["services"]
+    assert {sv["outcome"] for sv in refusals} <= {"refused", "failed", "switching"}
+    assert any(sv["outcome"] == "refused" for sv in refusals)
+    drawn = plot_episode(declining, baselines.make("now", declining), 1, tmp_path / "no.png")
+    assert drawn.stat().st_size > 10_000
+
     out = plot_episode(world, agent, 1, tmp_path / "sub" / "episode.png")
     assert out == tmp_path / "sub" / "episode.png"
     assert out.stat().st_size > 10_000

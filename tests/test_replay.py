@@ -89,6 +89,21 @@ def test_recorded_events_and_totals_agree_with_the_report(recorded):
     assert all(e["t"] in starts for e in actions)
 
 
+def test_declined_offers_are_recorded_and_drawn(tmp_path: Path):
+    world = build_world("II", 1, inflow=0.1, duration=300.0, acceptance=0.5)
+    recorder = EpisodeRecorder("now")
+    metrics = baselines.run_episode(world, [policies.make("now", world)], 4, recorder)
+    rec = recorder.recordings[0]
+    kinds = [e["kind"] for e in rec.events]
+    assert kinds.count("refused") == metrics["refused_offers"] > 0
+    assert kinds.count("completed") == metrics["guided"] > 0
+    assert rec.totals[-1][0] == pytest.approx(metrics["saved_time"])
+    stops = [e["saved"] for e in rec.events if e["kind"] == "refused"]
+    assert stops == [-world.config.refusal_stop] * len(stops)
+    page = page_data(replay_html(rec))
+    assert "refused" in page["event_kinds"]
+
+
 def test_an_action_at_the_last_decision_is_stamped_at_its_start():
     """The last frame follows the services carried through after the end; an action taken at
     the last decision still happened at that decision's start."""

@@ -25,7 +25,7 @@ from guide_env.world_of import world_of
 
 SEARCHING, KNOWS_ROUTE, GUIDED = 0, 1, 2  # hidden modes as recorded
 HIDDEN_MODES = ("searching", "knows the route", "guided")
-EVENTS = ("initiate", "abort", "failed", "completed", "invalid")
+EVENTS = ("initiate", "abort", "failed", "completed", "refused", "invalid")
 
 
 @dataclass
@@ -87,6 +87,8 @@ class Recording:
                 self._event(t, "failed", r, last)
             if out.completed:
                 self._event(t, "completed", r, last, saved=round(float(out.saved), 2))
+            if out.refused:  # the offer declined: the visitor's stop is its loss
+                self._event(t, "refused", r, last, saved=round(float(out.saved), 2))
         self._frame(world)
         self.last_decision = world.decision
 
@@ -120,7 +122,7 @@ class Recording:
                 dtype=float,
             )
         )
-        saved = 0.0 if empty else float(w.saved[w.served].sum())
+        saved = 0.0 if empty else float(w.saved[w.served | w.refused].sum())  # as the report
         undeployed = 0.0 if empty else sum(r.undeployed_steps for r in w.robots) * w.config.dt
         self.totals.append((saved, undeployed, 0 if empty else int(w.served.sum())))
 
