@@ -63,7 +63,7 @@ class GuidanceWorld:
             tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         )
         self._steps_per_decision = config.steps_per_decision
-        self._walker = empty_state(1)  # a guided target's remaining walk, at its completion
+        self._walker = empty_state(1)  # a served or refused target's remaining walk, at the end
         # watcher(world, actions, outcomes) after every decision; runs then go one at a time
         self.watchers: list[Callable[[GuidanceWorld, list[Action], list[Outcome]], None]] = []
         # [s] deployed time of k steps in a decision, added step by step as the robot deploys
@@ -92,7 +92,7 @@ class GuidanceWorld:
         self.refused = np.zeros(n, dtype=bool)  # declined an offer
         self.closed = np.zeros(n, dtype=bool)  # offered nothing more: served or refused
         self.declines = declines(self.seed, n, cfg.acceptance)  # hidden from every view
-        self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided
+        self.saved = np.zeros(n)  # [s] per pedestrian, nonzero only for the guided and refused
         self.stand_at = np.full(n, -1, dtype=np.int64)  # model step a guidance begins
         self._present = np.zeros(n, dtype=bool)
         k = kernel_args(self._g, self._p, self.crowd.state, self.perception)

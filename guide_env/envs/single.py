@@ -46,10 +46,11 @@ class GuidanceInitiationEnv(gym.Env):
     | `1 .. n_slots` | initiate guidance to the pedestrian in slot `action - 1` |
     | `n_slots + 1` | abort the switch under way |
 
-    An action that is not possible now (robot busy, empty slot, pedestrian already served or
-    gone, nothing to abort) is ignored, reported as `info["invalid_action"]`; `action_masks()`
-    lists the valid ones (bool, for MaskablePPO) and `info["action_mask"]` holds the same as
-    `np.int8`, ready for `action_space.sample(mask=...)`.
+    An action that is not possible now (robot busy, empty slot, pedestrian already served,
+    declined an offer or gone, nothing to abort) is ignored, reported as
+    `info["invalid_action"]`; `action_masks()` lists the valid ones (bool, for MaskablePPO)
+    and `info["action_mask"]` holds the same as `np.int8`, ready for
+    `action_space.sample(mask=...)`.
 
     ## Observation Space
 
@@ -91,8 +92,8 @@ class GuidanceInitiationEnv(gym.Env):
 
     At each decision: the pedestrian seconds saved by services completed during it (a guided
     pedestrian's unguided twin's travel time minus its actual one; negative when guidance came
-    too late to help) minus `kappa` times the robot's deployed seconds. `info["reward_terms"]`
-    holds both terms.
+    too late to help; with `acceptance` below 1, a visitor who declined loses its stop) minus
+    `kappa` times the robot's deployed seconds. `info["reward_terms"]` holds both terms.
 
     ## Starting State
 
