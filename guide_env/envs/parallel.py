@@ -30,7 +30,8 @@ slots, which every agent sees alike (``is_target`` marks this agent's target).
 ## Rewards
 
 Per agent and decision: the pedestrian seconds saved by the services this robot completed in it
-minus ``kappa`` times this robot's deployed seconds (``infos[agent]["reward_terms"]``). Summed
+(a visitor who declined its offer loses its stop) minus ``kappa`` times this robot's deployed
+seconds (``infos[agent]["reward_terms"]``). Summed
 over agents and decisions, the rewards are the episode's net value.
 
 ## Episode end
