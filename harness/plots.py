@@ -316,6 +316,24 @@ def _position_at(tracks: np.ndarray, steps: np.ndarray, ped: int, step: int) -> 
     return track[before[-1]] if before.size else None
 
 
+# How an episode plot marks a service: (marker, size, colour, legend), by how it ended
+SERVICE_MARKS = {
+    "guided": ("*", 16, "#ffd700", "guidance began"),
+    "refused": ("o", 9, "#dd6b20", "offer declined"),
+    "lost": ("X", 10, "#762a83", "switch failed / aborted"),
+}
+
+
+def _service_mark(sv: dict) -> tuple[str, int]:
+    """A service's mark and the model step it is drawn at: where guidance began or the offer
+    was declined, else (a switch that failed or was aborted) where it started."""
+    if sv["outcome"] == "refused":
+        return "refused", sv["guide_step"]
+    if sv["guide_step"] >= 0:
+        return "guided", sv["guide_step"]
+    return "lost", sv["start_step"]
+
+
 def plot_episode(
     world: GuidanceWorld, agent: Agent, seed: int, path: str | os.PathLike[str]
 ) -> Path:
@@ -324,80 +342,41 @@ def plot_episode(
     pedestrian stood when guidance began (a circle where the offer was declined; a cross where a
     switch failed or was aborted, at its start). Returns the path."""
     _require_matplotlib()
+    from matplotlib.lines import Line2D
+
     from guide_env.viz import draw as mdraw
 
     rec = record_episode(world, agent, seed)
     tracks, steps, services = rec["tracks"], rec["steps"], rec["services"]
-    out = Path(path)
     n_guided = sum(sv["outcome"] == "completed" for sv in services)
+    n_refused = sum(sv["outcome"] == "refused" for sv in services)
     title = (
         f"{world.spec.name}: seed {seed}, {tracks.shape[0]} pedestrians, "
         f"{len(services)} switches, {n_guided} guided"
-    )
+    ) + (f", {n_refused} declined" if n_refused else "")
     width, height = mdraw.image_size(world.spec)
     fig = _new_figure(width / DPI, height / DPI)
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0 - mdraw.TITLE_PX / height))
     mdraw.draw_floor(ax, world.spec, world.geometry)
     mdraw.draw_trajectories(ax, tracks if tracks.shape[1] >= 2 else None)
     mdraw.draw_places(ax, world.spec)
+    drawn = {"guided", "lost"}  # always in the legend; a declined offer where there was one
     for sv in services:
-        if sv["outcome"] == "refused":
-            pos = _position_at(tracks, steps, sv["target"], sv["guide_step"])
-            style = {"marker": "o", "markersize": 9, "color": "#dd6b20"}
-        elif sv["guide_step"] >= 0:
-            pos = _position_at(tracks, steps, sv["target"], sv["guide_step"])
-            style = {"marker": "*", "markersize": 16, "color": "#ffd700"}
-        else:
-            pos = _position_at(tracks, steps, sv["target"], sv["start_step"])
-            style = {"marker": "X", "markersize": 10, "color": "#762a83"}
+        kind, step = _service_mark(sv)
+        pos = _position_at(tracks, steps, sv["target"], step)
         if pos is None:
             continue
-        ax.plot(
-            pos[0],
-            pos[1],
-            linestyle="none",
-            markeredgecolor="black",
-            markeredgewidth=0.8,
-            zorder=7,
-            **style,
-        )
-    from matplotlib.lines import Line2D
-
+        marker, size, colour, _ = SERVICE_MARKS[kind]
+        drawn.add(kind)
+        ax.plot(*pos, marker=marker, markersize=size, color=colour, linestyle="none")
+        ax.lines[-1].set(markeredgecolor="black", markeredgewidth=0.8, zorder=7)
     handles = [
-        Line2D(
-            [],
-            [],
-            marker="*",
-            linestyle="none",
-            color="#ffd700",
-            markeredgecolor="black",
-            markersize=12,
-            label="guidance began",
-        ),
-        Line2D(
-            [],
-            [],
-            marker="X",
-            linestyle="none",
-            color="#762a83",
-            markeredgecolor="black",
-            markersize=8,
-            label="switch failed / aborted",
-        ),
+        Line2D([], [], marker=m, markersize=0.75 * size, color=colour, label=label)
+        for kind, (m, size, colour, label) in SERVICE_MARKS.items()
+        if kind in drawn
     ]
-    if any(sv["outcome"] == "refused" for sv in services):
-        handles.append(
-            Line2D(
-                [],
-                [],
-                marker="o",
-                linestyle="none",
-                color="#dd6b20",
-                markeredgecolor="black",
-                markersize=7,
-                label="offer declined",
-            )
-        )
+    for h in handles:
+        h.set(linestyle="none", markeredgecolor="black")
     ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.85)
     fig.suptitle(title, fontsize=12, y=0.995, va="top")
-    return _save(fig, out)
+    return _save(fig, Path(path))
