@@ -24,6 +24,8 @@ from guide_env.crowd.population import arrival_state, declines, sample_arrivals
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.robot import RobotMode
 from guide_env.world import Action, GuidanceWorld
+from harness.report import markdown
+from harness.stats import summarise
 
 OCCUPANCIES = ("switch", "switch_and_guide")
 
@@ -175,3 +177,30 @@ def test_the_value_agents_price_the_answer():
         willing[acceptance] = baselines.run_episode(world, [baselines.make("v0", world)], 1)
     assert willing[1.0]["attempted_switches"] > 0
     assert willing[0.0]["attempted_switches"] == 0
+
+
+def test_the_summary_adds_the_declined_offers_table_where_some_visitor_declined():
+    def records(refused: int) -> list[dict]:
+        return [
+            {
+                "policy": p,
+                "domain": "II",
+                "inflow": 0.1,
+                "seed": s,
+                "saved_time": 10.0 * s,
+                "guided": 3,
+                "undeployed_time": 500.0,
+                "attempted_switches": 6,
+                "net_value": 10.0 * s,
+                "refused_offers": refused * s,
+            }
+            for p in ("now", "vt")
+            for s in range(3)
+        ]
+
+    without, declining = summarise(records(0)), summarise(records(1))
+    assert "table_3" not in without and "Declined offers" not in markdown(without)
+    table = declining["table_3"]
+    assert (table["main"], table["bracket"]) == ("refused_offers", "attempted_switches")
+    assert table["rows"][0]["policies"]["vt"]["refused_offers"]["mean"] == 1.0
+    assert "Declined offers [attempted switches]" in markdown(declining)
