@@ -112,13 +112,13 @@ class _EnvTime(VecEnvWrapper):
 
     def __init__(self, venv: Any, watch: Stopwatch) -> None:
         super().__init__(venv)
-        self.step_wait = watch.wrap(venv.step_wait)  # type: ignore[method-assign]
+        self._timed_step = watch.wrap(venv.step_wait)
 
     def reset(self) -> Any:
         return self.venv.reset()
 
-    def step_wait(self) -> Any:  # replaced per instance in __init__
-        return self.venv.step_wait()
+    def step_wait(self) -> Any:
+        return self._timed_step()
 
 
 def training(rollouts: int) -> dict[str, float]:

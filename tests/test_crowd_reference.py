@@ -41,18 +41,11 @@ def _compare(
     seen: set[int] = set()
     for t in range(n_steps):
         if t == GUIDE_AT:
-            for i in range(0, n, 3):
-                if state.mode[i] in (EXPLORE, ROUTE):
-                    state.mode[i] = STAND
-                    state.stand[i] = STAND_STEPS
-                    peds[i].mode = STAND
-                    peds[i].stand = STAND_STEPS
-            for i in range(1, n, 3):
-                if state.mode[i] in (EXPLORE, ROUTE):
-                    state.mode[i] = PAUSE
-                    state.stand[i] = PAUSE_STEPS
-                    peds[i].mode = PAUSE
-                    peds[i].stand = PAUSE_STEPS
+            for first, mode, steps in ((0, STAND, STAND_STEPS), (1, PAUSE, PAUSE_STEPS)):
+                for i in range(first, n, 3):
+                    if state.mode[i] in (EXPLORE, ROUTE):
+                        state.mode[i] = peds[i].mode = mode
+                        state.stand[i] = peds[i].stand = steps
         advance(G, P, state, t, 1)
         for i, p in enumerate(peds):
             if p.mode in (ARRIVED, GAVE_UP) and state.mode[i] == p.mode:
