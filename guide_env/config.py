@@ -7,102 +7,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, fields
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
+
+from guide_env.field_rules import Choice, ConfigError, Number
+
+__all__ = ["ROBOT_MOTIONS", "RULES", "Choice", "Config", "ConfigError", "Number", "as_ran"]
 
 OBSERVATION_MODELS = ("model", "paper", "oracle")
 # what occupies the robot per service: the switch alone (the paper's tables), or the switch and
 # then the guidance with the robot present (the first release's sequential accounting)
 ROBOT_OCCUPANCIES = ("switch", "switch_and_guide")
+# how the robot gets to a visitor: the paper's lump sum, or a body that drives (section 3.3)
+ROBOT_MOTIONS = ("lump", "drive")
 # fields added to Config since the first release, with the value every run before them had: a
 # saved configuration that lacks one ran so
 FIRST_RELEASE = {"robot_occupancy": "switch_and_guide"}
 INFLOW_STREAM = 0x1F10  # the episode-inflow draw's own stream (apart from every crowd stream)
 MAX_ARRIVALS = 100_000  # [-] expected arrivals per episode (inflow * duration): memory and time
 MAX_DIRECTIONS = 720  # [-] heading sectors at most (the crowd kernel scores a look on the stack)
-
-
-class ConfigError(ValueError):
-    """A configuration field has a value the model cannot use; ``fields`` names the field(s)."""
-
-    def __init__(self, message: str, *fields: str) -> None:
-        super().__init__(message)
-        self.fields = fields
-
-
-class Number(NamedTuple):
-    """The values of a numeric field: a finite number (an integer if ``integer``; never a bool)
-    in ``interval``, written like ``"(0, 86400]"``; ``pi``, ``2pi`` and ``inf`` may be bounds."""
-
-    interval: str
-    unit: str = "-"
-    integer: bool = False
-
-    def describe(self) -> str:
-        kind = "an integer" if self.integer else "a finite number"
-        unit = "" if self.unit == "-" else f" [{self.unit}]"
-        if self.interval.endswith("inf)"):  # "(0, inf)" reads better as "> 0"
-            low = self.interval[1:].split(",")[0]
-            return f"{kind} {'>=' if self.interval[0] == '[' else '>'} {low}{unit}"
-        return f"{kind} in {self.interval}{unit}"
-
-    @property
-    def bounds(self) -> tuple[float, float]:
-        """The interval's ends (whether each belongs to it is told by its bracket)."""
-        low, high = (_bound(b) for b in self.interval[1:-1].split(","))
-        return low, high
-
-    def check(self, name: str, value: Any) -> int | float:
-        """``value`` as stored (numpy scalars become Python numbers), or :class:`ConfigError`."""
-        kind = numbers.Integral if self.integer else numbers.Real
-        if isinstance(value, bool) or not isinstance(value, kind):
-            raise ConfigError(
-                f"config field {name!r} must be {self.describe()}, "
-                f"got {type(value).__name__} {value!r}",
-                name,
-            )
-        if self.integer:
-            number: int | float = int(value)
-        else:
-            number = value if type(value) in (int, float) else float(value)
-        try:
-            x = float(number)
-        except OverflowError:  # an int beyond float range
-            x = math.inf
-        low, high = self.bounds
-        above = x >= low if self.interval[0] == "[" else x > low
-        below = x <= high if self.interval[-1] == "]" else x < high
-        if not (math.isfinite(x) and above and below):
-            raise ConfigError(
-                f"config field {name!r} must be {self.describe()}, got {value!r}", name
-            )
-        return number
-
-
-class Choice(NamedTuple):
-    """The values of a field that names one of a few options."""
-
-    options: tuple[str, ...]
-
-    def check(self, name: str, value: Any) -> str:
-        if not isinstance(value, str) or value not in self.options:
-            raise ConfigError(
-                f"config field {name!r} must be one of {', '.join(map(repr, self.options))}, "
-                f"got {value!r}",
-                name,
-            )
-        return value
-
-
-_CONSTANTS = {"pi": math.pi, "2pi": 2 * math.pi}
-
-
-def _bound(text: str) -> float:
-    text = text.strip()
-    return _CONSTANTS[text] if text in _CONSTANTS else float(text)
 
 
 @dataclass(frozen=True)
@@ -160,6 +85,13 @@ class Config:
     # --- the visitor's answer (docs/MODEL.md section 3.2) ---
     acceptance: float = 1.0  # [-] chance that a visitor accepts an offer (1: everyone does)
     refusal_stop: float = 3.0  # [s] a visitor who declines stands this long, then walks on
+    # --- the robot's body (docs/MODEL.md section 3.3) ---
+    robot_motion: str = "lump"  # "lump": a switch takes switch_cost wherever the visitor is
+    # (the paper's); "drive": drive_prep, then driving to the visitor at robot_speed
+    robot_speed: float = 1.0  # [m/s] driving speed
+    drive_prep: float = 2.0  # [s] a driving switch's preparation before it moves off
+    reach: float = 1.5  # [m] the robot can speak to a visitor this close and in sight
+    approach_limit: float = 60.0  # [s] a drive that has not reached its visitor by then fails
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -174,6 +106,8 @@ class Config:
             ("switch_cost", 1),
             ("guide_cost", 1),
             ("refusal_stop", 0),
+            ("drive_prep", 0),
+            ("approach_limit", 1),
         ):
             ratio = getattr(self, name) / self.dt
             if round(ratio) < least or abs(ratio - round(ratio)) > 1e-9:
@@ -182,6 +116,12 @@ class Config:
                     f"(>= {least}) of model steps of dt = {self.dt} s",
                     name,
                 )
+        if self.approach_limit <= self.drive_prep:
+            raise ConfigError(
+                f"config field 'approach_limit' ({self.approach_limit}) must exceed "
+                f"'drive_prep' ({self.drive_prep}): a drive needs time to move",
+                "approach_limit",
+            )
         if self.max_steps < 1:
             raise ConfigError(
                 f"config field 'max_travel_time' ({self.max_travel_time}) must be at least one "
@@ -264,6 +204,26 @@ class Config:
     def refusal_steps(self) -> int:
         """[-] steps a visitor who declines an offer stands."""
         return round(self.refusal_stop / self.dt)
+
+    @property
+    def drives(self) -> bool:
+        """Whether the robot drives to its visitors (``robot_motion="drive"``)."""
+        return self.robot_motion == "drive"
+
+    @property
+    def prep_steps(self) -> int:
+        """[-] steps a driving switch prepares before the robot moves."""
+        return round(self.drive_prep / self.dt)
+
+    @property
+    def approach_steps(self) -> int:
+        """[-] steps after which a driving switch that has not reached its visitor fails."""
+        return round(self.approach_limit / self.dt)
+
+    @property
+    def drive_step(self) -> float:
+        """[m] distance driven in one step."""
+        return self.robot_speed * self.dt
 
     @property
     def robot_guides(self) -> bool:
@@ -374,5 +334,10 @@ RULES: dict[str, Number | Choice] = {
     "kappa": Number("[0, inf)"),
     "acceptance": Number("[0, 1]"),
     "refusal_stop": Number("[0, 600]", "s"),
+    "robot_motion": Choice(ROBOT_MOTIONS),
+    "robot_speed": Number("(0, 10]", "m/s"),
+    "drive_prep": Number("[0, 600]", "s"),
+    "reach": Number("(0, 100]", "m"),
+    "approach_limit": Number("(0, 3600]", "s"),
 }
 """Every field's admissible values; :meth:`Config.__post_init__` checks each against its rule."""

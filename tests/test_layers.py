@@ -48,6 +48,7 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "guide_env.paths",
             "guide_env.jit",
             "guide_env.numba_cache",
+            "guide_env.field_rules",
             "guide_env.config",
             "guide_env.versions",
         ),
@@ -56,7 +57,7 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("geometry", ("guide_env.geometry",)),
     ("crowd", ("guide_env.crowd",)),
     ("perception", ("guide_env.perception",)),
-    ("robot", ("guide_env.robot", "guide_env.actions")),
+    ("robot", ("guide_env.robot", "guide_env.actions", "guide_env.driving")),
     ("view", ("guide_env.view",)),
     (
         "world",
