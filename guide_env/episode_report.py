@@ -58,4 +58,18 @@ def episode_report(world: ReportedWorld) -> dict[str, float]:
         "unguided_std": float(twin.std()) if twin.size else 0.0,
         "actual_mean": float(actual.mean()) if actual.size else 0.0,
         "actual_std": float(actual.std()) if actual.size else 0.0,
+        **_approaches(world.robots, cfg.dt),
+    }
+
+
+def _approaches(robots: list[Robot], dt: float) -> dict[str, float]:
+    """The robots' driving: the distance, and the median and 90th percentile of the time from a
+    switch's start to reaching its visitor (a lump-sum switch's length; 0 with no approach)."""
+    times = [(s.guide_step - s.start_step) * dt for r in robots for s in r.services]
+    times = [t for t in times if t >= 0]  # a switch that never reached its visitor has none
+    median, p90 = np.quantile(times, [0.5, 0.9]) if times else (0.0, 0.0)
+    return {
+        "distance_driven": sum(r.driven for r in robots),
+        "approach_time_median": float(median),
+        "approach_time_p90": float(p90),
     }

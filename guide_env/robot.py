@@ -8,12 +8,17 @@ for the joint grounding and route explanation (``guide_cost``). With ``robot_occ
 fails if the target leaves (arrives or gives up) before it completes; the robot may also abort
 it. A target may decline the offer when the switch completes (``acceptance`` below 1): the robot
 is then back at its task at once, in either accounting.
+
+A robot that drives (``robot_motion="drive"``) has a position; its switch lasts until it reaches
+the target (the world computes the approach when the switch starts) and fails if it never does.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntEnum
+
+import numpy as np
 
 from guide_env.config import Config
 
@@ -33,6 +38,7 @@ class Service:
     outcome: str = "switching"  # switching | guiding | completed | failed | aborted | refused
     guide_step: int = -1  # model step the guidance began (or the offer was declined)
     declines: bool = False  # the target will decline the offer (the world knows, not the robot)
+    reaches: bool = True  # the switch reaches its target unless it leaves (a drive may not)
 
 
 @dataclass
@@ -46,8 +52,13 @@ class Robot:
     undeployed_steps: int = 0
     deployed_steps: int = 0
     services: list[Service] = field(default_factory=list)
+    position: np.ndarray | None = None  # (2,) [m] where a driving robot is; None: no body
+    approach: np.ndarray | None = None  # (n, 2) [m] its positions along the switch under way
+    driven: float = 0.0  # [m] distance driven so far
 
     def __post_init__(self) -> None:
+        if self.position is not None:
+            self.position = np.array(self.position, dtype=np.float64)  # its own
         self.switch_steps = self.config.switch_steps
         self.guide_steps = self.config.guide_steps  # the target's stand
         self.guides = self.config.robot_guides  # the robot stays through the stand
@@ -69,17 +80,47 @@ class Robot:
     def can_initiate(self) -> bool:
         return self.mode == RobotMode.AVAILABLE
 
-    def initiate(self, target: int, step: int, declines: bool = False) -> int:
+    def initiate(
+        self,
+        target: int,
+        step: int,
+        declines: bool = False,
+        approach: np.ndarray | None = None,
+        reaches: bool = True,
+    ) -> int:
         """Begin switching to ``target`` at model step ``step`` (the caller has checked the
         target is eligible; ``declines``: the target will turn the offer down); returns the
-        model step guidance will begin, the one place that decides it."""
+        model step guidance will begin, the one place that decides it. A driving robot gives
+        its ``approach`` (its position at each step of the switch) and whether it ``reaches``
+        the target at the approach's end."""
         if not self.can_initiate():
             raise RuntimeError(f"robot is {self.mode.name}, it cannot initiate guidance")
+        steps = self.switch_steps if approach is None else len(approach) - 1
         self.mode = RobotMode.SWITCHING
         self.target = target
-        self.remaining_steps = self.switch_steps
-        self.services.append(Service(target=target, start_step=step, declines=declines))
-        return step + self.switch_steps
+        self.remaining_steps = steps
+        self.approach = approach
+        service = Service(target=target, start_step=step, declines=declines, reaches=reaches)
+        self.services.append(service)
+        return step + steps
+
+    def where(self, step: int) -> np.ndarray | None:
+        """[m] a driving robot's position at model step ``step``, a copy (None: it has no
+        body)."""
+        if self.approach is None or self.mode != RobotMode.SWITCHING:
+            return None if self.position is None else self.position.copy()
+        start = self.services[-1].start_step
+        return self.approach[min(max(step - start, 0), len(self.approach) - 1)].copy()
+
+    def _stop(self, step: int) -> None:
+        """A driving robot's switch ends at ``step``: it stays where it has got to."""
+        if self.approach is None:
+            return
+        start = self.services[-1].start_step
+        driven = self.approach[: min(max(step - start, 0), len(self.approach) - 1) + 1]
+        self.position = driven[-1].copy()
+        self.driven += float(np.hypot(*np.diff(driven, axis=0).T).sum())
+        self.approach = None
 
     def steps_to_release(self) -> int:
         """Model steps until the service under way completes (0 if available), unless the
@@ -88,10 +129,12 @@ class Robot:
             return self.remaining_steps + self.guide_steps
         return self.remaining_steps
 
-    def abort(self) -> None:
+    def abort(self, step: int) -> None:
+        """Abort the switch under way at model step ``step``."""
         if self.mode != RobotMode.SWITCHING:
             raise RuntimeError(f"robot is {self.mode.name}: only a switch can be aborted")
         self.services[-1].outcome = "aborted"
+        self._stop(step)
         self._release()
 
     def advance(self, step: int, n_steps: int, leave_step: int) -> tuple[int, str | None, int]:
@@ -111,12 +154,16 @@ class Robot:
         last = step + n_steps
         if self.mode == RobotMode.SWITCHING:
             switched = step + self.remaining_steps  # the step the switch completes
+            if not self.services[-1].reaches:  # a drive that never gets there
+                leave_step = min(leave_step, switched)
             gone = max(step + 1, leave_step)
             if gone <= min(switched, last):
                 self.services[-1].outcome = "failed"
+                self._stop(gone)
                 return self._end(step, gone, last, "failed")
             if switched > last:
                 return self._busy(n_steps)
+            self._stop(switched)
             self.services[-1].guide_step = switched
             if self.services[-1].declines:  # the offer is made and turned down
                 self.services[-1].outcome = "refused"
@@ -156,3 +203,4 @@ class Robot:
         self.mode = RobotMode.AVAILABLE
         self.target = -1
         self.remaining_steps = 0
+        self.approach = None

@@ -23,7 +23,7 @@ import numba as nb
 import numpy as np
 
 from guide_env.perception.belief import p_uncertain
-from guide_env.robot import RobotMode
+from guide_env.robot import Robot, RobotMode
 
 
 class PedestriansView:
@@ -116,6 +116,7 @@ class RobotView(NamedTuple):
     slots: np.ndarray  # (n_slots,) int64 pedestrian id in each observation slot, or -1
     # (n_slots + 2,) bool: keep, initiate to slot 0 .. n_slots - 1, abort; which are possible now
     action_mask: np.ndarray
+    position: np.ndarray | None = None  # (2,) [m] the robot's, if it drives (None: no body)
 
     @property
     def can_initiate(self) -> bool:
@@ -148,11 +149,12 @@ class ViewArgs(NamedTuple):
 
 
 def snapshot(
-    args: ViewArgs, robot: int, available: bool, switching: bool, dt: float
-) -> tuple[PedestriansView, np.ndarray, np.ndarray]:
-    """The present pedestrians' rows, the slots and the action mask of ``robot``, in one
-    compiled call."""
-    ids, rows, flags, slots, mask = snapshot_rows(tuple(args), robot, available, switching, dt)
+    args: ViewArgs, index: int, robot: Robot, time: float, decision: int, dt: float, step: int
+) -> RobotView:
+    """Robot ``index``'s view at model step ``step``: the present pedestrians' rows, the slots
+    and the action mask in one compiled call, and the robot's own state."""
+    available, switching = robot.mode == RobotMode.AVAILABLE, robot.mode == RobotMode.SWITCHING
+    ids, rows, flags, slots, mask = snapshot_rows(tuple(args), index, available, switching, dt)
     # what the actions of this decision mean, for everyone who reads its view: never edited
     slots.flags.writeable = False
     mask.flags.writeable = False
@@ -169,7 +171,11 @@ def snapshot(
         flags[:, 2],
         flags[:, 3],
     )
-    return peds, slots, mask
+    remaining = robot.remaining_steps * dt
+    where = robot.where(step)
+    return RobotView(
+        time, decision, index, robot.mode, robot.target, remaining, peds, slots, mask, where
+    )
 
 
 @nb.njit(cache=True)

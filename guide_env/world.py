@@ -16,6 +16,7 @@ from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
 from guide_env.config import Config
 from guide_env.crowd.kernels import empty_state, kernel_params
 from guide_env.crowd.population import Crowd, declines, unguided_travel_times, walk_on
+from guide_env.driving import drive_routes, home_position, plan_approach
 from guide_env.episode_kernel import (
     EpisodeKernel,
     RunArgs,
@@ -63,6 +64,9 @@ class GuidanceWorld:
             tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         )
         self._steps_per_decision = config.steps_per_decision
+        if config.drives:  # the robot's shortest paths, and where it starts
+            self._routes = drive_routes(geometry)
+            self._home = home_position(geometry, spec.robot_home)
         self._walker = empty_state(1)  # a served or refused target's remaining walk, at the end
         # watcher(world, actions, outcomes) after every decision; runs then go one at a time
         self.watchers: list[Callable[[GuidanceWorld, list[Action], list[Outcome]], None]] = []
@@ -86,7 +90,8 @@ class GuidanceWorld:
         self.actual_time = self.twin_time.copy()
         self.actual_censored = self.twin_censored.copy()
         self.perception = Perception(self.geometry, cfg, self.seed, n)
-        self.robots = [Robot(cfg) for _ in range(self.n_robots)]
+        home = self._home if cfg.drives else None
+        self.robots = [Robot(cfg, position=home) for _ in range(self.n_robots)]
         self.served = np.zeros(n, dtype=bool)
         self.attempted = np.zeros(n, dtype=bool)
         self.refused = np.zeros(n, dtype=bool)  # declined an offer
@@ -282,7 +287,7 @@ class GuidanceWorld:
             if robot.mode != RobotMode.SWITCHING:
                 return Outcome(invalid=True, reason=f"robot {r} has no switch to abort")
             self.stand_at[robot.target] = -1
-            robot.abort()
+            robot.abort(self.crowd.step_index)
             self._sync_targets()
             return Outcome()
         if action.kind != INITIATE:
@@ -294,12 +299,22 @@ class GuidanceWorld:
             return Outcome(invalid=True, reason=why)
         # The target stands for the explanation once the switch is done, if it is still there.
         declines = bool(self.declines[action.target])
+        approach, reaches = self._approach(robot, action.target)
         self.stand_at[action.target] = robot.initiate(
-            action.target, self.crowd.step_index, declines
+            action.target, self.crowd.step_index, declines, approach, reaches
         )
         self.attempted[action.target] = True
         self._sync_targets()
         return Outcome()
+
+    def _approach(self, robot: Robot, target: int) -> tuple[np.ndarray | None, bool]:
+        """A driving robot's approach to ``target`` from now (None under the lump sum)."""
+        if robot.position is None:
+            return None, True
+        args = (self._g, self._p, self._routes, self.config, self.crowd.state)
+        step = self.crowd.step_index
+        p = self.perception.state
+        return plan_approach(*args, p, target, step, robot.position, self._walker)
 
     def _end_service(self, event: str, pedestrian: int, out: Outcome) -> None:
         """Account a service that ended with ``event`` (its robot's) into ``out``: a guided
@@ -359,25 +374,8 @@ class GuidanceWorld:
         return view
 
     def _build_view(self, robot: int) -> RobotView:
-        me = self.robots[robot]
-        peds, slots, mask = snapshot(
-            self.view_args,
-            robot,
-            me.mode == RobotMode.AVAILABLE,
-            me.mode == RobotMode.SWITCHING,
-            self.config.dt,
-        )
-        return RobotView(
-            self.time,
-            self.decision,
-            robot,
-            me.mode,
-            me.target,
-            self.remaining_time(robot),
-            peds,
-            slots,
-            mask,
-        )
+        args = (self.view_args, robot, self.robots[robot], self.time, self.decision)
+        return snapshot(*args, self.config.dt, self.crowd.step_index)
 
     def remaining_time(self, robot: int) -> float:
         """[s] left in ``robot``'s current switch or guidance (its view's ``remaining_time``)."""

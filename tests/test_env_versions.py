@@ -24,9 +24,15 @@ def map_file(tmp_path_factory: pytest.TempPathFactory) -> str:
     return str(path)
 
 
-# Report columns added since the records were written, each at the value every -v0 episode
-# has (their features are off there): a new column is not a changed episode.
-ADDED_SINCE = {"refused_offers": 0}
+# Report columns added since the records were written, each at a value a -v0 episode has
+# (their features are off there: no refusals, no driving, the lump-sum switch's 20 s or no
+# switch that got there): a new column is not a changed episode.
+ADDED_SINCE = {
+    "refused_offers": (0,),
+    "distance_driven": (0.0,),
+    "approach_time_median": (0.0, 20.0),
+    "approach_time_p90": (0.0, 20.0),
+}
 
 
 def test_v0_episodes_are_the_stored_ones(map_file):
@@ -39,7 +45,7 @@ def test_v0_episodes_are_the_stored_ones(map_file):
         if "metrics" in now[name]:
             metrics = dict(now[name]["metrics"])
             for key, off in ADDED_SINCE.items():
-                assert metrics.pop(key) == off, f"the -v0 episode {name!r} has {key} on"
+                assert metrics.pop(key) in off, f"the -v0 episode {name!r} has {key} on"
             now[name] = {**now[name], "metrics": metrics}
         assert now[name] == stored[name], f"the -v0 episode {name!r} changed"
 

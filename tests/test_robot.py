@@ -64,7 +64,7 @@ def test_robot__abort_during_switch():
     r = Robot(CFG)
     r.initiate(3, step=0)
     _run(r, 4)
-    r.abort()
+    r.abort(4)
     assert r.mode == RobotMode.AVAILABLE and r.services[-1].outcome == "aborted"
     r.initiate(3, step=4)  # the same pedestrian may be tried again
     assert r.attempted_switches == 2
@@ -73,13 +73,13 @@ def test_robot__abort_during_switch():
 def test_robot__cannot_abort_guidance_or_initiate_while_busy():
     r = Robot(CFG)
     with pytest.raises(RuntimeError, match="only a switch"):
-        r.abort()
+        r.abort(4)
     r.initiate(1, step=0)
     with pytest.raises(RuntimeError, match="cannot initiate"):
         r.initiate(2, step=0)
     _run(r, SWITCH)
     with pytest.raises(RuntimeError, match="only a switch"):
-        r.abort()
+        r.abort(4)
 
 
 def test_robot__costs_follow_the_config():
