@@ -29,8 +29,8 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from agents.model_file import PRETRAINED_DIR, load_model, model_path, run_config, shipped_model
 from agents.wrappers import has_choice
 from baselines.agent import Agent
-from guide_env.config import Config, as_ran
-from guide_env.envs.codec import ROBOT_FEATURES, SLOT_FEATURES, ObservationCodec
+from guide_env.config import ROBOT_MOTIONS, Config, as_ran
+from guide_env.envs.codec import BODY_FEATURES, ROBOT_FEATURES, SLOT_FEATURES, ObservationCodec
 from guide_env.versions import VERSION_FIELDS, version_of
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
@@ -49,13 +49,16 @@ class LearnedAgent(Agent):
         self, world: GuidanceWorld, seed: int = 0, robot: int = 0, model: str = ""
     ) -> None:
         super().__init__(world, seed=seed, robot=robot)
-        self.path = model_path(model) if model else shipped_model(world.spec.content_hash())
+        motion = world.config.robot_motion
+        map_hash = world.spec.content_hash()
+        self.path = model_path(model, motion) if model else shipped_model(map_hash, motion)
         trained = load_model(self.path)
         self.policy = trained.policy
         self.masked = isinstance(self.policy, MaskableActorCriticPolicy)
         size = trained.description["observation_size"]
         n_slots = trained.description["policy_kwargs"].get("n_slots", world.n_slots)
-        per_slot, extra = divmod(size - len(ROBOT_FEATURES), max(int(n_slots), 1))
+        n_robot = len(ROBOT_FEATURES) + (len(BODY_FEATURES) if world.config.drives else 0)
+        per_slot, extra = divmod(size - n_robot, max(int(n_slots), 1))
         # beliefs of a model trained on a pool of maps are padded to the pool's most destinations
         n_destinations, odd = divmod(per_slot - len(SLOT_FEATURES), 2)
         if extra or odd or n_destinations < world.geometry.n_destinations:
@@ -79,8 +82,11 @@ class LearnedAgent(Agent):
 
     @classmethod
     def argument_files(cls, value: str) -> list[Path]:
-        # plain ``ppo`` picks among the shipped models by map: any of them may run
-        return [model_path(value)] if value else sorted(PRETRAINED_DIR.glob("*.zip"))
+        # plain ``ppo`` picks among the shipped models by map: any of them may run; a built-in
+        # domain's id names its model for the robot's motion of the world it runs in
+        if not value:
+            return sorted(PRETRAINED_DIR.glob("*.zip"))
+        return list(dict.fromkeys(model_path(value, motion) for motion in ROBOT_MOTIONS))
 
     def act(self, view: RobotView) -> Action:
         mask = view.action_mask

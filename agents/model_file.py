@@ -30,6 +30,7 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
+from guide_env.config import as_ran
 from guide_env.domain import parse_domain
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
@@ -66,11 +67,15 @@ class TrainedModel:
 _MODELS: dict[tuple[str, int, int], TrainedModel] = {}  # per process, by file version
 
 
-def model_path(model: str) -> Path:
-    """The file a model argument names: a built-in domain id means its shipped model, a family
-    of generated buildings (``procedural:KIND``) the shipped model trained on a pool of them."""
+def model_path(model: str, robot_motion: str = "lump") -> Path:
+    """The file a model argument names: a built-in domain id means its shipped model (the one
+    trained with the robot driving for a world where it drives, if there is one), a family of
+    generated buildings (``procedural:KIND``) the shipped model trained on a pool of them."""
     named = parse_domain(model)
     if named.builtin is not None and not Path(model).exists():
+        driving = PRETRAINED_DIR / f"domain_{named.builtin}_drive.zip"
+        if robot_motion == "drive" and driving.is_file():
+            return driving
         return PRETRAINED_DIR / f"domain_{named.builtin}.zip"
     if named.is_family:
         return PRETRAINED_DIR / f"procedural_{named.kind}.zip"
@@ -88,17 +93,20 @@ def run_config(path: Path) -> dict:
     return {}
 
 
-def shipped_model(map_hash: str) -> Path:
-    """The shipped model trained on the map with this content hash."""
+def shipped_model(map_hash: str, robot_motion: str = "lump") -> Path:
+    """The shipped model trained on the map with this content hash, with the robot moving as
+    ``robot_motion`` says (``Config.robot_motion``)."""
     for path in sorted(PRETRAINED_DIR.glob("*.zip")):
         try:
             trained_on = read_description(path)["map_hash"]
         except ModelFileError as exc:
             raise _refused(path, exc) from None
-        if trained_on == map_hash:
+        moved = as_ran(run_config(path).get("world_config", {}))["robot_motion"]
+        if trained_on == map_hash and moved == robot_motion:
             return path
+    how = " with the robot driving" if robot_motion == "drive" else ""
     raise ValueError(
-        "no shipped model was trained on this map: name one, ppo:PATH.zip (see train.py)"
+        f"no shipped model was trained on this map{how}: name one, ppo:PATH.zip (see train.py)"
     )
 
 

@@ -8,10 +8,11 @@ equivariant to slot order and learns from every pedestrian at once. Keep course 
 scored from the context. The value is read from the pooled context alone.
 
 Works for ``PPO`` (:class:`SlotActorCriticPolicy`) and ``MaskablePPO``
-(:class:`MaskableSlotActorCriticPolicy`); both take as ``policy_kwargs`` ``n_slots`` (the
-environment's), ``hidden`` (the width of every layer) and ``keep_bias``, the initial logit of
-keeping course over initiating to any one pedestrian (0: the first policy picks uniformly among
-valid actions; 5: it starts out as a robot that almost never offers guidance).
+(:class:`MaskableSlotActorCriticPolicy`); both take as ``policy_kwargs`` ``n_slots`` and
+``n_robot`` (the environment's slots and robot features: more for a robot that drives),
+``hidden`` (the width of every layer) and ``keep_bias``, the initial logit of keeping course over
+initiating to any one pedestrian (0: the first policy picks uniformly among valid actions; 5: it
+starts out as a robot that almost never offers guidance).
 """
 
 from __future__ import annotations
@@ -32,15 +33,15 @@ EMPTY_LOGIT = -1e8  # an empty slot is never chosen, with or without action mask
 class _SlotSet(nn.Module):
     """Embeds each slot with the robot state; pools present slots by mean and max."""
 
-    def __init__(self, slot_size: int, hidden: int) -> None:
+    def __init__(self, slot_size: int, n_robot: int, hidden: int) -> None:
         super().__init__()
         self.embed = nn.Sequential(
-            nn.Linear(slot_size + N_ROBOT, hidden),
+            nn.Linear(slot_size + n_robot, hidden),
             nn.Tanh(),
             nn.Linear(hidden, hidden),
             nn.Tanh(),
         )
-        self.context = nn.Sequential(nn.Linear(N_ROBOT + 2 * hidden, hidden), nn.Tanh())
+        self.context = nn.Sequential(nn.Linear(n_robot + 2 * hidden, hidden), nn.Tanh())
 
     def forward(
         self, robot: th.Tensor, slots: th.Tensor, present: th.Tensor
@@ -59,19 +60,19 @@ class SlotNet(nn.Module):
     """The policy's ``mlp_extractor``: actor latents are the action logits themselves
     (keep, one per slot, abort); critic latents feed SB3's linear value head."""
 
-    def __init__(self, n_slots: int, slot_size: int, hidden: int) -> None:
+    def __init__(self, n_slots: int, slot_size: int, hidden: int, n_robot: int = N_ROBOT) -> None:
         super().__init__()
-        self.n_slots, self.slot_size = n_slots, slot_size
+        self.n_slots, self.slot_size, self.n_robot = n_slots, slot_size, n_robot
         self.latent_dim_pi = n_slots + 2
         self.latent_dim_vf = hidden
-        self.actor_set = _SlotSet(slot_size, hidden)
+        self.actor_set = _SlotSet(slot_size, n_robot, hidden)
         self.slot_head = nn.Linear(2 * hidden, 1)
         self.course_head = nn.Linear(hidden, 2)  # keep course, abort
-        self.critic_set = _SlotSet(slot_size, hidden)
+        self.critic_set = _SlotSet(slot_size, n_robot, hidden)
 
     def _split(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        robot = obs[:, :N_ROBOT]
-        slots = obs[:, N_ROBOT:].reshape(-1, self.n_slots, self.slot_size)
+        robot = obs[:, : self.n_robot]
+        slots = obs[:, self.n_robot :].reshape(-1, self.n_slots, self.slot_size)
         return robot, slots, slots[:, :, 0]
 
     def forward_actor(self, obs: th.Tensor) -> th.Tensor:
@@ -95,19 +96,27 @@ class _SlotPolicyMixin:
     """Replaces SB3's extractor and linear action head by :class:`SlotNet`."""
 
     def __init__(
-        self, *args: Any, n_slots: int = 24, hidden: int = 64, keep_bias: float = 0.0, **kwargs: Any
+        self,
+        *args: Any,
+        n_slots: int = 24,
+        n_robot: int = N_ROBOT,
+        hidden: int = 64,
+        keep_bias: float = 0.0,
+        **kwargs: Any,
     ) -> None:
-        self.n_slots, self.hidden, self.keep_bias = int(n_slots), int(hidden), float(keep_bias)
+        self.n_slots, self.n_robot = int(n_slots), int(n_robot)
+        self.hidden, self.keep_bias = int(hidden), float(keep_bias)
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
-        size = self.observation_space.shape[0] - N_ROBOT
+        size = self.observation_space.shape[0] - self.n_robot
         if size <= 0 or size % self.n_slots:
             raise ValueError(
                 f"observations of size {self.observation_space.shape[0]} do not hold "
-                f"{self.n_slots} slots after {N_ROBOT} robot features"
+                f"{self.n_slots} slots after {self.n_robot} robot features"
             )
-        self.mlp_extractor = SlotNet(self.n_slots, size // self.n_slots, self.hidden)
+        net = SlotNet(self.n_slots, size // self.n_slots, self.hidden, self.n_robot)
+        self.mlp_extractor = net
 
     def _build(self, lr_schedule: Any) -> None:
         super()._build(lr_schedule)
@@ -126,6 +135,7 @@ class _SlotPolicyMixin:
         return {
             **super()._get_constructor_parameters(),
             "n_slots": self.n_slots,
+            "n_robot": self.n_robot,
             "hidden": self.hidden,
             "keep_bias": self.keep_bias,
         }

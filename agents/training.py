@@ -253,8 +253,9 @@ def _new_model(
     policy = slot_policy if hp.pop("policy", "SlotPolicy") == "SlotPolicy" else "MlpPolicy"
     kwargs = dict(hp)
     if policy is slot_policy:
-        n_slots = probe().unwrapped.codec.n_slots
-        kwargs["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "n_slots": n_slots}
+        codec = probe().unwrapped.codec
+        sizes = {"n_slots": codec.n_slots, "n_robot": codec.robot_size}
+        kwargs["policy_kwargs"] = {**hp.get("policy_kwargs", {}), **sizes}
     model = algo_cls(
         policy, venv, seed=settings.seed, device="cpu", tensorboard_log=str(out / "tb"), **kwargs
     )

@@ -31,7 +31,6 @@ import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm.auto import tqdm
 
-from agents.policy import N_ROBOT
 from agents.worlds import EpisodeWorlds
 from agents.wrappers import has_choice
 from baselines import Agent, NowAgent, run_episode
@@ -166,7 +165,7 @@ def fit(
         raise ValueError(f"warm start tau must be > 0 s, got {tau!r}")
     net = policy.mlp_extractor
     obs = th.as_tensor(demos.obs)
-    present = obs[:, N_ROBOT:].reshape(len(demos), net.n_slots, net.slot_size)[:, :, 0] > 0
+    present = obs[:, net.n_robot :].reshape(len(demos), net.n_slots, net.slot_size)[:, :, 0] > 0
     labels = np.where(demos.candidates, np.minimum(np.maximum(demos.remaining, 0), CAP) / tau, LOW)
     labels = th.as_tensor(labels, dtype=th.float32)
     keep_label = float(threshold) / tau

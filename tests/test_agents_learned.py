@@ -287,7 +287,7 @@ def test_a_run_saves_models_that_act_exactly_as_with_sb3s_loader(run) -> None:
     for path in models:
         description = read_description(path)
         assert description["map_hash"] == map_hash
-        assert description["policy_kwargs"] == {"hidden": 16, "n_slots": 24}
+        assert description["policy_kwargs"] == {"hidden": 16, "n_slots": 24, "n_robot": 5}
         assert _acts_as_sb3(path, env, MaskablePPO) > 10, path
         assert "map_hash" not in json.loads(_entries(path)["data"])  # not an SB3 setting
 

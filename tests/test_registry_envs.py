@@ -279,17 +279,19 @@ def test_make_vec_builds_the_native_vector_env(env_id: str, map_file: str) -> No
 
 
 ANSWERS = {"acceptance": 0.5}  # half the visitors decline offers
+BODY = {"robot_motion": "drive"}  # the robot drives to its visitors
 
 
-def test_the_checkers_pass_with_visitors_declining(map_file):
+@pytest.mark.parametrize("options", [ANSWERS, BODY], ids=["declining", "driving"])
+def test_the_checkers_pass_with_the_options_on(map_file, options):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     for env_id in ("GuideInit-DomainII-v1", "GuideInit-Custom-v1"):
         with warnings.catch_warnings(record=True) as records:
             warnings.simplefilter("always")
-            gym_check_env(_make(env_id, map_file, **ANSWERS).unwrapped)
-            sb3_checker.check_env(_make(env_id, map_file, **ANSWERS).unwrapped, warn=True)
+            gym_check_env(_make(env_id, map_file, **options).unwrapped)
+            sb3_checker.check_env(_make(env_id, map_file, **options).unwrapped, warn=True)
         assert _unexpected(records) == []
-    parallel_api_test(_parallel(map_file, **ANSWERS), num_cycles=50)
+    parallel_api_test(_parallel(map_file, **options), num_cycles=50)
 
 
 def test_the_vector_env_counts_refusals(map_file):

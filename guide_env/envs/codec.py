@@ -10,31 +10,26 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba as nb
 import numpy as np
 from gymnasium import spaces
 
 from guide_env.config import Config
+from guide_env.envs.encoding import (
+    BODY_FEATURES,
+    ROBOT_FEATURES,
+    SLOT_FEATURES,
+    encode_rows,
+    encode_world,
+    encode_worlds,
+)
 from guide_env.geometry import Geometry
 from guide_env.jit import compiled_for
-from guide_env.robot import RobotMode
-from guide_env.view import RobotView, ViewArgs, write_action_mask
+from guide_env.view import RobotView
 from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
-ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
-SLOT_FEATURES = (
-    "present",
-    "x",
-    "y",
-    "vx",
-    "vy",
-    "time_in_map",
-    "served",
-    "attempted",
-    "is_target",
-)
+__all__ = ["BODY_FEATURES", "MAX_SPEED", "ROBOT_FEATURES", "SLOT_FEATURES", "ObservationCodec"]
+
 MAX_SPEED = 3.0  # [m/s] velocity features are clipped at this
-AVAILABLE, SWITCHING = int(RobotMode.AVAILABLE), int(RobotMode.SWITCHING)
 
 
 class ObservationCodec:
@@ -56,7 +51,8 @@ class ObservationCodec:
         self.n_destinations = n_g  # belief entries per half: the map's, or a pool's most
         self.n_beliefs = 2 * n_g
         self.slot_size = len(SLOT_FEATURES) + self.n_beliefs
-        self.size = len(ROBOT_FEATURES) + n_slots * self.slot_size
+        self.robot_size = len(ROBOT_FEATURES) + (len(BODY_FEATURES) if config.drives else 0)
+        self.size = self.robot_size + n_slots * self.slot_size
         self._map_destinations = geometry.n_destinations
         # the compiled encoder for the arrays of the episode last encoded (see encode_world)
         self._encoder: Any = None
@@ -73,8 +69,10 @@ class ObservationCodec:
                 1.0 / MAX_SPEED,  # 5: 1 / speed limit
                 config.dt,  # 6: [s]
                 config.n_decisions,  # 7: decisions per episode
-                config.switch_steps,  # 8: steps of a switch
+                # 8: steps of a switch (a drive's: its limit)
+                config.approach_steps if config.drives else config.switch_steps,
                 config.guide_steps,  # 9: steps of a guidance
+                self.robot_size,  # 10: the robot's features (the first slot's offset)
             ]
         )
 
@@ -104,9 +102,12 @@ class ObservationCodec:
             )
         obs = np.zeros(self.size, dtype=np.float32)
         p = view.pedestrians
-        _encode(
+        x, y = (np.nan, np.nan) if view.position is None else view.position
+        encode_rows(
             int(view.mode),
             view.remaining_time,
+            x,
+            y,
             view.decision,
             view.target,
             view.slots,
@@ -140,14 +141,29 @@ class ObservationCodec:
                     f"destinations, this encoding {self.n_slots} and {self._map_destinations}"
                 )
             self._encoder = compiled_for(
-                _encode_world, world.view_tuple, robot, 0, 0.0, 0, 0, self._consts, 0, obs, mask
+                encode_world,
+                world.view_tuple,
+                robot,
+                0,
+                0.0,
+                0.0,
+                0.0,
+                0,
+                0,
+                self._consts,
+                0,
+                obs,
+                mask,
             )
             self._encoder_of = world.view_tuple
+        x, y = _position(world, robot)
         self._encoder(
             world.view_tuple,
             robot,
             int(me.mode),
             world.remaining_time(robot),
+            x,
+            y,
             world.decision,
             me.target,
             self._consts,
@@ -177,13 +193,8 @@ class ObservationCodec:
         ``codec.encode(world.view(0))`` and its mask, for a codec of this one's slots and
         destinations whose :attr:`constants` are ``constants[w]`` (worlds may be of different
         maps). ``args`` is a typed list holding each world's ``view_args`` as a plain tuple."""
-        state = np.array(
-            [
-                (int(w.robots[0].mode), w.remaining_time(0), w.decision, w.robots[0].target)
-                for w in worlds
-            ]
-        )
-        _encode_worlds(args, state, constants, self.slot_size, obs, masks)
+        state = np.array([_robot_state(w) for w in worlds])
+        encode_worlds(args, state, constants, self.slot_size, obs, masks)
 
     def decode(self, action: int, slots: np.ndarray) -> Action:
         """The world action that Discrete ``action`` means at a decision whose observation
@@ -212,160 +223,13 @@ class ObservationCodec:
         raise ValueError(f"unknown action kind {action.kind!r}")
 
 
-@nb.njit(cache=True)
-def _encode_robot(
-    mode: int, remaining_time: float, decision: int, c: np.ndarray, obs: np.ndarray
-) -> None:
-    """The robot's features into the zeroed ``obs``."""
-    obs[mode] = 1.0
-    if mode != AVAILABLE:
-        # the robot counts in whole model steps: the view's seconds are a multiple of dt
-        busy = c[8] if mode == SWITCHING else c[9]
-        obs[3] = min(1.0, np.rint(remaining_time / c[6]) / busy)
-    obs[4] = min(1.0, decision / c[7])
+def _robot_state(world: GuidanceWorld) -> tuple[float, ...]:
+    """Robot 0's mode, remaining time, decision, target and position, for the encoder."""
+    me = world.robots[0]
+    return (int(me.mode), world.remaining_time(0), world.decision, me.target, *_position(world, 0))
 
 
-@nb.njit(cache=True)
-def _encode_slot(
-    obs: np.ndarray,
-    o: int,
-    position: np.ndarray,
-    velocity: np.ndarray,
-    time_in_map: float,
-    served: bool,
-    attempted: bool,
-    is_target: bool,
-    belief: np.ndarray,
-    c: np.ndarray,
-    slot_size: int,
-) -> None:
-    """One filled slot's features, from offset ``o`` of ``obs``: ``position`` and ``velocity``
-    (2,), ``belief`` (2G,) the pedestrian's."""
-    n_feat = len(SLOT_FEATURES)
-    n_g = belief.shape[0] // 2
-    padded = (slot_size - n_feat) // 2  # a pool's destinations: each half padded to as many
-    obs[o] = 1.0
-    for a in range(2):
-        x = (position[a] - c[a]) * c[2 + a]
-        obs[o + 1 + a] = min(1.0, max(0.0, x))
-        obs[o + 3 + a] = min(1.0, max(-1.0, velocity[a] * c[5]))
-    # in model steps, as the tracker counts them (seconds are a multiple of dt)
-    obs[o + 5] = min(1.0, np.rint(time_in_map / c[6]) * c[4])
-    obs[o + 6] = served
-    obs[o + 7] = attempted
-    obs[o + 8] = is_target
-    for g in range(n_g):
-        obs[o + n_feat + g] = belief[g]
-        obs[o + n_feat + padded + g] = belief[n_g + g]
-
-
-@nb.njit(cache=True)
-def _encode(
-    mode: int,
-    remaining_time: float,
-    decision: int,
-    target: int,
-    slots: np.ndarray,
-    ids: np.ndarray,
-    position: np.ndarray,
-    velocity: np.ndarray,
-    time_in_map: np.ndarray,
-    served: np.ndarray,
-    attempted: np.ndarray,
-    belief: np.ndarray,
-    c: np.ndarray,
-    slot_size: int,
-    obs: np.ndarray,
-) -> None:
-    """Write the robot's features, then those of each filled slot, into the zeroed ``obs``
-    (from a view's rows)."""
-    _encode_robot(mode, remaining_time, decision, c, obs)
-    start = len(ROBOT_FEATURES)
-    for k in range(slots.shape[0]):
-        pid = slots[k]
-        if pid < 0:
-            continue
-        r = np.searchsorted(ids, pid)  # rows are in id order
-        _encode_slot(
-            obs,
-            start + k * slot_size,
-            position[r],
-            velocity[r],
-            time_in_map[r],
-            served[r],
-            attempted[r],
-            pid == target,
-            belief[r],
-            c,
-            slot_size,
-        )
-
-
-@nb.njit(cache=True)
-def _encode_world(
-    args: tuple,
-    robot: int,
-    mode: int,
-    remaining_time: float,
-    decision: int,
-    target: int,
-    c: np.ndarray,
-    slot_size: int,
-    obs: np.ndarray,
-    mask: np.ndarray,
-) -> None:
-    """:func:`_encode` of ``robot``'s view, read straight from a world's arrays (``args``: the
-    fields of its :class:`ViewArgs`) without building the view, and the view's action mask into
-    ``mask``."""
-    v = ViewArgs(*args)
-    obs[:] = 0.0
-    _encode_robot(mode, remaining_time, decision, c, obs)
-    start = len(ROBOT_FEATURES)
-    last = v.window.shape[1] - 1
-    for k in range(v.slots.shape[0]):
-        pid = v.slots[k]
-        if pid < 0:
-            continue
-        _encode_slot(
-            obs,
-            start + k * slot_size,
-            v.window[pid, last],
-            v.velocity[pid],
-            v.age[pid] * c[6],
-            v.served[pid],
-            v.attempted[pid],
-            pid == target,
-            v.belief[pid],
-            c,
-            slot_size,
-        )
-    write_action_mask(
-        mask, v.slots, v.present, v.closed, v.targets, mode == AVAILABLE, mode == SWITCHING
-    )
-
-
-@nb.njit(cache=True)
-def _encode_worlds(
-    worlds: list,
-    state: np.ndarray,
-    c: np.ndarray,
-    slot_size: int,
-    obs: np.ndarray,
-    masks: np.ndarray,
-) -> None:
-    """:func:`_encode_world` for each world's robot 0 (``state``: its mode, remaining time,
-    decision and target; ``c[w]`` its codec's constants). In this thread: a few microseconds a
-    world, less than waking others would cost."""
-    for w in range(len(worlds)):
-        _encode_world(
-            worlds[w],
-            0,
-            int(state[w, 0]),
-            state[w, 1],
-            int(state[w, 2]),
-            int(state[w, 3]),
-            c[w],
-            slot_size,
-            obs[w],
-            masks[w],
-        )
+def _position(world: GuidanceWorld, robot: int) -> tuple[float, float]:
+    """[m] where ``robot`` is now (NaN, NaN: it has no body)."""
+    where = world.robots[robot].where(world.crowd.step_index)
+    return (np.nan, np.nan) if where is None else (float(where[0]), float(where[1]))

@@ -66,8 +66,10 @@ class GuidanceInitiationEnv(gym.Env):
     | 3 | `remaining`: share of the current switch or guidance left (0 if available) | [0, 1] |
     | 4 | `time`: share of the episode's decisions taken | [0, 1] |
 
-    then slot `k` (`k = 0 .. n_slots - 1`) at `5 + k * (9 + 2G)` (`SLOT_FEATURES`, then the
-    belief):
+    With `robot_motion="drive"` two more (`BODY_FEATURES`) follow: `robot_x`, `robot_y`, the
+    robot's position scaled like a pedestrian's, and `remaining` is the share of the drive's
+    limit (`approach_limit`) left. Then slot `k` (`k = 0 .. n_slots - 1`) at `R + k * (9 + 2G)`,
+    `R` the robot's 5 or 7 features (`SLOT_FEATURES`, then the belief):
 
     | offset in the slot | feature | values |
     |---|---|---|
