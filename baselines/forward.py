@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from baselines.switch_times import drive_times, guided_times, robot_time
 from guide_env.config import Config
 from guide_env.crowd.kernels import (
     EXPLORE,
@@ -30,7 +31,8 @@ from guide_env.crowd.kernels import (
     run_to_exit,
 )
 from guide_env.crowd.rng import TAG_AGENT, derive_keys, seed_to_u64, uniform
-from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry, via_waypoint
+from guide_env.driving import distance_field
+from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
 from guide_env.perception.belief import BeliefParams, belief_params, nearest_row
 from guide_env.perception.state import PerceptionState, new_state, perceive_row, update_if_due
 
@@ -45,6 +47,7 @@ class Futures:
     posterior: np.ndarray  # (C, K, D', 2G) the robot's belief at the first D' deferrals
     prior: np.ndarray  # (C, 2G) the belief the samples were drawn from
     gone: np.ndarray  # (C, K, D) bool: sample k has left before deferral d
+    robot_time: np.ndarray  # (C, K, D) [s] the robot's time if it switches at deferral d
     observed: np.ndarray | None = None  # (C,) bool: whose posteriors exist (None: everyone's;
     # the others' are NaN)
 
@@ -71,7 +74,11 @@ class ForwardModel:
         self.guide_steps = config.guide_steps
         self.acceptance = config.acceptance
         self.refusal_stop = config.refusal_stop
-        self.horizon = int(self.deferrals.max()) + self.switch_steps  # steps recorded
+        # a switch's steps at most: the lump sum's, or a drive's limit
+        longest = config.approach_steps if config.drives else self.switch_steps
+        self.horizon = int(self.deferrals.max()) + longest  # steps recorded
+        self._field_at: tuple[float, float] | None = None  # where the drive field is from
+        self._field = np.zeros(0)
         self.observed = len(self.deferrals) if observed is None else int(observed)
         self.seed = seed_to_u64(seed)
         self._g = kernel_geometry(geometry)
@@ -88,13 +95,14 @@ class ForwardModel:
         heading: np.ndarray,
         k: int,
         observe: Callable[[Futures], np.ndarray] | None = None,
+        robot: np.ndarray | None = None,
     ) -> Futures:
         """Futures of C candidates: tracked ``position`` (C, 2), ``velocity`` (C, 2), time in
         map (C,) [s], ``belief`` (C, 2G) and heading belief (C, D), each with ``k`` samples.
         ``observe``, given the futures without posteriors, says whose posteriors are needed
         ((C,) bool): simulating the robot's perception is most of the cost, and a candidate
         whose later decisions cannot matter needs none. Each sample's posterior is the same
-        whoever else is observed."""
+        whoever else is observed. ``robot``: the robot's position, if it drives (its view's)."""
         cfg = self.config
         c_n = position.shape[0]
         n_g = self.geometry.n_destinations
@@ -105,7 +113,8 @@ class ForwardModel:
         hyp, path, unguided, gone_at = self._roll_out(
             keys[:n], position, velocity, time_in_map, belief, heading, k
         )
-        guided = _guided_times(
+        approach = self._approaches(path, robot)
+        guided = guided_times(
             self._g,
             self._bp,
             path,
@@ -113,7 +122,7 @@ class ForwardModel:
             gone_at,
             unguided,
             self.deferrals,
-            self.switch_steps,
+            approach,
             self.guide_steps,
             self.acceptance,
             self.refusal_stop,
@@ -129,6 +138,7 @@ class ForwardModel:
             posterior=np.full((c_n, k, self.observed, 2 * n_g), np.nan),
             prior=np.asarray(belief, dtype=np.float64),
             gone=gone.reshape(c_n, k, -1),
+            robot_time=robot_time(cfg, approach).reshape(c_n, k, -1),
         )
         need = np.ones(c_n, dtype=bool) if observe is None else np.asarray(observe(futures))
         rows = np.repeat(need, k)  # sample i is candidate i // k's
@@ -138,6 +148,23 @@ class ForwardModel:
             )
             futures.posterior[need] = beliefs.reshape(-1, k, self.observed, 2 * n_g)
         return dataclasses.replace(futures, observed=None if need.all() else need)
+
+    def _approaches(self, path: np.ndarray, robot: np.ndarray | None) -> np.ndarray:
+        """(n, D) each sample's switch at each deferral, in steps to reaching it: the lump
+        sum's, or the predicted drive's (-1: never reached, see :func:`drive_times`)."""
+        n, d_n = path.shape[0], len(self.deferrals)
+        if not self.config.drives:
+            return np.full((n, d_n), self.switch_steps, dtype=np.int64)
+        if robot is None:
+            raise ValueError("a robot that drives needs its position to plan")
+        at = (float(robot[0]), float(robot[1]))
+        if at != self._field_at:  # the robot has moved since: distances from where it is now
+            self._field, self._field_at = distance_field(self._g, *at), at
+        cfg = self.config
+        out = np.empty((n, d_n), dtype=np.int64)
+        args = (cfg.prep_steps, cfg.drive_step, cfg.reach, cfg.approach_steps)
+        drive_times(self._g, self._bp, path, self.deferrals, self._field, *args, out)
+        return out
 
     def _beliefs(
         self,
@@ -262,48 +289,6 @@ def _init_samples(
         if h < n_g:  # certain: already walking its shortest path
             S.mode[i] = ROUTE
             S.wp[i] = G.cell_wp[g, row]
-
-
-@nb.njit(cache=True)
-def _guided_times(
-    G: KernelGeometry,
-    BP: BeliefParams,
-    path: np.ndarray,
-    dest: np.ndarray,
-    gone_at: np.ndarray,
-    unguided: np.ndarray,
-    deferrals: np.ndarray,
-    switch_steps: int,
-    guide_steps: int,
-    acceptance: float,
-    refusal_stop: float,
-    dt: float,
-    speed: float,
-    arrival_r: float,
-) -> np.ndarray:
-    """Remaining time if a switch starts after each deferral: walk on through the switch, stand
-    through the explanation, then the shortest path. If the sample leaves before the switch is
-    done, the guidance fails and it keeps its unguided time. With ``acceptance`` below 1 it is
-    the expectation over the visitor's answer: declining, it keeps its unguided time and
-    ``refusal_stop`` [s] more (the model's visitor walks on exactly so, that much later)."""
-    n = path.shape[0]
-    out = np.empty((n, deferrals.shape[0]))
-    for i in range(n):
-        for j in range(deferrals.shape[0]):
-            start = deferrals[j] + switch_steps
-            if gone_at[i] <= start:
-                out[i, j] = unguided[i]
-                continue
-            x = path[i, start, 0]
-            y = path[i, start, 1]
-            row = nearest_row(G, BP, x, y)
-            dist = via_waypoint(G.cell_wp, G.verts, G.vert_dist, row, x, y, dest[i])
-            guided = (start + guide_steps) * dt + max(0.0, dist - arrival_r) / speed
-            if acceptance < 1.0:
-                declined = unguided[i] + refusal_stop
-                guided = acceptance * guided + (1.0 - acceptance) * declined
-            out[i, j] = guided
-    return out
 
 
 def future_tracks(

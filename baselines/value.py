@@ -82,9 +82,17 @@ class _ValueAgent(Agent):
         """Rows of the view this robot may initiate to now (none while it is busy)."""
         return np.flatnonzero(view.candidates)
 
-    def pays(self, saving: float) -> bool:
+    def pays(self, saving: float, price: float) -> bool:
         """Whether an expected ``saving`` [s] is worth a service now: above its price and 0."""
-        return saving > self.price and saving > 0
+        return saving > price and saving > 0
+
+    def prices(self, f: Futures) -> np.ndarray:
+        """(C, D) what a switch to each candidate at each deferral costs in net value: kappa
+        times the robot's expected time (a driving robot's from its predicted drives)."""
+        shape = (f.robot_time.shape[0], f.robot_time.shape[2])
+        if not self.config.drives:
+            return np.full(shape, self.price)
+        return -deployment_cost(self.config.kappa, f.robot_time.mean(axis=1))
 
     def saving_now(self, f: Futures) -> np.ndarray:
         """(C,) each candidate's expected saving if guided now."""
@@ -106,6 +114,7 @@ class _ValueAgent(Agent):
             p.heading[rows],
             self.k,
             observe=observe,
+            robot=view.position,
         )
 
 
@@ -119,9 +128,10 @@ class V0Agent(_ValueAgent):
         rows = self.candidates(view)
         if rows.size == 0:
             return Action.keep()
-        gain = self.saving_now(self.futures(view, rows))
+        f = self.futures(view, rows)
+        gain = self.saving_now(f)
         best = int(np.argmax(gain))
-        if self.pays(gain[best]):
+        if self.pays(gain[best], self.prices(f)[best, 0]):
             return Action.initiate(int(view.pedestrians.ids[rows[best]]))
         return Action.keep()
 
@@ -223,13 +233,13 @@ class VtAgent(_ValueAgent):
         n = self.observed
         if self.value == "mean":  # as first published: the robot's cost only where it initiates
             return _mean_value(f, gain[:, :, :n], self.estimator), self._second(gain, 0.0)
-        cost = self.price
+        cost = self.prices(f)[:, None, :]  # (C, 1, D)
         paid = np.zeros(gain[:, :, :n].shape)
         paid[:, :, :1] = self._paid_now(f, gain, cost)
         seen = np.ones(len(gain), dtype=bool) if f.observed is None else f.observed
         later = (f.hypothesis[seen], f.prior[seen], f.posterior[seen][:, :, 1:])
         paid[seen, :, 1:] = _realized_payoffs(
-            *later, f.gone[seen, :, 1:n], gain[seen, :, 1:n], cost
+            *later, f.gone[seen, :, 1:n], gain[seen, :, 1:n], cost[seen, :, 1:n]
         )
         v = estimate(paid, self.estimator, axis=1)
         if self.margin:
@@ -238,17 +248,21 @@ class VtAgent(_ValueAgent):
         v[~seen, 1:] = -np.inf  # never observed: deciding later cannot be the best plan
         return v, self._second(gain, cost)
 
-    def _second(self, gain: np.ndarray, cost: float) -> np.ndarray:
+    def _second(self, gain: np.ndarray, cost: np.ndarray | float) -> np.ndarray:
+        """(C, D2) each candidate's value as the second service (``cost``: (C, 1, D) or 0)."""
+        if not np.isscalar(cost):
+            cost = cost[:, 0, self.observed :]
         second = np.maximum(
             0.0, estimate(gain[:, :, self.observed :], self.estimator, axis=1) - cost
         )
         return second if self.horizon == 2 else np.zeros_like(second)
 
-    def _paid_now(self, f: Futures, gain: np.ndarray, cost: float) -> np.ndarray:
-        """(C, K, 1): what deciding now pays in each future (today's belief: no posterior)."""
+    def _paid_now(self, f: Futures, gain: np.ndarray, cost: np.ndarray) -> np.ndarray:
+        """(C, K, 1): what deciding now pays in each future (today's belief: no posterior);
+        ``cost`` (C, 1, D)."""
         today = np.broadcast_to(f.prior[:, None, None, :], (*gain.shape[:2], 1, f.prior.shape[1]))
         return _realized_payoffs(
-            f.hypothesis, f.prior, today, f.gone[:, :, :1], gain[:, :, :1], cost
+            f.hypothesis, f.prior, today, f.gone[:, :, :1], gain[:, :, :1], cost[:, :, :1]
         )
 
     def _worth_observing(self, f: Futures) -> np.ndarray:
@@ -259,11 +273,11 @@ class VtAgent(_ValueAgent):
         n = self.observed
         if n == 1:  # nothing but now on the grid
             return np.zeros(len(gain), dtype=bool)
-        cost = self.price
+        cost = self.prices(f)[:, None, :]
         second = self._second(gain, cost)
         now = estimate(self._paid_now(f, gain, cost), self.estimator, axis=1)
         best_now = np.max(self._plans(now, second[:, :1]))
-        bound = estimate(np.maximum(0.0, gain[:, :, 1:n] - cost), self.estimator, axis=1)
+        bound = estimate(np.maximum(0.0, gain[:, :, 1:n] - cost[:, :, 1:n]), self.estimator, axis=1)
         later = np.max(bound + best_other(second)[:, -bound.shape[1] :], axis=1)
         return later >= best_now - 1e-9  # sums of the same terms in another order may differ
 
@@ -283,7 +297,8 @@ class VtAgent(_ValueAgent):
         if plan[c, d] <= 0:
             c, d = int(np.argmax(now)), 0
         pid = int(view.pedestrians.ids[rows[c]])
-        return Plan(pid, int(d), float(plan[c, d]), float(now[c]))
+        price = float(self.prices(f)[c, 0])
+        return Plan(pid, int(d), float(plan[c, d]), float(now[c]), price)
 
     def _plans(self, v: np.ndarray, second: np.ndarray) -> np.ndarray:
         """(C, D) the value of serving c first at deferral d, then the best other."""
@@ -299,7 +314,7 @@ class VtAgent(_ValueAgent):
         """Initiate if the best plan serves its first now, and that pays."""
         if best is None or best.deferral > 0:
             return Action.keep()
-        if self.pays(best.saving_now):
+        if self.pays(best.saving_now, best.price_now):
             return Action.initiate(best.target)
         return Action.keep()
 
@@ -311,6 +326,7 @@ class Plan(NamedTuple):
     deferral: int  # index on the deferral grid (0: now)
     value: float  # [s] the plan's value: the first service at that deferral, then the second
     saving_now: float  # [s] the target's expected saving if guided now
+    price_now: float = 0.0  # [s] what a service to the target now costs in net value
 
 
 def best_other(second: np.ndarray) -> np.ndarray:

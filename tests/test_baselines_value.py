@@ -277,6 +277,7 @@ def test_vt_serves_first_the_candidate_whose_value_decays_faster(world):
         posterior=np.broadcast_to(prior[:, None, None, :], (2, k, vt.observed, 2 * G)).copy(),
         prior=prior,
         gone=np.zeros((2, k, len(t)), dtype=bool),
+        robot_time=np.full((2, k, len(t)), vt.config.offer_cost),
     )
     view = _view([LOST_FAR, LOST_FAR])
     vt.futures = lambda view, rows, **_: futures
@@ -287,6 +288,7 @@ def test_vt_serves_first_the_candidate_whose_value_decays_faster(world):
         futures.posterior[:, :, :1],
         prior,
         futures.gone[:, :, :1],
+        futures.robot_time[:, :, :1],
     )
     assert vt.act(view).target == 1
     assert v0.act(view).target == 0

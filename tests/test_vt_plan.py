@@ -33,6 +33,7 @@ def _uninformative_futures(rng, vt, gain: np.ndarray) -> Futures:
         posterior=posterior,
         prior=prior,
         gone=np.zeros((1, k, n_d), dtype=bool),
+        robot_time=np.full((1, k, n_d), 20.0),
     )
 
 
@@ -70,6 +71,7 @@ def _flat_futures(c: int) -> Futures:
         posterior=np.zeros((c, 1, 1, 2 * G)),
         prior=np.tile(LOST, (c, 1)),
         gone=np.zeros((c, 1, 1), dtype=bool),
+        robot_time=np.full((c, 1, 1), 20.0),
     )
 
 
