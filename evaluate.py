@@ -75,7 +75,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
-    cli.add_answer(parser)
+    cli.add_world_options(parser)
     parser.add_argument("--out", type=Path, default=None, help="default: out/eval-<timestamp>")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     cli.add_observation_model(parser)
@@ -190,7 +190,7 @@ def sweep_config(args: argparse.Namespace, out: Path) -> Any:
 
     cli.check_out(out)
     inflows = tuple(dict.fromkeys(args.inflow))
-    world = {"duration": args.duration, "kappa": args.kappa, **cli.answer_fields(args)}
+    world = {"duration": args.duration, "kappa": args.kappa, **cli.world_options(args)}
     worlds = [
         cli.check_world(
             args.env_version, **world, observation_model=args.observation_model, inflow=inflow

@@ -61,7 +61,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--kappa", type=float, default=0.0, help="cost of robot deployed time")
-    cli.add_answer(parser)
+    cli.add_world_options(parser)
     parser.add_argument("--hyperparams", help="YAML file (default: agents/hyperparams/<algo>.yml)")
     parser.add_argument("--duration", type=float, help="episode length [s] (default: 1000)")
     parser.add_argument("--out", required=True, type=Path, help="run folder (resumed if it exists)")
@@ -72,7 +72,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    world = {"inflow": args.inflow, "kappa": args.kappa, **cli.answer_fields(args)}
+    world = {"inflow": args.inflow, "kappa": args.kappa, **cli.world_options(args)}
     if args.duration is not None:
         world["duration"] = args.duration
     if args.inflow_max is not None:

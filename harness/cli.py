@@ -9,7 +9,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from guide_env.config import OBSERVATION_MODELS, Config, ConfigError
+from guide_env.config import OBSERVATION_MODELS, ROBOT_MOTIONS, Config, ConfigError
 from guide_env.domain import Domain, parse_domain, parse_domains
 from guide_env.versions import LATEST, VERSIONS, version_fields
 
@@ -20,6 +20,11 @@ WORLD_ARGUMENTS = {
     "kappa": "--kappa",
     "acceptance": "--acceptance",
     "refusal_stop": "--refusal-stop",
+    "robot_motion": "--robot-motion",
+    "robot_speed": "--robot-speed",
+    "drive_prep": "--drive-prep",
+    "reach": "--reach",
+    "approach_limit": "--approach-limit",
 }
 """``Config`` fields that ``evaluate.py`` and ``train.py`` take as arguments."""
 
@@ -72,26 +77,42 @@ def add_observation_model(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_answer(parser: argparse.ArgumentParser) -> None:
-    """``--acceptance`` and ``--refusal-stop``: how visitors answer the robot's offers."""
-    parser.add_argument(
-        "--acceptance",
-        type=float,
-        default=1.0,
-        help="the chance that a visitor accepts an offer (default 1: everyone does); one who "
+_DEFAULT = Config()
+# the world options beyond the paper's setting: (field, type, help)
+WORLD_OPTIONS = (
+    (
+        "acceptance",
+        float,
+        "the chance that a visitor accepts an offer (default 1: everyone does); one who "
         "declines stands --refusal-stop seconds, then walks on",
-    )
-    parser.add_argument(
-        "--refusal-stop",
-        type=float,
-        default=3.0,
-        help="[s] how long a visitor who declines an offer stands (default 3)",
-    )
+    ),
+    ("refusal_stop", float, "[s] how long a visitor who declines an offer stands (default 3)"),
+    (
+        "robot_motion",
+        str,
+        "lump: a switch takes the paper's 20 s wherever the visitor is (default); drive: the "
+        "robot prepares --drive-prep seconds, then drives to the visitor at --robot-speed",
+    ),
+    ("robot_speed", float, "[m/s] a driving robot's speed (default 1)"),
+    ("drive_prep", float, "[s] a driving switch's preparation before it moves off (default 2)"),
+    ("reach", float, "[m] the robot speaks to a visitor this close and in sight (default 1.5)"),
+    ("approach_limit", float, "[s] a drive that has not reached its visitor fails (default 60)"),
+)
 
 
-def answer_fields(args: argparse.Namespace) -> dict[str, float]:
-    """The ``Config`` fields of :func:`add_answer`'s arguments."""
-    return {"acceptance": args.acceptance, "refusal_stop": args.refusal_stop}
+def add_world_options(parser: argparse.ArgumentParser) -> None:
+    """The world's options beyond the paper's setting (:data:`WORLD_OPTIONS`): how visitors
+    answer the robot's offers, and whether the robot drives to them."""
+    for field, kind, text in WORLD_OPTIONS:
+        extra = {"choices": list(ROBOT_MOTIONS)} if field == "robot_motion" else {}
+        parser.add_argument(
+            WORLD_ARGUMENTS[field], type=kind, default=getattr(_DEFAULT, field), help=text, **extra
+        )
+
+
+def world_options(args: argparse.Namespace) -> dict[str, float | str]:
+    """The ``Config`` fields of :func:`add_world_options`' arguments."""
+    return {field: getattr(args, field) for field, _, _ in WORLD_OPTIONS}
 
 
 def check_world(version: str = LATEST, **overrides: object) -> Config:

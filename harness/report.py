@@ -42,7 +42,7 @@ def _fmt(stat: dict[str, float], digits: int = 1) -> str:
 def table_rows(
     summary: dict[str, Any], table: str, generated: bool = True
 ) -> tuple[list[str], list[list[str]]]:
-    """Header and text rows of ``table_1``, ``table_2`` or ``table_3``: one row per (domain,
+    """Header and text rows of a table of the summary (``table_1``, ...): one row per (domain,
     inflow), one column per policy, each cell ``main (CI) [bracket (CI)]`` as in the paper's
     tables; with ``generated=False`` without the rows of generated maps (the buildings table
     sums them)."""

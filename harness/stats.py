@@ -27,12 +27,18 @@ TABLE_METRICS: dict[str, tuple[str, str, str]] = {
         "attempted_switches",
     ),
 }
-ANSWER_TABLE = (
-    "table_3",
-    ("Declined offers [attempted switches]", "refused_offers", "attempted_switches"),
-)
-"""The table a sweep's summary adds where some visitor declined an offer (``acceptance`` < 1)."""
-TABLES = ("table_1", "table_2", ANSWER_TABLE[0])  # in the order they are shown, where present
+OPTION_TABLES: dict[str, tuple[str, str, str]] = {
+    "table_3": ("Declined offers [attempted switches]", "refused_offers", "attempted_switches"),
+    "table_4": (
+        "Distance driven, m [approach time median, s]",
+        "distance_driven",
+        "approach_time_median",
+    ),
+}
+"""The tables a sweep's summary adds where an option of the world shows: where some visitor
+declined an offer (``acceptance`` < 1), where the robot drove (``robot_motion="drive"``); each
+where some record's main metric is not 0."""
+TABLES = ("table_1", "table_2", *OPTION_TABLES)  # in the order they are shown, where present
 PAIRED_METRICS: tuple[str, ...] = (
     "saved_time",
     "guided",
@@ -106,7 +112,8 @@ def summarise(
     - ``cells``: per (domain, inflow, policy), every metric's mean, CI and count over seeds;
     - ``table_1`` / ``table_2``: rows (domain, inflow) x columns (policies) of the two metrics
       the paper's tables show, each as mean and CI; ``table_3`` likewise of the declined
-      offers, where some visitor declined one;
+      offers, where some visitor declined one, and ``table_4`` of the distance driven and the
+      approach times, where the robot drove (:data:`OPTION_TABLES`);
     - ``paired``: per (domain, inflow, metric) and pair of policies (a, b), the paired
       difference a - b over the seeds both ran.
 
@@ -132,8 +139,9 @@ def summarise(
     }
     cell_of = {(c["domain"], c["inflow"], c["policy"]): c for c in cells}
     tables = dict(TABLE_METRICS)
-    if any(r.get("refused_offers", 0) for r in recs):
-        tables[ANSWER_TABLE[0]] = ANSWER_TABLE[1]
+    for name, shape in OPTION_TABLES.items():
+        if any(r.get(shape[1], 0) for r in recs):
+            tables[name] = shape
     for name, (title, main, bracket) in tables.items():
         rows = _table_rows(cell_of, grid, pols, main, bracket)
         summary[name] = {"title": title, "main": main, "bracket": bracket, "rows": rows}

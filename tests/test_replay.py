@@ -17,6 +17,7 @@ import evaluate
 from guide_env.build import build_world
 from guide_env.config import Config
 from guide_env.crowd.kernels import STAND
+from guide_env.driving import home_position
 from guide_env.viz.recording import GUIDED, KNOWS_ROUTE, SEARCHING, EpisodeRecorder
 from guide_env.viz.replay_page import replay_html, replay_payload, write_replay
 from harness import policies
@@ -102,6 +103,27 @@ def test_declined_offers_are_recorded_and_drawn(tmp_path: Path):
     assert stops == [-world.config.refusal_stop] * len(stops)
     page = page_data(replay_html(rec))
     assert "refused" in page["event_kinds"]
+
+
+def test_a_driving_robots_positions_are_recorded_and_in_the_page():
+    world = build_world("II", 1, inflow=0.1, duration=300.0, robot_motion="drive")
+    recorder = EpisodeRecorder("now")
+    baselines.run_episode(world, [policies.make("now", world)], 4, recorder)
+    rec = recorder.recordings[0]
+    xy = np.stack(rec.positions)  # (frames, robots, 2)
+    assert xy.shape == (len(rec.steps), 1, 2) and np.isfinite(xy).all()
+    np.testing.assert_array_equal(xy[0, 0], home_position(world.geometry, world.spec.robot_home))
+    moved = np.hypot(*np.diff(xy[:, 0], axis=0).T)
+    frame_time = np.diff(rec.steps) * world.config.dt  # the last one holds the drain
+    assert (moved <= world.config.robot_speed * frame_time + 1e-9).all() and moved.sum() > 10
+    page = page_data(replay_html(rec))
+    scale, (x0, y0) = page["scale"], page["map"]["bounds"][:2]
+    decoded = np.frombuffer(base64.b64decode(page["robot_xy"]), "<u2").reshape(-1, 2)
+    np.testing.assert_allclose(decoded / scale + [x0, y0], xy[:, 0], atol=1.0 / scale)
+    lump = build_world("II", 1, inflow=0.1, duration=300.0)
+    recorder = EpisodeRecorder("now")
+    baselines.run_episode(lump, [policies.make("now", lump)], 4, recorder)
+    assert page_data(replay_html(recorder.recordings[0]))["robot_xy"] is None
 
 
 def test_an_action_at_the_last_decision_is_stamped_at_its_start():

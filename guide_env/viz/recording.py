@@ -31,8 +31,9 @@ EVENTS = ("initiate", "abort", "failed", "completed", "refused", "invalid")
 @dataclass
 class Recording:
     """One episode, one frame per decision (frame 0: the start, nobody in the map yet). Per
-    frame: ``steps`` and ``counts``, each robot's (mode, target, seconds left) in ``robots``,
-    (saved, undeployed seconds, guided so far) in ``totals``; ``events`` as they happened.
+    frame: ``steps`` and ``counts``, each robot's (mode, target, seconds left) in ``robots`` and
+    its position in ``positions``, (saved, undeployed seconds, guided so far) in ``totals``;
+    ``events`` as they happened.
 
     Frame ``k``'s pedestrians are rows ``offsets[k]:offsets[k + 1]`` of ``ids``, ``xy`` (true
     position), ``mode`` (:data:`HIDDEN_MODES`), ``p_uncertain`` and ``p_destination`` (the robot's
@@ -47,6 +48,8 @@ class Recording:
     counts: list[int] = field(default_factory=list, repr=False)  # pedestrians in the map
     rows: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)
     robots: list[np.ndarray] = field(default_factory=list, repr=False)  # (n_robots, 3) a frame
+    # (n_robots, 2) [m] a frame: where each robot is (NaN: the lump-sum robot has no body)
+    positions: list[np.ndarray] = field(default_factory=list, repr=False)
     totals: list[tuple[float, float, int]] = field(default_factory=list, repr=False)
     events: list[dict[str, Any]] = field(default_factory=list, repr=False)
     last_decision: int = -1
@@ -122,6 +125,9 @@ class Recording:
                 dtype=float,
             )
         )
+        step = w.crowd.step_index
+        where = [r.where(step) for r in w.robots]
+        self.positions.append(np.array([(np.nan, np.nan) if p is None else p for p in where]))
         saved = 0.0 if empty else float(w.saved[w.served | w.refused].sum())  # as the report
         undeployed = 0.0 if empty else sum(r.undeployed_steps for r in w.robots) * w.config.dt
         self.totals.append((saved, undeployed, 0 if empty else int(w.served.sum())))

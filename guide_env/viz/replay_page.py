@@ -90,6 +90,7 @@ def replay_payload(rec: Recording) -> dict[str, Any]:
         "robot_mode": _b64(robots[:, :, 0], "u1"),
         "robot_target": _b64(robots[:, :, 1], "<i4"),
         "robot_remaining": _b64(robots[:, :, 2], "<f4"),
+        "robot_xy": _robot_positions(rec, positions),
         "saved": _b64(totals[:, 0], "<f4"),
         "undeployed": _b64(totals[:, 1], "<f4"),
         "guided": _b64(totals[:, 2], "<u2"),
@@ -104,6 +105,12 @@ def replay_payload(rec: Recording) -> dict[str, Any]:
         "twin_count": _b64(count, "<i4"),
         "twin_xy": positions(twins[valid].reshape(-1, 2)),
     }
+
+
+def _robot_positions(rec: Recording, positions: Any) -> str | None:
+    """Every frame's robot positions, as the pedestrians' (None: the robots have no body)."""
+    xy = np.stack(rec.positions).reshape(-1, 2)
+    return None if np.isnan(xy).all() else positions(xy)
 
 
 def _finite(t: float) -> float | None:
