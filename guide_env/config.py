@@ -14,7 +14,16 @@ import numpy as np
 
 from guide_env.field_rules import Choice, ConfigError, Number
 
-__all__ = ["ROBOT_MOTIONS", "RULES", "Choice", "Config", "ConfigError", "Number", "as_ran"]
+__all__ = [
+    "ROBOT_MOTIONS",
+    "RULES",
+    "SENSINGS",
+    "Choice",
+    "Config",
+    "ConfigError",
+    "Number",
+    "as_ran",
+]
 
 OBSERVATION_MODELS = ("model", "paper", "oracle")
 # what occupies the robot per service: the switch alone (the paper's tables), or the switch and
@@ -22,6 +31,8 @@ OBSERVATION_MODELS = ("model", "paper", "oracle")
 ROBOT_OCCUPANCIES = ("switch", "switch_and_guide")
 # how the robot gets to a visitor: the paper's lump sum, or a body that drives (section 3.3)
 ROBOT_MOTIONS = ("lump", "drive")
+# what the robot's tracker sees: everyone in the building (the paper's), or what is in sight
+SENSINGS = ("global", "line_of_sight")
 # fields added to Config since the first release, with the value every run before them had: a
 # saved configuration that lacks one ran so
 FIRST_RELEASE = {"robot_occupancy": "switch_and_guide"}
@@ -92,6 +103,11 @@ class Config:
     drive_prep: float = 2.0  # [s] a driving switch's preparation before it moves off
     reach: float = 1.5  # [m] the robot can speak to a visitor this close and in sight
     approach_limit: float = 60.0  # [s] a drive that has not reached its visitor by then fails
+    # --- the robot's sensor (docs/MODEL.md section 4.7) ---
+    sensing: str = "global"  # "global": the tracker sees everyone in the building (the
+    # paper's); "line_of_sight": a sensor at the (driving) robot, its range and view, walls
+    sensor_range: float = 10.0  # [m] farthest a visitor is seen
+    sensor_fov: float = math.radians(270.0)  # [rad] full field of view about the heading
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -116,6 +132,13 @@ class Config:
                     f"(>= {least}) of model steps of dt = {self.dt} s",
                     name,
                 )
+        if self.sensing == "line_of_sight" and not self.drives:
+            raise ConfigError(
+                "config field 'sensing' ('line_of_sight') needs a robot with a position: "
+                "robot_motion='drive'",
+                "sensing",
+                "robot_motion",
+            )
         if self.approach_limit <= self.drive_prep:
             raise ConfigError(
                 f"config field 'approach_limit' ({self.approach_limit}) must exceed "
@@ -339,5 +362,8 @@ RULES: dict[str, Number | Choice] = {
     "drive_prep": Number("[0, 600]", "s"),
     "reach": Number("(0, 100]", "m"),
     "approach_limit": Number("(0, 3600]", "s"),
+    "sensing": Choice(SENSINGS),
+    "sensor_range": Number("(0, 1000]", "m"),
+    "sensor_fov": Number("(0, 2pi]", "rad"),
 }
 """Every field's admissible values; :meth:`Config.__post_init__` checks each against its rule."""

@@ -29,6 +29,7 @@ from guide_env.geometry.tables import KernelGeometry
 from guide_env.jit import compiled_for
 from guide_env.perception.belief import BeliefParams, true_row
 from guide_env.perception.model_filter import guided_row
+from guide_env.perception.sight import seen
 from guide_env.perception.state import Perception, PerceptionState, perceive_row, update_if_due
 from guide_env.view import assign_slots, offerable
 
@@ -68,6 +69,8 @@ class RunArgs(NamedTuple):
     closed: np.ndarray  # (n,) bool offered nothing more: guided, or declined an offer
     targets: np.ndarray  # (n_robots,) int64 every robot's target, or -1
     declines: np.ndarray  # (n,) bool would decline an offer: stops instead of being guided
+    poses: np.ndarray  # (n_robots, n_steps, 3) each robot's pose (x, y, heading) per model step
+    sensor: np.ndarray  # (3,) what the robots see (guide_env.perception.sight.sensor_params)
 
 
 class RunPlan(NamedTuple):
@@ -99,14 +102,15 @@ def _advance(G, P, S, R, BP, t0, n_steps, w, stand_steps, pause_steps, update):
     """Advance every pedestrian through model steps ``t0 .. t0 + n_steps - 1``; a pedestrian
     whose guidance begins at step ``w.stand_at[i]`` stands from then on for ``stand_steps``, or
     for ``pause_steps`` if it declines (``w.declines[i]``). After each step the tracker observes
-    those in the map; with ``update``, beliefs are then updated. ``w.present`` receives who is
-    in the map at the end."""
+    those in the map that a robot sees (``w.sensor`` from ``w.poses``); with ``update``, beliefs
+    are then updated. ``w.present`` receives who is in the map and known (seen once) at the
+    end."""
     stand_at, present = w.stand_at, w.present
     no_record = np.zeros((0, 0, 2))
     for i in range(S.x.shape[0]):
         mode = S.mode[i]
         if (mode == WAITING and S.entry_step[i] >= t0 + n_steps) or (
-            (mode == ARRIVED or mode == GAVE_UP) and not R.present[i]
+            (mode == ARRIVED or mode == GAVE_UP) and not R.known[i]
         ):
             present[i] = False
             continue
@@ -121,8 +125,9 @@ def _advance(G, P, S, R, BP, t0, n_steps, w, stand_steps, pause_steps, update):
                         guided_row(R.belief, i)  # the robot knows it is explaining the route
             walk(G, P, S, i, step, np.int64(1), no_record)  # not a literal: one compile
             here = in_map(S.mode[i])
-            perceive_row(G, BP, R, i, step + 1, S.x[i], S.y[i], here, R.scratch)
-        present[i] = in_map(S.mode[i])
+            sees = here and seen(G.walls, w.sensor, w.poses, step + 1, S.x[i], S.y[i])
+            perceive_row(G, BP, R, i, step + 1, S.x[i], S.y[i], here, sees, R.scratch)
+        present[i] = in_map(S.mode[i]) and R.known[i]  # in the map, and seen once
         if update and present[i]:
             update_if_due(G, BP, R, i)
             if BP.oracle:  # the diagnostic reads the truth the robot never sees otherwise

@@ -27,7 +27,7 @@ def perceive_rows(
 ) -> None:
     """Model step ``step`` of every row, as the episode kernel runs it after the crowd's step."""
     for i in range(x.shape[0]):
-        perceive_row(T, P, R, i, step, x[i], y[i], present[i], R.scratch)
+        perceive_row(T, P, R, i, step, x[i], y[i], present[i], True, R.scratch)
 
 
 @nb.njit(cache=True)

@@ -44,6 +44,7 @@ from guide_env.perception import (
 )
 from guide_env.perception.belief import nearest_row
 from guide_env.perception.detector import still_speed, straight_resultant
+from guide_env.perception.sight import sensor_params
 
 THRESHOLD = 0.9  # pi-UncertaintyDetect's threshold (paper section V)
 
@@ -564,8 +565,18 @@ def _crowd_run(
     present = np.zeros(n, bool)
     no_robot = np.full(1, -1, np.int64)  # no slots and no robot's target
     closed = declines = np.zeros(n, bool)  # nobody guided, nobody declining
+    no_body, everyone = np.zeros((1, 1, 3)), sensor_params(config)  # the paper's tracker
     world = RunArgs(
-        args.crowd, args.perception, no_guidance, present, no_robot, closed, no_robot, declines
+        args.crowd,
+        args.perception,
+        no_guidance,
+        present,
+        no_robot,
+        closed,
+        no_robot,
+        declines,
+        no_body,
+        everyone,
     )
     for d in range(1, n_steps // k + 1):
         # one decision of k steps, beliefs updated at its end; the slots are not assigned

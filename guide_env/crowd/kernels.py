@@ -289,6 +289,11 @@ def in_map(mode: int) -> bool:
     return mode == EXPLORE or mode == ROUTE or mode == STAND or mode == PAUSE
 
 
+def in_map_rows(mode: np.ndarray) -> np.ndarray:
+    """(n,) bool: :func:`in_map` of every row's ``mode``."""
+    return np.isin(mode, (EXPLORE, ROUTE, STAND, PAUSE))
+
+
 @nb.njit(cache=True)
 def searching(S: PedState, i: int) -> bool:
     """Whether pedestrian i is still looking for its destination (the hidden truth the

@@ -36,6 +36,9 @@ class PerceptionState(NamedTuple):
     arrays are updated in place; the last three fields are the tracker's constants."""
 
     present: np.ndarray  # (n,) bool: tracked at the latest step
+    known: np.ndarray  # (n,) bool: tracked once and still in the map (seen, or out of sight)
+    last_seen: np.ndarray  # (n,) int64 the model step it was last tracked at
+    sight_steps: np.ndarray  # (n, 2) int64 model steps in the map, and of them in sight
     keys: np.ndarray  # (n,) uint64 tracker noise streams
     window: np.ndarray  # (n, h + 1, 2) [m] the last h + 1 tracked positions, oldest first
     count: np.ndarray  # (n,) int64 tracked positions since the track started
@@ -58,6 +61,9 @@ def new_state(
     n = keys.shape[0]
     return PerceptionState(
         present=np.zeros(n, np.bool_),
+        known=np.zeros(n, np.bool_),
+        last_seen=np.zeros(n, np.int64),
+        sight_steps=np.zeros((n, 2), np.int64),
         keys=keys,
         window=np.zeros((n, config.detector_window + 1, 2)),
         count=np.zeros(n, np.int64),
@@ -73,23 +79,35 @@ def new_state(
     )
 
 
+NEW_TRACK = 2  # track_row's answer: the row's first position (else 1 tracked, 0 not)
+
+
 @hot
-def track_row(R: PerceptionState, i: int, step: int, x: float, y: float, present: bool) -> None:
-    """The tracker's step of row i at model step ``step`` from its true position (if it is in
-    the map): the next tracked position in its window and the velocity estimate; a row that
-    enters starts a fresh track with the prior and any heading."""
-    if not present:
+def track_row(
+    R: PerceptionState, i: int, step: int, x: float, y: float, present: bool, seen: bool
+) -> int:
+    """The tracker's step of row i at model step ``step`` from its true position, if it is in
+    the map and ``seen`` (in the robot's sight): the next tracked position in its window and the
+    velocity estimate. A row seen for the first time starts a fresh track with the prior and any
+    heading (:data:`NEW_TRACK`); one seen again after a while out of sight starts a new window
+    and any heading, and keeps its belief. Returns whether it was tracked (1) or not (0)."""
+    R.sight_steps[i, 0] += present
+    R.sight_steps[i, 1] += present and seen
+    if not (present and seen):
         R.present[i] = False
-        return
+        R.known[i] = R.known[i] and present  # out of sight it stays known, gone it is not
+        return 0
     h = R.window.shape[1] - 1
     px, py = tracked_position(R.keys[i], step, x, y, R.sigma, R.n_scans)
-    if not R.present[i]:  # a new entrant: fresh track, the prior, any heading
+    new = not R.known[i]
+    if not R.present[i]:  # a fresh track: the prior if new, the belief held if seen again
         R.count[i] = 0
         R.used[i] = 0
         R.velocity[i, 0] = 0.0
         R.velocity[i, 1] = 0.0
-        for j in range(R.belief.shape[1]):
-            R.belief[i, j] = R.prior[j]
+        if new:
+            for j in range(R.belief.shape[1]):
+                R.belief[i, j] = R.prior[j]
         for k in range(R.heading.shape[1]):
             R.heading[i, k] = 1.0 / R.heading.shape[1]
     else:
@@ -102,6 +120,9 @@ def track_row(R: PerceptionState, i: int, step: int, x: float, y: float, present
     R.window[i, h, 1] = py
     R.count[i] += 1
     R.present[i] = True
+    R.known[i] = True
+    R.last_seen[i] = step
+    return NEW_TRACK if new else 1
 
 
 @hot
@@ -114,20 +135,22 @@ def perceive_row(
     x: float,
     y: float,
     present: bool,
+    seen: bool,
     scratch: np.ndarray,
 ) -> None:
-    """One model step of the robot's perception of row i: track it and, under the ``model``
-    observation model, score the tracked step (the ``paper`` model waits for the decision);
-    ``scratch`` is the filter's work space (``R.scratch``, or a thread's own)."""
-    track_row(R, i, step, x, y, present)
-    if not (P.model and present):
+    """One model step of the robot's perception of row i (in the map if ``present``, in the
+    robot's sight if ``seen``): track it and, under the ``model`` observation model, score the
+    tracked step (the ``paper`` model waits for the decision); ``scratch`` is the filter's work
+    space (``R.scratch``, or a thread's own). Out of sight, the belief is held."""
+    tracked = track_row(R, i, step, x, y, present, seen)
+    if not (P.model and tracked):
         return
     h = R.window.shape[1] - 1
     w = R.window
     if R.count[i] >= 2:
         x0, y0 = w[i, h - 1, 0], w[i, h - 1, 1]
         filter_step(T, P, R.belief, R.heading, i, x0, y0, w[i, h, 0], w[i, h, 1], scratch)
-    elif R.count[i] == 1:
+    elif tracked == NEW_TRACK:
         enter_row(T, P, R.belief, R.heading, i, w[i, h, 0], w[i, h, 1], scratch)
 
 
