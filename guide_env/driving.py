@@ -25,8 +25,11 @@ from guide_env.crowd.kernels import KernelParams, PedState, walk
 from guide_env.geometry import Geometry
 from guide_env.geometry.raycast import line_of_sight, segment_hits_walls
 from guide_env.geometry.tables import KernelGeometry, row_at
+from guide_env.maps.model import MapSpec
+from guide_env.perception.sight import in_sight, sensor_params
 from guide_env.perception.state import PerceptionState
 from guide_env.perception.tracking import tracked_position
+from guide_env.robot import Robot
 
 _AT = 1e-9  # [m] a corner this close is reached
 
@@ -117,34 +120,44 @@ def drive(
 def pursue(
     G: KernelGeometry,
     R: Routes,
-    x: float,
-    y: float,
+    start: np.ndarray,
+    walked: np.ndarray,
     track: np.ndarray,
+    sensor: np.ndarray,
     prep: int,
     step: float,
     reach: float,
     out: np.ndarray,
 ) -> tuple[int, int]:
-    """Drive from (x, y) after ``prep`` steps of preparation towards a target tracked at
-    ``track[s]`` after s steps (NaN once it is gone; s = 0: now), ``step`` metres a step, each
-    step towards the target's latest track (its cell centre: a walkable point), until within
-    ``reach`` of it and in sight. ``out[s]`` receives the robot's position after s steps.
-    Returns the contact step (-1: none) and the step the approach ended."""
-    out[0, 0], out[0, 1] = x, y
+    """Drive from the pose ``start`` (x, y, heading) after ``prep`` steps of preparation
+    towards a target at ``walked[s]`` after s steps, tracked at ``track[s]`` (NaN once it is
+    gone; s = 0: now), ``step`` metres a step. Each step aims at the target's latest track seen
+    (its cell centre: a walkable point; the last one seen while the ``sensor`` does not see it),
+    until the robot sees it within ``reach`` and in sight. ``out[s]`` receives the robot's pose
+    after s steps (its heading: the direction of its last move). Returns the contact step (-1:
+    none) and the step the approach ended."""
+    x, y, h = start[0], start[1], start[2]
+    out[0, 0], out[0, 1], out[0, 2] = x, y, h
     gx, gy = x, y
     for s in range(1, track.shape[0]):
-        row = row_at(G, track[s - 1, 0], track[s - 1, 1])
-        if row >= 0:  # a track just off the walkable cells keeps the last goal
-            gx, gy = G.centres[row, 0], G.centres[row, 1]
+        if in_sight(R.sight_walls, sensor, x, y, h, walked[s - 1, 0], walked[s - 1, 1]):
+            row = row_at(G, track[s - 1, 0], track[s - 1, 1])
+            if row >= 0:  # a track just off the walkable cells keeps the last goal
+                gx, gy = G.centres[row, 0], G.centres[row, 1]
         if s > prep:
-            x, y, _ = drive(R, x, y, gx, gy, step)
-        out[s, 0], out[s, 1] = x, y
+            nx, ny, driven = drive(R, x, y, gx, gy, step)
+            if driven > 1e-9 and (nx != x or ny != y):
+                h = np.arctan2(ny - y, nx - x)
+            x, y = nx, ny
+        out[s, 0], out[s, 1], out[s, 2] = x, y, h
         qx, qy = track[s, 0], track[s, 1]
         if np.isnan(qx):
             return -1, s
         near = np.hypot(qx - x, qy - y) <= reach
-        if s >= max(prep, 1) and near and not segment_hits_walls(x, y, qx, qy, R.sight_walls):
-            return s, s
+        sighted = in_sight(R.sight_walls, sensor, x, y, h, walked[s, 0], walked[s, 1])
+        if s >= max(prep, 1) and near and sighted:
+            if not segment_hits_walls(x, y, qx, qy, R.sight_walls):
+                return s, s
     return -1, track.shape[0] - 1
 
 
@@ -158,17 +171,21 @@ def future_track(
     sigma: float,
     n_scans: int,
     now: np.ndarray,
+    walked: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """The track of ``walker``'s one pedestrian from model step ``t0`` on, as the robot's
-    tracker will report it if nobody stops it (its tracker ``key``): ``out[0]`` is the track
-    ``now``, ``out[s]`` the tracked position after s more steps (NaN once gone). The walk is
-    run on ``walker``, which it advances."""
-    walked = np.empty((1, out.shape[0] - 1, 2))
-    walk(G, P, walker, np.int64(0), t0, np.int64(out.shape[0] - 1), walked)
+    """The walk of ``walker``'s one pedestrian from model step ``t0`` on if nobody stops it,
+    into ``walked[s]`` (its position after s steps; NaN once gone), and its track as the
+    robot's tracker would report it (its tracker ``key``) into ``out``: ``out[0]`` is the track
+    ``now``. The walk is run on ``walker``, which it advances."""
+    n = out.shape[0] - 1
+    ahead = np.empty((1, n, 2))
+    walked[0, 0], walked[0, 1] = walker.x[0], walker.y[0]
+    walk(G, P, walker, np.int64(0), t0, np.int64(n), ahead)
     out[0, 0], out[0, 1] = now[0], now[1]
-    for s in range(1, out.shape[0]):
-        x, y = walked[0, s - 1, 0], walked[0, s - 1, 1]
+    for s in range(1, n + 1):
+        x, y = ahead[0, s - 1, 0], ahead[0, s - 1, 1]
+        walked[s, 0], walked[s, 1] = x, y
         if np.isnan(x):
             out[s, 0] = out[s, 1] = np.nan
         else:
@@ -226,6 +243,15 @@ def home_position(geometry: Geometry, home: tuple[float, float] | None) -> np.nd
     return geometry.centres[row].copy()
 
 
+def home_pose(geometry: Geometry, home: tuple[float, float] | None) -> np.ndarray:
+    """A driving robot's pose at the start: at :func:`home_position`, facing the middle of the
+    walkable space (the mean of its cell centres) so that its sensor looks into the building."""
+    x, y = home_position(geometry, home)
+    cx, cy = geometry.centres.mean(axis=0)
+    heading = np.arctan2(cy - y, cx - x) if np.hypot(cx - x, cy - y) > 1e-9 else 0.0
+    return np.array([x, y, heading])
+
+
 def plan_approach(
     G: KernelGeometry,
     P: KernelParams,
@@ -238,18 +264,67 @@ def plan_approach(
     start: np.ndarray,
     walker: PedState,
 ) -> tuple[np.ndarray, bool]:
-    """A driving switch to ``target`` begun at model step ``t0`` from ``start``: the robot's
-    position at each of its steps, and whether it reaches the target at the last one. The
-    target's walk is run on ``walker`` (a one-row state, overwritten)."""
+    """A driving switch to ``target`` begun at model step ``t0`` from the pose ``start``: the
+    robot's pose (x, y, heading) at each of its steps, and whether it reaches the target at the
+    last one. The target's walk is run on ``walker`` (a one-row state, overwritten)."""
     for src, dst in zip(crowd, walker, strict=True):
         dst[0] = src[target]
     n = config.approach_steps
-    track = np.empty((n + 1, 2))
+    walked, track = np.empty((n + 1, 2)), np.empty((n + 1, 2))
     now = tracks.window[target, -1]
-    future_track(G, P, walker, t0, tracks.keys[target], tracks.sigma, tracks.n_scans, now, track)
-    path = np.empty((n + 1, 2))
-    x, y = float(start[0]), float(start[1])
-    contact, end = pursue(
-        G, R, x, y, track, config.prep_steps, config.drive_step, config.reach, path
-    )
+    key, sigma, scans = tracks.keys[target], tracks.sigma, tracks.n_scans
+    future_track(G, P, walker, t0, key, sigma, scans, now, walked, track)
+    path = np.empty((n + 1, 3))
+    sensor = sensor_params(config)
+    args = (config.prep_steps, config.drive_step, config.reach, path)
+    contact, end = pursue(G, R, np.asarray(start, dtype=np.float64), walked, track, sensor, *args)
     return path[: end + 1], contact >= 0
+
+
+class Bodies:
+    """The robots' bodies in one world: where they start, their shortest paths, and the poses
+    their sensor looks from (``poses[r, step]``, filled for each run before it runs)."""
+
+    def __init__(
+        self, spec: MapSpec, geometry: Geometry, config: Config, n_robots: int, last_step: int
+    ) -> None:
+        self.config = config
+        self.sensor = sensor_params(config)
+        self.poses = np.zeros((n_robots, last_step + 2, 3))  # (x, y, heading)
+        if config.drives:
+            self.routes = drive_routes(geometry)
+            self.home = home_pose(geometry, spec.robot_home)
+
+    def robots(self) -> list[Robot]:
+        """The world's robots at the start of an episode: at home if they drive."""
+        cfg = self.config
+        n = self.poses.shape[0]
+        if not cfg.drives:
+            return [Robot(cfg) for _ in range(n)]
+        return [Robot(cfg, position=self.home[:2], heading=float(self.home[2])) for _ in range(n)]
+
+    def approach(
+        self,
+        G: KernelGeometry,
+        P: KernelParams,
+        crowd: PedState,
+        tracks: PerceptionState,
+        robot: Robot,
+        target: int,
+        step: int,
+        walker: PedState,
+    ) -> tuple[np.ndarray | None, bool]:
+        """``robot``'s approach to ``target`` from model step ``step`` (:func:`plan_approach`;
+        None under the lump sum)."""
+        if robot.position is None:
+            return None, True
+        pose = robot.poses(step, step + 1)[0]
+        args = (G, P, self.routes, self.config, crowd, tracks, target, step, pose, walker)
+        return plan_approach(*args)
+
+    def look(self, robots: list[Robot], t0: int, n_steps: int) -> None:
+        """Every robot's pose after each of model steps ``t0 .. t0 + n_steps - 1``, where the
+        sensor looks from (only a limited sensor needs them)."""
+        if self.sensor[0]:
+            for k, robot in enumerate(robots):
+                self.poses[k, t0 + 1 : t0 + n_steps + 1] = robot.poses(t0 + 1, t0 + n_steps + 1)

@@ -12,6 +12,7 @@ from guide_env.actions import deployment_cost
 from guide_env.config import Config
 from guide_env.crowd.kernels import WAITING
 from guide_env.crowd.population import Crowd
+from guide_env.perception import Perception
 from guide_env.robot import Robot
 
 
@@ -27,6 +28,7 @@ class ReportedWorld(Protocol):
     twin_time: np.ndarray  # (P,) [s] unguided travel time
     actual_time: np.ndarray  # (P,) [s] travel time as it went
     actual_censored: np.ndarray  # (P,) bool: gave up
+    perception: Perception  # what the robot's tracker saw
 
     @property
     def done(self) -> bool: ...  # every decision of the episode taken
@@ -59,7 +61,15 @@ def episode_report(world: ReportedWorld) -> dict[str, float]:
         "actual_mean": float(actual.mean()) if actual.size else 0.0,
         "actual_std": float(actual.std()) if actual.size else 0.0,
         **_approaches(world.robots, cfg.dt),
+        "share_in_sight": _share_in_sight(world.perception.state.sight_steps),
     }
+
+
+def _share_in_sight(steps: np.ndarray) -> float:
+    """The share of the visitors' model steps in the map that the robot's sensor saw them
+    (1 with the paper's tracker, and with nobody in the map)."""
+    total = int(steps[:, 0].sum())
+    return float(steps[:, 1].sum() / total) if total else 1.0
 
 
 def _approaches(robots: list[Robot], dt: float) -> dict[str, float]:

@@ -53,7 +53,8 @@ class Robot:
     deployed_steps: int = 0
     services: list[Service] = field(default_factory=list)
     position: np.ndarray | None = None  # (2,) [m] where a driving robot is; None: no body
-    approach: np.ndarray | None = None  # (n, 2) [m] its positions along the switch under way
+    heading: float = 0.0  # [rad] where it faces: the direction of its last move
+    approach: np.ndarray | None = None  # (n, 3) its poses (x, y, heading) along the switch
     driven: float = 0.0  # [m] distance driven so far
 
     def __post_init__(self) -> None:
@@ -91,8 +92,8 @@ class Robot:
         """Begin switching to ``target`` at model step ``step`` (the caller has checked the
         target is eligible; ``declines``: the target will turn the offer down); returns the
         model step guidance will begin, the one place that decides it. A driving robot gives
-        its ``approach`` (its position at each step of the switch) and whether it ``reaches``
-        the target at the approach's end."""
+        its ``approach`` (its pose at each step of the switch) and whether it ``reaches`` the
+        target at the approach's end."""
         if not self.can_initiate():
             raise RuntimeError(f"robot is {self.mode.name}, it cannot initiate guidance")
         steps = self.switch_steps if approach is None else len(approach) - 1
@@ -107,10 +108,16 @@ class Robot:
     def where(self, step: int) -> np.ndarray | None:
         """[m] a driving robot's position at model step ``step``, a copy (None: it has no
         body)."""
+        if self.position is None:
+            return None
+        return self.poses(step, step + 1)[0, :2]
+
+    def poses(self, first: int, stop: int) -> np.ndarray:
+        """A driving robot's poses (x, y, heading) at model steps ``first .. stop - 1``."""
         if self.approach is None or self.mode != RobotMode.SWITCHING:
-            return None if self.position is None else self.position.copy()
-        start = self.services[-1].start_step
-        return self.approach[min(max(step - start, 0), len(self.approach) - 1)].copy()
+            return np.tile([*self.position, self.heading], (stop - first, 1))
+        k = np.arange(first, stop) - self.services[-1].start_step
+        return self.approach[np.clip(k, 0, len(self.approach) - 1)]
 
     def _stop(self, step: int) -> None:
         """A driving robot's switch ends at ``step``: it stays where it has got to."""
@@ -118,8 +125,9 @@ class Robot:
             return
         start = self.services[-1].start_step
         driven = self.approach[: min(max(step - start, 0), len(self.approach) - 1) + 1]
-        self.position = driven[-1].copy()
-        self.driven += float(np.hypot(*np.diff(driven, axis=0).T).sum())
+        self.position = driven[-1, :2].copy()
+        self.heading = float(driven[-1, 2])
+        self.driven += float(np.hypot(*np.diff(driven[:, :2], axis=0).T).sum())
         self.approach = None
 
     def steps_to_release(self) -> int:

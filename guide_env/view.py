@@ -43,6 +43,7 @@ class PedestriansView:
         "position",
         "served",
         "time_in_map",
+        "unseen",
         "velocity",
     )
 
@@ -58,6 +59,7 @@ class PedestriansView:
         attempted: np.ndarray,  # (m,) bool: some robot has switched towards them
         other_target: np.ndarray,  # (m,) bool: another robot is switching to or guiding them
         offerable: np.ndarray,  # (m,) bool: may be offered guidance (:func:`offerable`)
+        unseen: np.ndarray | None = None,  # (m,) [s] since last seen (0: in sight now)
     ) -> None:
         self.ids = ids
         self.position = position
@@ -69,6 +71,7 @@ class PedestriansView:
         self.attempted = attempted
         self.other_target = other_target
         self.offerable = offerable
+        self.unseen = np.zeros(len(ids)) if unseen is None else unseen
         self._p_uncertain: np.ndarray | None = None
 
     @property
@@ -95,6 +98,7 @@ class PedestriansView:
             self.attempted[rows],
             self.other_target[rows],
             self.offerable[rows],
+            self.unseen[rows],
         )
 
     def row_of(self, pedestrian: int) -> int:
@@ -117,6 +121,7 @@ class RobotView(NamedTuple):
     # (n_slots + 2,) bool: keep, initiate to slot 0 .. n_slots - 1, abort; which are possible now
     action_mask: np.ndarray
     position: np.ndarray | None = None  # (2,) [m] the robot's, if it drives (None: no body)
+    heading: float = 0.0  # [rad] where a driving robot faces (its sensor's axis)
 
     @property
     def can_initiate(self) -> bool:
@@ -146,6 +151,7 @@ class ViewArgs(NamedTuple):
     targets: np.ndarray  # (n_robots,) int64 every robot's target, or -1
     slots: np.ndarray  # (n_slots,) int64 pedestrian id per observation slot, or -1
     closed: np.ndarray  # (n,) bool offered nothing more: guided, or declined an offer
+    last_seen: np.ndarray  # (n,) int64 model step each was last seen at
 
 
 def snapshot(
@@ -154,33 +160,36 @@ def snapshot(
     """Robot ``index``'s view at model step ``step``: the present pedestrians' rows, the slots
     and the action mask in one compiled call, and the robot's own state."""
     available, switching = robot.mode == RobotMode.AVAILABLE, robot.mode == RobotMode.SWITCHING
-    ids, rows, flags, slots, mask = snapshot_rows(tuple(args), index, available, switching, dt)
+    state = (index, available, switching, dt, step)
+    ids, rows, flags, slots, mask = snapshot_rows(tuple(args), *state)
     # what the actions of this decision mean, for everyone who reads its view: never edited
     slots.flags.writeable = False
     mask.flags.writeable = False
-    b = 5 + args.belief.shape[1]
+    b = 6 + args.belief.shape[1]
     peds = PedestriansView(
         ids,
         rows[:, 0:2],
         rows[:, 2:4],
         rows[:, 4],
-        rows[:, 5:b],
+        rows[:, 6:b],
         rows[:, b:],
         flags[:, 0],
         flags[:, 1],
         flags[:, 2],
         flags[:, 3],
+        rows[:, 5],
     )
     remaining = robot.remaining_steps * dt
-    where = robot.where(step)
-    return RobotView(
-        time, decision, index, robot.mode, robot.target, remaining, peds, slots, mask, where
-    )
+    pose = None if robot.position is None else robot.poses(step, step + 1)[0]
+    where, heading = (None, 0.0) if pose is None else (pose[:2].copy(), float(pose[2]))
+    state = (robot.mode, robot.target, remaining)
+    return RobotView(time, decision, index, *state, peds, slots, mask, where, heading)
 
 
 @nb.njit(cache=True)
-def snapshot_rows(args, robot, available, switching, dt):
-    """Rows: x, y, vx, vy, time in map, belief, heading; flags: served, attempted, another
+def snapshot_rows(args, robot, available, switching, dt, step):
+    """Rows: x, y, vx, vy, time in map, time unseen, belief, heading (at model step ``step``);
+    flags: served, attempted, another
     robot's target, offerable; then the slots and the action mask. ``args``: the fields of a
     :class:`ViewArgs`. One allocation each, so the call returns few arrays (fast to box)."""
     v = ViewArgs(*args)
@@ -188,7 +197,7 @@ def snapshot_rows(args, robot, available, switching, dt):
     for pid in range(v.present.shape[0]):
         m += v.present[pid]
     last = v.window.shape[1] - 1
-    b = 5 + v.belief.shape[1]
+    b = 6 + v.belief.shape[1]
     ids = np.empty(m, np.int64)
     rows = np.empty((m, b + v.heading.shape[1]))
     flags = np.zeros((m, 4), np.bool_)
@@ -201,7 +210,8 @@ def snapshot_rows(args, robot, available, switching, dt):
             rows[r, a] = v.window[pid, last, a]
             rows[r, 2 + a] = v.velocity[pid, a]
         rows[r, 4] = v.age[pid] * dt
-        rows[r, 5:b] = v.belief[pid, :]
+        rows[r, 5] = (step - v.last_seen[pid]) * dt
+        rows[r, 6:b] = v.belief[pid, :]
         rows[r, b:] = v.heading[pid, :]
         flags[r, 0] = v.served[pid]
         flags[r, 1] = v.attempted[pid]

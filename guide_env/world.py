@@ -16,7 +16,7 @@ from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
 from guide_env.config import Config
 from guide_env.crowd.kernels import empty_state, kernel_params
 from guide_env.crowd.population import Crowd, declines, unguided_travel_times, walk_on
-from guide_env.driving import drive_routes, home_position, plan_approach
+from guide_env.driving import Bodies
 from guide_env.episode_kernel import (
     EpisodeKernel,
     RunArgs,
@@ -31,7 +31,7 @@ from guide_env.geometry.tables import kernel_geometry
 from guide_env.maps.model import MapSpec
 from guide_env.perception import Perception
 from guide_env.perception.belief import belief_params
-from guide_env.robot import Robot, RobotMode
+from guide_env.robot import RobotMode
 from guide_env.view import RobotView, ViewArgs, assign_slots, offerable, snapshot
 
 DEFAULT_SLOTS = 24  # observation slots of the environments
@@ -64,9 +64,11 @@ class GuidanceWorld:
             tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
         )
         self._steps_per_decision = config.steps_per_decision
-        if config.drives:  # the robot's shortest paths, and where it starts
-            self._routes = drive_routes(geometry)
-            self._home = home_position(geometry, spec.robot_home)
+        longest = (config.approach_steps if config.drives else config.switch_steps) + 1
+        # the last model step of an episode: its decisions, then a service carried through
+        self._last_step = config.n_decisions * config.steps_per_decision + longest
+        self._last_step += config.guide_steps + config.refusal_steps
+        self.bodies = Bodies(spec, geometry, config, n_robots, self._last_step)
         self._walker = empty_state(1)  # a served or refused target's remaining walk, at the end
         # watcher(world, actions, outcomes) after every decision; runs then go one at a time
         self.watchers: list[Callable[[GuidanceWorld, list[Action], list[Outcome]], None]] = []
@@ -90,8 +92,7 @@ class GuidanceWorld:
         self.actual_time = self.twin_time.copy()
         self.actual_censored = self.twin_censored.copy()
         self.perception = Perception(self.geometry, cfg, self.seed, n)
-        home = self._home if cfg.drives else None
-        self.robots = [Robot(cfg, position=home) for _ in range(self.n_robots)]
+        self.robots = self.bodies.robots()
         self.served = np.zeros(n, dtype=bool)
         self.attempted = np.zeros(n, dtype=bool)
         self.refused = np.zeros(n, dtype=bool)  # declined an offer
@@ -121,6 +122,7 @@ class GuidanceWorld:
             self._targets,
             self.slots,
             self.closed,
+            p.last_seen,
         )
         self.run_args = RunArgs(
             k.crowd,
@@ -131,6 +133,8 @@ class GuidanceWorld:
             self.closed,
             self._targets,
             self.declines,
+            self.bodies.poses,
+            self.bodies.sensor,
         )
         self.view_tuple = tuple(self.view_args)  # as compiled calls take them
         self.kernel = EpisodeKernel(self.shared_args, self.run_args)
@@ -230,6 +234,7 @@ class GuidanceWorld:
             else:  # the decision in which the service completes, unless the target leaves first
                 limit = min(limit, -(-robot.steps_to_release() // spd))
         self._t0 = t0
+        self.bodies.look(self.robots, t0, limit * spd)
         final = self.decision + limit == self.n_decisions
         guide, pause = self.config.guide_steps, self.config.refusal_steps
         return RunPlan(self.run_args, t0, spd, limit, guide, pause, seek, final)
@@ -299,22 +304,14 @@ class GuidanceWorld:
             return Outcome(invalid=True, reason=why)
         # The target stands for the explanation once the switch is done, if it is still there.
         declines = bool(self.declines[action.target])
-        approach, reaches = self._approach(robot, action.target)
+        args = (self._g, self._p, self.crowd.state, self.perception.state, robot, action.target)
+        approach, reaches = self.bodies.approach(*args, self.crowd.step_index, self._walker)
         self.stand_at[action.target] = robot.initiate(
             action.target, self.crowd.step_index, declines, approach, reaches
         )
         self.attempted[action.target] = True
         self._sync_targets()
         return Outcome()
-
-    def _approach(self, robot: Robot, target: int) -> tuple[np.ndarray | None, bool]:
-        """A driving robot's approach to ``target`` from now (None under the lump sum)."""
-        if robot.position is None:
-            return None, True
-        args = (self._g, self._p, self._routes, self.config, self.crowd.state)
-        step = self.crowd.step_index
-        p = self.perception.state
-        return plan_approach(*args, p, target, step, robot.position, self._walker)
 
     def _end_service(self, event: str, pedestrian: int, out: Outcome) -> None:
         """Account a service that ended with ``event`` (its robot's) into ``out``: a guided
@@ -350,6 +347,7 @@ class GuidanceWorld:
             # a guided target stands until its guidance ends; a switch's target may leave at
             # any step, which ends the switch (and, with the last, the drain) there
             n = min(r.remaining_steps if r.mode == RobotMode.GUIDING else 1 for r in busy)
+            self.bodies.look(self.robots, t0, n)
             self.kernel.carry_on(t0, n, self.config.guide_steps, self.config.refusal_steps)
             self.crowd.step_index += n
             for robot, out in zip(self.robots, outcomes, strict=True):

@@ -19,6 +19,7 @@ from guide_env.driving import distance_field, drive, drive_routes, home_position
 from guide_env.geometry.raycast import point_clearance, segment_hits_walls
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.perception.belief import belief_params
+from guide_env.perception.sight import sensor_params
 from guide_env.perception.tracking import tracked_position
 from guide_env.robot import Robot, RobotMode
 from guide_env.world import Action
@@ -29,6 +30,13 @@ DRIVE = Config(robot_motion="drive")
 # [m] the clearance of the walkable space: the free space eroded by a little less than the body
 # margin, with round corners drawn as chords of 45 degrees
 CLEARANCE = (DRIVE.body_margin - 0.02) * math.cos(math.pi / 8) - 1e-9
+
+
+EVERYONE = sensor_params(Config())  # the paper's tracker: the target is always seen
+
+
+def _pose(x: float, y: float) -> np.ndarray:
+    return np.array([x, y, 0.0])
 
 
 def _in_robot_space(spec, geometry, points: np.ndarray) -> None:
@@ -81,11 +89,11 @@ def test_a_visitor_standing_in_the_open_is_reached_after_prep_and_the_gap(two_ro
     G, routes = kernel_geometry(geometry), drive_routes(geometry)
     # stands still at a cell centre (the robot's goal), 5 m from the robot and in sight
     track = np.tile([[8.05, 8.05]], (60, 1))
-    out = np.empty((60, 2))
-    contact, end = pursue(G, routes, 3.05, 8.05, track, 4, 0.5, 1.75, out)
+    out = np.empty((60, 3))
+    contact, end = pursue(G, routes, _pose(3.05, 8.05), track, track, EVERYONE, 4, 0.5, 1.75, out)
     assert contact == end == 4 + math.ceil((5.0 - 1.75) / 0.5)
-    assert math.hypot(*(out[contact] - track[contact])) <= 1.75
-    np.testing.assert_array_equal(out[:5], np.tile([3.05, 8.05], (5, 1)))  # preparing
+    assert math.hypot(*(out[contact, :2] - track[contact])) <= 1.75
+    np.testing.assert_array_equal(out[:5, :2], np.tile([3.05, 8.05], (5, 1)))  # preparing
 
 
 def test_an_approach_to_a_visitor_who_leaves_fails_where_it_left(two_rooms_geometry):
@@ -93,8 +101,8 @@ def test_an_approach_to_a_visitor_who_leaves_fails_where_it_left(two_rooms_geome
     G, routes = kernel_geometry(geometry), drive_routes(geometry)
     track = np.tile([[18.0, 8.0]], (60, 1))  # far across the door: 15 m and more to drive
     track[9:] = np.nan  # gone after 9 steps
-    out = np.empty((60, 2))
-    assert pursue(G, routes, 3.0, 8.0, track, 4, 0.5, 1.5, out) == (-1, 9)
+    out = np.empty((60, 3))
+    assert pursue(G, routes, _pose(3.0, 8.0), track, track, EVERYONE, 4, 0.5, 1.5, out) == (-1, 9)
 
 
 def test_an_approach_that_cannot_catch_up_ends_at_its_limit(two_rooms_geometry):
@@ -102,13 +110,14 @@ def test_an_approach_that_cannot_catch_up_ends_at_its_limit(two_rooms_geometry):
     G, routes = kernel_geometry(geometry), drive_routes(geometry)
     steps = 20
     track = np.stack([np.linspace(2.0, 9.0, steps + 1), np.full(steps + 1, 2.0)], axis=1)
-    out = np.empty((steps + 1, 2))  # walks away at 0.7 m a step, the robot drives 0.5
-    assert pursue(G, routes, 0.9, 9.0, track, 0, 0.5, 1.0, out) == (-1, steps)
+    out = np.empty((steps + 1, 3))  # walks away at 0.7 m a step, the robot drives 0.5
+    args = (EVERYONE, 0, 0.5, 1.0, out)
+    assert pursue(G, routes, _pose(0.9, 9.0), track, track, *args) == (-1, steps)
 
 
 def test_a_drive_that_never_reaches_fails_at_its_end_where_the_robot_got_to():
     robot = Robot(DRIVE, position=np.zeros(2))
-    approach = np.stack([np.arange(11) * 0.5, np.zeros(11)], axis=1)
+    approach = np.stack([np.arange(11) * 0.5, np.zeros(11), np.zeros(11)], axis=1)
     assert robot.initiate(3, 0, approach=approach, reaches=False) == 10
     assert robot.where(4).tolist() == [2.0, 0.0]
     deployed, event, at = robot.advance(0, 30, 2**62)  # the target stays in the map
@@ -119,7 +128,7 @@ def test_a_drive_that_never_reaches_fails_at_its_end_where_the_robot_got_to():
 
 def test_an_aborted_drive_stops_where_it_is():
     robot = Robot(DRIVE, position=np.zeros(2))
-    approach = np.stack([np.arange(11) * 0.5, np.zeros(11)], axis=1)
+    approach = np.stack([np.arange(11) * 0.5, np.zeros(11), np.zeros(11)], axis=1)
     robot.initiate(3, 100, approach=approach)
     robot.advance(100, 3, 2**62)
     robot.abort(103)
@@ -146,7 +155,7 @@ def test_a_driving_robot_stays_in_free_space_within_its_speed(occupancy):
     def watch(w, actions, outcomes):
         robot = w.robots[0]
         if robot.approach is not None:
-            approaches[id(robot.approach)] = robot.approach
+            approaches[id(robot.approach)] = robot.approach[:, :2]
         seen.append(w.view(0).position)
 
     metrics = baselines.run_episode(world, [baselines.make("now", world)], 3, watch)

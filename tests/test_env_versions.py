@@ -32,6 +32,7 @@ ADDED_SINCE = {
     "distance_driven": (0.0,),
     "approach_time_median": (0.0, 20.0),
     "approach_time_p90": (0.0, 20.0),
+    "share_in_sight": (1.0,),
 }
 
 
