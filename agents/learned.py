@@ -30,7 +30,13 @@ from agents.model_file import PRETRAINED_DIR, load_model, model_path, run_config
 from agents.wrappers import has_choice
 from baselines.agent import Agent
 from guide_env.config import ROBOT_MOTIONS, Config, as_ran
-from guide_env.envs.codec import BODY_FEATURES, ROBOT_FEATURES, SLOT_FEATURES, ObservationCodec
+from guide_env.envs.codec import (
+    BODY_FEATURES,
+    ROBOT_FEATURES,
+    SIGHT_FEATURES,
+    SLOT_FEATURES,
+    ObservationCodec,
+)
 from guide_env.versions import VERSION_FIELDS, version_of
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
@@ -60,7 +66,8 @@ class LearnedAgent(Agent):
         n_robot = len(ROBOT_FEATURES) + (len(BODY_FEATURES) if world.config.drives else 0)
         per_slot, extra = divmod(size - n_robot, max(int(n_slots), 1))
         # beliefs of a model trained on a pool of maps are padded to the pool's most destinations
-        n_destinations, odd = divmod(per_slot - len(SLOT_FEATURES), 2)
+        sight = len(SIGHT_FEATURES) if world.config.sensing == "line_of_sight" else 0
+        n_destinations, odd = divmod(per_slot - len(SLOT_FEATURES) - sight, 2)
         if extra or odd or n_destinations < world.geometry.n_destinations:
             raise ValueError(
                 f"{self.path} takes observations of size {size}, which do not fit this map "

@@ -34,6 +34,7 @@ from guide_env.crowd.rng import TAG_AGENT, derive_keys, seed_to_u64, uniform
 from guide_env.driving import distance_field
 from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
 from guide_env.perception.belief import BeliefParams, belief_params, nearest_row
+from guide_env.perception.sight import in_sight, sensor_params
 from guide_env.perception.state import PerceptionState, new_state, perceive_row, update_if_due
 
 
@@ -79,6 +80,7 @@ class ForwardModel:
         self.horizon = int(self.deferrals.max()) + longest  # steps recorded
         self._field_at: tuple[float, float] | None = None  # where the drive field is from
         self._field = np.zeros(0)
+        self._sensor = sensor_params(config)
         self.observed = len(self.deferrals) if observed is None else int(observed)
         self.seed = seed_to_u64(seed)
         self._g = kernel_geometry(geometry)
@@ -144,7 +146,7 @@ class ForwardModel:
         rows = np.repeat(need, k)  # sample i is candidate i // k's
         if need.any():
             beliefs = self._beliefs(
-                keys[n:][rows], path[rows], position[need], belief[need], heading[need], k
+                keys[n:][rows], path[rows], position[need], belief[need], heading[need], k, robot
             )
             futures.posterior[need] = beliefs.reshape(-1, k, self.observed, 2 * n_g)
         return dataclasses.replace(futures, observed=None if need.all() else need)
@@ -174,10 +176,12 @@ class ForwardModel:
         belief: np.ndarray,
         heading: np.ndarray,
         k: int,
+        robot: np.ndarray | None,
     ) -> np.ndarray:
         """(n, D', 2G): the belief the robot would hold of each sampled future at the first D'
-        deferrals, from its perception of the future's ``path`` with tracker noise from ``keys``;
-        under the ``oracle`` diagnostic, today's (the truth: observing adds nothing)."""
+        deferrals, from its perception of the future's ``path`` with tracker noise from ``keys``
+        (what its sensor sees of it from the pose ``robot``, where it waits); under the
+        ``oracle`` diagnostic, today's (the truth: observing adds nothing)."""
         rows = np.repeat(np.ascontiguousarray(belief, np.float64), k, axis=0)
         if self._bp.oracle:
             return np.repeat(rows[:, None, :], self.observed, axis=1)
@@ -190,7 +194,9 @@ class ForwardModel:
         )
         deferrals = self.deferrals[: self.observed]
         per_decision = self.config.steps_per_decision
-        return _posteriors(self._g, self._bp, path, tracks, deferrals, per_decision)
+        pose = np.zeros(3) if robot is None else np.asarray(robot, dtype=np.float64)
+        sight = (self._sensor, pose)
+        return _posteriors(self._g, self._bp, path, tracks, deferrals, per_decision, *sight)
 
     def _roll_out(
         self,
@@ -305,6 +311,7 @@ def future_tracks(
     tracks.window[:, -1, :] = position
     tracks.count[:] = 1
     tracks.present[:] = True
+    tracks.known[:] = True
     return tracks
 
 
@@ -316,11 +323,13 @@ def _posteriors(
     R: PerceptionState,
     deferrals: np.ndarray,
     per_decision: int,
+    sensor: np.ndarray,
+    pose: np.ndarray,
 ) -> np.ndarray:
     """The robot's belief at each deferral: the robot's own perception (tracker, then the
     observation model, step by step and at decisions) run on the sample's path from ``R``
-    (:func:`future_tracks`), which it updates. Samples are independent rows, filtered in
-    parallel, each with its own work space."""
+    (:func:`future_tracks`), which it updates, on the steps its ``sensor`` at ``pose`` sees the
+    sample. Samples are independent rows, filtered in parallel, each with its own work space."""
     n = path.shape[0]
     n_b = R.belief.shape[1]
     last = deferrals.max()
@@ -333,7 +342,9 @@ def _posteriors(
             if step > 0:
                 x = path[i, step, 0]
                 y = path[i, step, 1]
-                perceive_row(G, BP, R, i, step, x, y, not np.isnan(x), scratch)
+                here = not np.isnan(x)
+                sees = here and in_sight(G.walls, sensor, pose[0], pose[1], pose[2], x, y)
+                perceive_row(G, BP, R, i, step, x, y, here, sees, scratch)
                 if step % per_decision == 0 and R.present[i]:
                     update_if_due(G, BP, R, i)
             while j < deferrals.shape[0] and deferrals[j] == step:

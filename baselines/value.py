@@ -114,7 +114,7 @@ class _ValueAgent(Agent):
             p.heading[rows],
             self.k,
             observe=observe,
-            robot=view.position,
+            robot=None if view.position is None else np.r_[view.position, view.heading],
         )
 
 

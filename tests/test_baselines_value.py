@@ -9,6 +9,7 @@ import baselines
 from baselines.forward import ForwardModel, Futures
 from guide_env.build import build_world
 from guide_env.maps import map_from_dict
+from guide_env.perception.sight import sensor_params
 from guide_env.robot import RobotMode
 from guide_env.view import PedestriansView, RobotView
 from guide_env.world import Action
@@ -324,6 +325,8 @@ def test_forward_model_observes_futures_with_the_robots_own_perception(world, ob
             driver.decide(present)
             expected.append(robot.beliefs.copy())
     tracks = future_tracks(cfg, robot.state.keys, *start)
-    out = _posteriors(driver.tables, robot.params, path, tracks, deferrals, cfg.steps_per_decision)
+    everyone = (sensor_params(cfg), np.zeros(3))  # the paper's tracker, from anywhere
+    args = (path, tracks, deferrals, cfg.steps_per_decision, *everyone)
+    out = _posteriors(driver.tables, robot.params, *args)
     np.testing.assert_array_equal(out[0], np.concatenate(expected))
     assert not np.allclose(out[0, 0], out[0, -1])  # the path told the belief something

@@ -17,6 +17,7 @@ from guide_env.config import Config
 from guide_env.envs.encoding import (
     BODY_FEATURES,
     ROBOT_FEATURES,
+    SIGHT_FEATURES,
     SLOT_FEATURES,
     encode_rows,
     encode_world,
@@ -27,7 +28,14 @@ from guide_env.jit import compiled_for
 from guide_env.view import RobotView
 from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
 
-__all__ = ["BODY_FEATURES", "MAX_SPEED", "ROBOT_FEATURES", "SLOT_FEATURES", "ObservationCodec"]
+__all__ = [
+    "BODY_FEATURES",
+    "MAX_SPEED",
+    "ROBOT_FEATURES",
+    "SIGHT_FEATURES",
+    "SLOT_FEATURES",
+    "ObservationCodec",
+]
 
 MAX_SPEED = 3.0  # [m/s] velocity features are clipped at this
 
@@ -50,7 +58,9 @@ class ObservationCodec:
         self.n_slots = n_slots
         self.n_destinations = n_g  # belief entries per half: the map's, or a pool's most
         self.n_beliefs = 2 * n_g
-        self.slot_size = len(SLOT_FEATURES) + self.n_beliefs
+        sight = len(SIGHT_FEATURES) if config.sensing == "line_of_sight" else 0
+        self.slot_features = len(SLOT_FEATURES) + sight
+        self.slot_size = self.slot_features + self.n_beliefs
         self.robot_size = len(ROBOT_FEATURES) + (len(BODY_FEATURES) if config.drives else 0)
         self.size = self.robot_size + n_slots * self.slot_size
         self._map_destinations = geometry.n_destinations
@@ -73,6 +83,7 @@ class ObservationCodec:
                 config.approach_steps if config.drives else config.switch_steps,
                 config.guide_steps,  # 9: steps of a guidance
                 self.robot_size,  # 10: the robot's features (the first slot's offset)
+                self.slot_features,  # 11: a slot's features before its belief
             ]
         )
 
@@ -115,6 +126,7 @@ class ObservationCodec:
             p.position,
             p.velocity,
             p.time_in_map,
+            p.unseen,
             p.served,
             p.attempted,
             p.belief,
@@ -150,6 +162,7 @@ class ObservationCodec:
                 0.0,
                 0,
                 0,
+                0,
                 self._consts,
                 0,
                 obs,
@@ -165,6 +178,7 @@ class ObservationCodec:
             x,
             y,
             world.decision,
+            world.crowd.step_index,
             me.target,
             self._consts,
             self.slot_size,
@@ -224,9 +238,18 @@ class ObservationCodec:
 
 
 def _robot_state(world: GuidanceWorld) -> tuple[float, ...]:
-    """Robot 0's mode, remaining time, decision, target and position, for the encoder."""
+    """Robot 0's mode, remaining time, decision, target, position and the model step, for the
+    encoder."""
     me = world.robots[0]
-    return (int(me.mode), world.remaining_time(0), world.decision, me.target, *_position(world, 0))
+    step = world.crowd.step_index
+    return (
+        int(me.mode),
+        world.remaining_time(0),
+        world.decision,
+        me.target,
+        *_position(world, 0),
+        step,
+    )
 
 
 def _position(world: GuidanceWorld, robot: int) -> tuple[float, float]:

@@ -11,6 +11,8 @@ from guide_env.view import ViewArgs, write_action_mask
 
 ROBOT_FEATURES = ("available", "switching", "guiding", "remaining", "time")
 BODY_FEATURES = ("robot_x", "robot_y")  # after the robot's features, if it drives
+SIGHT_FEATURES = ("unseen",)  # after a slot's features, if the robot sees only what is in sight
+UNSEEN_SCALE = 60.0  # [s] time out of sight is divided by this and clipped at 1
 SLOT_FEATURES = (
     "present",
     "x",
@@ -54,6 +56,7 @@ def encode_slot(
     position: np.ndarray,
     velocity: np.ndarray,
     time_in_map: float,
+    unseen: float,
     served: bool,
     attempted: bool,
     is_target: bool,
@@ -62,8 +65,9 @@ def encode_slot(
     slot_size: int,
 ) -> None:
     """One filled slot's features, from offset ``o`` of ``obs``: ``position`` and ``velocity``
-    (2,), ``belief`` (2G,) the pedestrian's."""
-    n_feat = len(SLOT_FEATURES)
+    (2,), ``belief`` (2G,) the pedestrian's; ``unseen`` [s] since it was last seen, a feature
+    if the robot sees only what is in sight."""
+    n_feat = int(c[11])
     n_g = belief.shape[0] // 2
     padded = (slot_size - n_feat) // 2  # a pool's destinations: each half padded to as many
     obs[o] = 1.0
@@ -76,6 +80,8 @@ def encode_slot(
     obs[o + 6] = served
     obs[o + 7] = attempted
     obs[o + 8] = is_target
+    if n_feat > len(SLOT_FEATURES):
+        obs[o + 9] = min(1.0, unseen / UNSEEN_SCALE)
     for g in range(n_g):
         obs[o + n_feat + g] = belief[g]
         obs[o + n_feat + padded + g] = belief[n_g + g]
@@ -94,6 +100,7 @@ def encode_rows(
     position: np.ndarray,
     velocity: np.ndarray,
     time_in_map: np.ndarray,
+    unseen: np.ndarray,
     served: np.ndarray,
     attempted: np.ndarray,
     belief: np.ndarray,
@@ -116,6 +123,7 @@ def encode_rows(
             position[r],
             velocity[r],
             time_in_map[r],
+            unseen[r],
             served[r],
             attempted[r],
             pid == target,
@@ -134,15 +142,16 @@ def encode_world(
     x: float,
     y: float,
     decision: int,
+    step: int,
     target: int,
     c: np.ndarray,
     slot_size: int,
     obs: np.ndarray,
     mask: np.ndarray,
 ) -> None:
-    """:func:`encode_rows` of ``robot``'s view, read straight from a world's arrays (``args``: the
-    fields of its :class:`ViewArgs`) without building the view, and the view's action mask into
-    ``mask``."""
+    """:func:`encode_rows` of ``robot``'s view at model step ``step``, read straight from a
+    world's arrays (``args``: the fields of its :class:`ViewArgs`) without building the view,
+    and the view's action mask into ``mask``."""
     v = ViewArgs(*args)
     obs[:] = 0.0
     encode_robot(mode, remaining_time, x, y, decision, c, obs)
@@ -158,6 +167,7 @@ def encode_world(
             v.window[pid, last],
             v.velocity[pid],
             v.age[pid] * c[6],
+            (step - v.last_seen[pid]) * c[6],
             v.served[pid],
             v.attempted[pid],
             pid == target,
@@ -180,8 +190,8 @@ def encode_worlds(
     masks: np.ndarray,
 ) -> None:
     """:func:`encode_world` for each world's robot 0 (``state``: its mode, remaining time,
-    decision, target and position; ``c[w]`` its codec's constants). In this thread: a few
-    microseconds a world, less than waking others would cost."""
+    decision, target, position and model step; ``c[w]`` its codec's constants). In this
+    thread: a few microseconds a world, less than waking others would cost."""
     for w in range(len(worlds)):
         encode_world(
             worlds[w],
@@ -191,6 +201,7 @@ def encode_worlds(
             state[w, 4],
             state[w, 5],
             int(state[w, 2]),
+            int(state[w, 6]),
             int(state[w, 3]),
             c[w],
             slot_size,
