@@ -2,7 +2,8 @@
 
 An analysis tool, not part of any agent: it reads each pedestrian's true destination and mode,
 which no agent may read. The robot keeps course (no guidance), and at every decision every
-pedestrian in the map is one row: its belief over (g, c) and the truth.
+pedestrian in the map that the robot knows of is one row (everyone, unless its sensor sees only
+what is in sight): its belief over (g, c) and the truth.
 
 - information gain [nats per row]: ``log b(true g, c)`` minus the log of the even prior
   ``1 / 2G``, and minus the log of a constant belief that knows only the share of searchers
@@ -86,8 +87,8 @@ class Quality:
 
 
 def collect_rows(world: GuidanceWorld, seeds: list[int]) -> BeliefRows:
-    """Run keep-course episodes of ``world`` and gather a row per pedestrian in the map at
-    every decision."""
+    """Run keep-course episodes of ``world`` and gather a row per pedestrian in the map (and
+    known to the robot) at every decision."""
     n_g = world.geometry.n_destinations
     parts = []
     for seed in seeds:
@@ -276,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--out", type=Path, default=None, help="folder for quality.json and belief_quality.png"
     )
+    cli.add_world_options(parser)  # e.g. a robot that drives and sees only what is in sight
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error(f"--seeds must be at least 1, got {args.seeds}")
@@ -293,6 +295,7 @@ def main(argv: list[str] | None = None) -> int:
                     inflow=args.inflow,
                     duration=args.duration,
                     observation_model=model,
+                    **cli.world_options(args),
                 )
             except ValueError as exc:  # a bad field or map, or no pedestrian in any episode
                 parser.exit(2, f"{parser.prog}: error: {domain}, {model}: {exc}\n")

@@ -9,7 +9,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from guide_env.config import OBSERVATION_MODELS, ROBOT_MOTIONS, Config, ConfigError
+from guide_env.config import OBSERVATION_MODELS, ROBOT_MOTIONS, SENSINGS, Config, ConfigError
 from guide_env.domain import Domain, parse_domain, parse_domains
 from guide_env.versions import LATEST, VERSIONS, version_fields
 
@@ -25,6 +25,9 @@ WORLD_ARGUMENTS = {
     "drive_prep": "--drive-prep",
     "reach": "--reach",
     "approach_limit": "--approach-limit",
+    "sensing": "--sensing",
+    "sensor_range": "--sensor-range",
+    "sensor_fov": "--sensor-fov",
 }
 """``Config`` fields that ``evaluate.py`` and ``train.py`` take as arguments."""
 
@@ -97,14 +100,23 @@ WORLD_OPTIONS = (
     ("drive_prep", float, "[s] a driving switch's preparation before it moves off (default 2)"),
     ("reach", float, "[m] the robot speaks to a visitor this close and in sight (default 1.5)"),
     ("approach_limit", float, "[s] a drive that has not reached its visitor fails (default 60)"),
+    (
+        "sensing",
+        str,
+        "global: the robot tracks everyone in the building (default, the paper's); "
+        "line_of_sight: only whom its sensor sees (needs --robot-motion drive)",
+    ),
+    ("sensor_range", float, "[m] farthest the sensor sees (default 10)"),
+    ("sensor_fov", float, "[rad] the sensor's full field of view (default 4.712: 270 degrees)"),
 )
 
 
 def add_world_options(parser: argparse.ArgumentParser) -> None:
     """The world's options beyond the paper's setting (:data:`WORLD_OPTIONS`): how visitors
-    answer the robot's offers, and whether the robot drives to them."""
+    answer the robot's offers, whether the robot drives to them and what its sensor sees."""
     for field, kind, text in WORLD_OPTIONS:
-        extra = {"choices": list(ROBOT_MOTIONS)} if field == "robot_motion" else {}
+        options = {"robot_motion": ROBOT_MOTIONS, "sensing": SENSINGS}.get(field)
+        extra = {"choices": list(options)} if options else {}
         parser.add_argument(
             WORLD_ARGUMENTS[field], type=kind, default=getattr(_DEFAULT, field), help=text, **extra
         )

@@ -110,7 +110,7 @@ def test_a_driving_robots_positions_are_recorded_and_in_the_page():
     recorder = EpisodeRecorder("now")
     baselines.run_episode(world, [policies.make("now", world)], 4, recorder)
     rec = recorder.recordings[0]
-    xy = np.stack(rec.positions)  # (frames, robots, 2)
+    xy = np.stack(rec.poses)[:, :, :2]  # (frames, robots, 2)
     assert xy.shape == (len(rec.steps), 1, 2) and np.isfinite(xy).all()
     np.testing.assert_array_equal(xy[0, 0], home_position(world.geometry, world.spec.robot_home))
     moved = np.hypot(*np.diff(xy[:, 0], axis=0).T)

@@ -47,9 +47,13 @@ FLAGS = (
 )
 
 
-@pytest.fixture(scope="module")
-def recording() -> Recording:
-    world = build_world("II", 1, inflow=0.1, duration=300.0)
+# the paper's robot, and one that drives and sees only what is in sight (its path and view drawn)
+BODIES = {"lump": {}, "seeing": {"robot_motion": "drive", "sensing": "line_of_sight"}}
+
+
+@pytest.fixture(scope="module", params=list(BODIES))
+def recording(request) -> Recording:
+    world = build_world("II", 1, inflow=0.1, duration=300.0, **BODIES[request.param])
     recorder = EpisodeRecorder("now")
     baselines.run_episode(world, [policies.make("now", world)], 1, recorder)
     return recorder.recordings[0]

@@ -73,8 +73,9 @@ def test_kappa_and_the_paper_observations_agree_too() -> None:
     assert _assert_same_run(native, sync, seed=[3, 11], steps=30, rng_seed=5) >= 2
 
 
-def test_a_driving_robot_agrees_too() -> None:
-    kw = {**SHORT, "robot_motion": "drive", "choices_only": True}
+@pytest.mark.parametrize("sensing", ["global", "line_of_sight"])
+def test_a_driving_robot_agrees_too(sensing: str) -> None:
+    kw = {**SHORT, "robot_motion": "drive", "sensing": sensing, "choices_only": True}
     native = GuidanceVectorEnv(2, "II", **kw)
     sync = _sync(lambda: GuidanceInitiationEnv("II", **kw), 2)
     assert _assert_same_run(native, sync, seed=[4, 9], steps=30, rng_seed=2) >= 2

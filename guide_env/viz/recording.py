@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from guide_env.actions import ABORT, INITIATE, Action, Outcome
-from guide_env.crowd.kernels import PAUSE, ROUTE, STAND
+from guide_env.crowd.kernels import PAUSE, ROUTE, STAND, in_map_rows
 from guide_env.crowd.population import unguided_trajectories
 from guide_env.perception.belief import destination_marginal, p_uncertain
 from guide_env.world import GuidanceWorld
@@ -32,7 +32,7 @@ EVENTS = ("initiate", "abort", "failed", "completed", "refused", "invalid")
 class Recording:
     """One episode, one frame per decision (frame 0: the start, nobody in the map yet). Per
     frame: ``steps`` and ``counts``, each robot's (mode, target, seconds left) in ``robots`` and
-    its position in ``positions``, (saved, undeployed seconds, guided so far) in ``totals``;
+    its pose in ``poses``, (saved, undeployed seconds, guided so far) in ``totals``;
     ``events`` as they happened.
 
     Frame ``k``'s pedestrians are rows ``offsets[k]:offsets[k + 1]`` of ``ids``, ``xy`` (true
@@ -48,8 +48,9 @@ class Recording:
     counts: list[int] = field(default_factory=list, repr=False)  # pedestrians in the map
     rows: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)
     robots: list[np.ndarray] = field(default_factory=list, repr=False)  # (n_robots, 3) a frame
-    # (n_robots, 2) [m] a frame: where each robot is (NaN: the lump-sum robot has no body)
-    positions: list[np.ndarray] = field(default_factory=list, repr=False)
+    # (n_robots, 3) a frame: each robot's pose, x, y [m] and heading [rad] (NaN: the lump-sum
+    # robot has no body)
+    poses: list[np.ndarray] = field(default_factory=list, repr=False)
     totals: list[tuple[float, float, int]] = field(default_factory=list, repr=False)
     events: list[dict[str, Any]] = field(default_factory=list, repr=False)
     last_decision: int = -1
@@ -101,11 +102,10 @@ class Recording:
         )
 
     def _frame(self, w: GuidanceWorld, empty: bool = False) -> None:
-        # the view's rows are the pedestrians in the map, in id order
-        peds = w.view(0).pedestrians if not empty else None
-        ids = peds.ids if peds is not None else np.zeros(0, dtype=np.int64)
-        belief = peds.belief if peds is not None else np.zeros((0, 2 * w.geometry.n_destinations))
+        # everyone in the map, in id order, also those the robot's sensor has not seen yet
         s = w.crowd.state
+        ids = np.zeros(0, dtype=np.int64) if empty else np.flatnonzero(in_map_rows(s.mode))
+        belief = w.perception.state.belief[ids]
         knows = (s.mode[ids] == ROUTE) | ((s.mode[ids] == PAUSE) & (s.wp[ids] >= 0))
         mode = np.where(knows, KNOWS_ROUTE, SEARCHING)
         mode[(s.mode[ids] == STAND) | w.served[ids]] = GUIDED
@@ -126,8 +126,11 @@ class Recording:
             )
         )
         step = w.crowd.step_index
-        where = [r.where(step) for r in w.robots]
-        self.positions.append(np.array([(np.nan, np.nan) if p is None else p for p in where]))
+        poses = [
+            np.full(3, np.nan) if r.position is None else r.poses(step, step + 1)[0]
+            for r in w.robots
+        ]
+        self.poses.append(np.array(poses))
         saved = 0.0 if empty else float(w.saved[w.served | w.refused].sum())  # as the report
         undeployed = 0.0 if empty else sum(r.undeployed_steps for r in w.robots) * w.config.dt
         self.totals.append((saved, undeployed, 0 if empty else int(w.served.sum())))

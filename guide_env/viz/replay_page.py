@@ -18,10 +18,12 @@ from typing import Any
 
 import numpy as np
 
+from guide_env.geometry.raycast import ray_distance
 from guide_env.robot import RobotMode
 from guide_env.viz.recording import EVENTS, HIDDEN_MODES, Recording
 
 PLACEHOLDER = "/*REPLAY_DATA*/null"
+SIGHT_RAYS = 72  # rays outlining a limited sensor's view in a replay
 
 
 def _b64(values: np.ndarray, dtype: str) -> str:
@@ -91,6 +93,7 @@ def replay_payload(rec: Recording) -> dict[str, Any]:
         "robot_target": _b64(robots[:, :, 1], "<i4"),
         "robot_remaining": _b64(robots[:, :, 2], "<f4"),
         "robot_xy": _robot_positions(rec, positions),
+        "sight": _sight(rec, positions),
         "saved": _b64(totals[:, 0], "<f4"),
         "undeployed": _b64(totals[:, 1], "<f4"),
         "guided": _b64(totals[:, 2], "<u2"),
@@ -109,8 +112,28 @@ def replay_payload(rec: Recording) -> dict[str, Any]:
 
 def _robot_positions(rec: Recording, positions: Any) -> str | None:
     """Every frame's robot positions, as the pedestrians' (None: the robots have no body)."""
-    xy = np.stack(rec.positions).reshape(-1, 2)
+    xy = np.stack(rec.poses)[:, :, :2].reshape(-1, 2)
     return None if np.isnan(xy).all() else positions(xy)
+
+
+def _sight(rec: Recording, positions: Any) -> dict[str, Any] | None:
+    """What each robot's sensor sees in every frame, if it sees only what is in sight: the
+    outline of its view (:data:`SIGHT_RAYS` rays, walls occluding), as positions."""
+    cfg = rec.world.config
+    if cfg.sensing != "line_of_sight":
+        return None
+    poses = np.stack(rec.poses).reshape(-1, 3)
+    rays = SIGHT_RAYS + 1 if cfg.sensor_fov < 2 * math.pi else SIGHT_RAYS
+    outline = np.empty((len(poses), rays + 1, 2))
+    angles = np.linspace(-cfg.sensor_fov / 2, cfg.sensor_fov / 2, rays)
+    walls = rec.world.geometry.walls
+    for k, (x, y, h) in enumerate(poses):
+        outline[k, 0] = x, y  # the wedge's apex
+        for j, a in enumerate(angles):
+            dx, dy = math.cos(h + a), math.sin(h + a)
+            r = ray_distance(x, y, dx, dy, walls, cfg.sensor_range)
+            outline[k, j + 1] = x + r * dx, y + r * dy
+    return {"points": rays + 1, "xy": positions(outline.reshape(-1, 2))}
 
 
 def _finite(t: float) -> float | None:
