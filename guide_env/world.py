@@ -14,7 +14,7 @@ import numpy as np
 
 from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
 from guide_env.config import Config
-from guide_env.crowd.kernels import empty_state, kernel_params
+from guide_env.crowd.kernels import empty_state, in_map_rows, kernel_params
 from guide_env.crowd.population import Crowd, declines, unguided_travel_times, walk_on
 from guide_env.driving import Bodies
 from guide_env.episode_kernel import (
@@ -165,7 +165,9 @@ class GuidanceWorld:
         if inside and offerable(pedestrian, self._present, self.closed, self._targets):
             return ""
         if not inside or not self._present[pedestrian]:
-            return f"pedestrian {pedestrian} is not in the map"
+            modes = self.crowd.state.mode[pedestrian : pedestrian + 1] if inside else []
+            unseen = bool(in_map_rows(np.asarray(modes)).any())  # in the map, not yet seen
+            return f"pedestrian {pedestrian} is {'not yet seen' if unseen else 'not in the map'}"
         if self.served[pedestrian]:
             return f"pedestrian {pedestrian} was already guided"
         if self.refused[pedestrian]:

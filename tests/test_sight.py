@@ -149,3 +149,15 @@ def test_a_replay_outlines_what_the_sensor_sees():
     recorder = EpisodeRecorder("now")
     baselines.run_episode(lump, [baselines.make("now", lump)], 1, recorder)
     assert replay_payload(recorder.recordings[0])["sight"] is None
+
+
+def test_a_visitor_not_yet_seen_cannot_be_offered_guidance():
+    world = build_world("III", inflow=0.1, **SIGHT)
+    world.reset(2)
+    s, p = world.crowd.state, world.perception.state
+    hidden = np.zeros(0, dtype=np.int64)
+    while not hidden.size:  # the robot keeps course until someone is in the map unseen
+        world.decide([Action.keep()])
+        hidden = np.flatnonzero(in_map_rows(s.mode) & ~p.known)
+    outcome = world.decide([Action.initiate(int(hidden[0]))])[0]
+    assert outcome.invalid and outcome.reason.endswith("is not yet seen")
