@@ -26,10 +26,18 @@ from typing import ClassVar
 import torch as th
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 
-from agents.model_file import PRETRAINED_DIR, load_model, model_path, run_config, shipped_model
+from agents.model_file import (
+    BODIES,
+    PRETRAINED_DIR,
+    body_of,
+    load_model,
+    model_path,
+    run_config,
+    shipped_model,
+)
 from agents.wrappers import has_choice
 from baselines.agent import Agent
-from guide_env.config import ROBOT_MOTIONS, Config, as_ran
+from guide_env.config import Config, as_ran
 from guide_env.envs.codec import (
     BODY_FEATURES,
     ROBOT_FEATURES,
@@ -55,9 +63,9 @@ class LearnedAgent(Agent):
         self, world: GuidanceWorld, seed: int = 0, robot: int = 0, model: str = ""
     ) -> None:
         super().__init__(world, seed=seed, robot=robot)
-        motion = world.config.robot_motion
+        body = body_of(world.config)
         map_hash = world.spec.content_hash()
-        self.path = model_path(model, motion) if model else shipped_model(map_hash, motion)
+        self.path = model_path(model, body) if model else shipped_model(map_hash, body)
         trained = load_model(self.path)
         self.policy = trained.policy
         self.masked = isinstance(self.policy, MaskableActorCriticPolicy)
@@ -90,10 +98,10 @@ class LearnedAgent(Agent):
     @classmethod
     def argument_files(cls, value: str) -> list[Path]:
         # plain ``ppo`` picks among the shipped models by map: any of them may run; a built-in
-        # domain's id names its model for the robot's motion of the world it runs in
+        # domain's id names its model for the robot's body in the world it runs in
         if not value:
             return sorted(PRETRAINED_DIR.glob("*.zip"))
-        return list(dict.fromkeys(model_path(value, motion) for motion in ROBOT_MOTIONS))
+        return list(dict.fromkeys(model_path(value, body) for body in BODIES))
 
     def act(self, view: RobotView) -> Action:
         mask = view.action_mask

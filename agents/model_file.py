@@ -30,7 +30,7 @@ from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from agents.policy import MaskableSlotActorCriticPolicy, SlotActorCriticPolicy
-from guide_env.config import as_ran
+from guide_env.config import Config, as_ran
 from guide_env.domain import parse_domain
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
@@ -67,16 +67,25 @@ class TrainedModel:
 _MODELS: dict[tuple[str, int, int], TrainedModel] = {}  # per process, by file version
 
 
-def model_path(model: str, robot_motion: str = "lump") -> Path:
+BODY_FIELDS = ("robot_motion", "sensing")  # the world fields a model's observation depends on
+BODIES = {("lump", "global"): "", ("drive", "global"): "_drive", ("drive", "line_of_sight"): "_see"}
+"""A shipped built-in domain's model file suffix per robot body (motion, sensing)."""
+
+
+def body_of(config: Config | dict[str, Any]) -> tuple[str, str]:
+    """The robot's body in ``config`` (a ``Config`` or a saved one): its motion and sensing."""
+    fields = as_ran(config) if isinstance(config, dict) else config.to_dict()
+    return fields["robot_motion"], fields["sensing"]
+
+
+def model_path(model: str, body: tuple[str, str] = ("lump", "global")) -> Path:
     """The file a model argument names: a built-in domain id means its shipped model (the one
-    trained with the robot driving for a world where it drives, if there is one), a family of
-    generated buildings (``procedural:KIND``) the shipped model trained on a pool of them."""
+    trained with the robot's ``body``, :data:`BODIES`, where one was), a family of generated
+    buildings (``procedural:KIND``) the shipped model trained on a pool of them."""
     named = parse_domain(model)
     if named.builtin is not None and not Path(model).exists():
-        driving = PRETRAINED_DIR / f"domain_{named.builtin}_drive.zip"
-        if robot_motion == "drive" and driving.is_file():
-            return driving
-        return PRETRAINED_DIR / f"domain_{named.builtin}.zip"
+        trained = PRETRAINED_DIR / f"domain_{named.builtin}{BODIES.get(body, '')}.zip"
+        return trained if trained.is_file() else PRETRAINED_DIR / f"domain_{named.builtin}.zip"
     if named.is_family:
         return PRETRAINED_DIR / f"procedural_{named.kind}.zip"
     return Path(model)
@@ -93,18 +102,19 @@ def run_config(path: Path) -> dict:
     return {}
 
 
-def shipped_model(map_hash: str, robot_motion: str = "lump") -> Path:
-    """The shipped model trained on the map with this content hash, with the robot moving as
-    ``robot_motion`` says (``Config.robot_motion``)."""
+def shipped_model(map_hash: str, body: tuple[str, str] = ("lump", "global")) -> Path:
+    """The shipped model trained on the map with this content hash, with the robot's ``body``
+    (:func:`body_of`: how it moves and what it sees)."""
     for path in sorted(PRETRAINED_DIR.glob("*.zip")):
         try:
             trained_on = read_description(path)["map_hash"]
         except ModelFileError as exc:
             raise _refused(path, exc) from None
-        moved = as_ran(run_config(path).get("world_config", {}))["robot_motion"]
-        if trained_on == map_hash and moved == robot_motion:
+        if trained_on == map_hash and body_of(run_config(path).get("world_config", {})) == body:
             return path
-    how = " with the robot driving" if robot_motion == "drive" else ""
+    how = (
+        "" if body == ("lump", "global") else f" with robot_motion={body[0]!r}, sensing={body[1]!r}"
+    )
     raise ValueError(
         f"no shipped model was trained on this map{how}: name one, ppo:PATH.zip (see train.py)"
     )

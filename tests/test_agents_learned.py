@@ -342,3 +342,24 @@ def test_a_model_of_another_env_version_warns_and_runs(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         policies.make(f"ppo:{model}", old)
+
+
+def test_the_shipped_model_is_picked_by_the_robots_body():
+    """``ppo`` and ``ppo:III`` run the model trained with the world's robot: the lump-sum one,
+    or the one that drives (its observation holds the robot's position); a body no shipped
+    model was trained with is refused, naming it."""
+    lump = policies.make("ppo", build_world("III"))
+    driving_world = build_world("III", robot_motion="drive")
+    driving = policies.make("ppo", driving_world)
+    assert lump.path.name == "domain_III.zip" and driving.path.name == "domain_III_drive.zip"
+    assert policies.make("ppo:III", driving_world).path == driving.path
+    assert driving.codec.size == _driving_world_size(driving_world)
+    metrics = baselines.run_episode(driving_world, [driving], 0)
+    assert metrics["guided"] > 0 and metrics["distance_driven"] > 0
+    with pytest.raises(ValueError, match="robot_motion='drive'"):
+        policies.make("ppo", build_world("I", robot_motion="drive"))
+
+
+def _driving_world_size(world) -> int:
+    """The observation size of a world whose robot drives: 7 robot features, then the slots."""
+    return 7 + world.n_slots * (9 + 2 * world.geometry.n_destinations)
