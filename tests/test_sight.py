@@ -13,9 +13,11 @@ import baselines
 from guide_env.build import build_world
 from guide_env.config import Config, ConfigError
 from guide_env.crowd.kernels import in_map_rows
+from guide_env.crowd.kernels import searching as searching_row
 from guide_env.driving import drive_routes, pursue
 from guide_env.geometry.tables import kernel_geometry
 from guide_env.perception.sight import in_sight, sensor_params
+from guide_env.perception.state import out_of_sight
 from guide_env.viz.recording import EpisodeRecorder
 from guide_env.viz.replay_page import replay_payload
 from guide_env.world import Action
@@ -78,20 +80,32 @@ def test_only_visitors_in_sight_are_tracked_and_only_those_once_seen_are_known()
     assert hidden > 0 and never > 0  # some walked out of sight, some were never seen
 
 
-def test_the_belief_of_a_visitor_out_of_sight_is_held():
+def test_the_belief_of_a_visitor_out_of_sight_is_predicted_without_observations():
+    """Unseen through a whole decision, a visitor's belief moves as the prediction alone says
+    (some searchers find their route, some who knew it arrive), and never rules the truth out."""
     world = build_world("III", inflow=0.1, **SIGHT)
     world.reset(1)
-    held = 0
+    params = world.perception.params
+    assert 0 < params.find_hazard < params.arrive_hazard < 1
+    predicted = 0
     before: dict[int, np.ndarray] = {}
+    worst = 1.0
     while not world.done:
         world.decide([Action.keep()])
-        p = world.perception.state
+        s, p = world.crowd.state, world.perception.state
         for i, b in before.items():
             if p.known[i] and not p.present[i] and p.last_seen[i] < world.crowd.step_index - 3:
-                np.testing.assert_array_equal(p.belief[i], b)  # unseen all decision long
-                held += 1
+                expected = b[None, :].copy()
+                for _ in range(3):
+                    out_of_sight(expected, 0, params.find_hazard, params.arrive_hazard)
+                np.testing.assert_allclose(p.belief[i], expected[0], rtol=1e-12)
+                predicted += 1
+        n_g = world.geometry.n_destinations
+        for i in np.flatnonzero(world.present()):
+            truth = s.dest[i] + (n_g if searching_row(s, i) else 0)
+            worst = min(worst, p.belief[i, truth])
         before = {int(i): p.belief[i].copy() for i in np.flatnonzero(p.known)}
-    assert held > 50
+    assert predicted > 50 and worst > 1e-6
 
 
 def test_the_view_says_how_long_each_was_out_of_sight():

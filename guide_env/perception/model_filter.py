@@ -54,10 +54,12 @@ def enter_row(
     x1: float,
     y1: float,
     scratch: np.ndarray,
-) -> None:
+) -> bool:
     """A track's first position (x1, y1) is one step past an entrance: the pedestrian entered
     there with the entrance's inward heading, so its first step is scored like any other, from
-    the entrance. A first position far from every entrance keeps the prior and any heading."""
+    the entrance. A first position far from every entrance (a visitor first seen on its way,
+    by a sensor that sees only what is in sight) keeps the prior and any heading. Returns
+    whether it was one step past an entrance."""
     best = -1
     best_d = 2.0 * P.step
     for e in range(T.entry_xy.shape[0]):
@@ -66,11 +68,12 @@ def enter_row(
             best_d = d
             best = e
     if best < 0:
-        return
+        return False
     for k in range(heading.shape[1]):
         heading[i, k] = 0.0
     heading[i, T.entry_sector[best]] = 1.0
     filter_step(T, P, belief, heading, i, T.entry_xy[best, 0], T.entry_xy[best, 1], x1, y1, scratch)
+    return True
 
 
 @hot

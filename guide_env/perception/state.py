@@ -143,6 +143,9 @@ def perceive_row(
     tracked step (the ``paper`` model waits for the decision); ``scratch`` is the filter's work
     space (``R.scratch``, or a thread's own). Out of sight, the belief is held."""
     tracked = track_row(R, i, step, x, y, present, seen)
+    if not tracked and R.known[i]:  # out of sight: predicted, with no observation
+        out_of_sight(R.belief, i, P.find_hazard, P.arrive_hazard)
+        return
     if not (P.model and tracked):
         return
     h = R.window.shape[1] - 1
@@ -150,8 +153,39 @@ def perceive_row(
     if R.count[i] >= 2:
         x0, y0 = w[i, h - 1, 0], w[i, h - 1, 1]
         filter_step(T, P, R.belief, R.heading, i, x0, y0, w[i, h, 0], w[i, h, 1], scratch)
-    elif tracked == NEW_TRACK:
-        enter_row(T, P, R.belief, R.heading, i, w[i, h, 0], w[i, h, 1], scratch)
+    elif tracked == NEW_TRACK and not enter_row(
+        T, P, R.belief, R.heading, i, w[i, h, 0], w[i, h, 1], scratch
+    ):
+        on_its_way(R.belief, i)
+
+
+@hot
+def out_of_sight(belief: np.ndarray, i: int, find: float, arrive: float) -> None:
+    """A step of row i out of sight, still in the building: a searcher may find its route
+    meanwhile (``find`` per step, whatever its destination), and one who knows it arrives and
+    leaves (``arrive`` per step); it is still there, so the belief is conditioned on that. Its
+    position cannot be predicted without observations, nor anything that depends on it."""
+    n_g = belief.shape[1] // 2
+    total = 0.0
+    for g in range(n_g):
+        moved = find * belief[i, n_g + g]
+        belief[i, n_g + g] -= moved
+        belief[i, g] = (belief[i, g] + moved) * (1.0 - arrive)
+        total += belief[i, g] + belief[i, n_g + g]
+    for j in range(belief.shape[1]):
+        belief[i, j] /= total
+
+
+@hot
+def on_its_way(belief: np.ndarray, i: int) -> None:
+    """Row i is first seen away from every entrance: it may have found its route already, so
+    its belief halves each destination's prior between certain and uncertain (the prior of
+    an entrant, who is searching, would rule a route walker out)."""
+    n_g = belief.shape[1] // 2
+    for g in range(n_g):
+        half = 0.5 * (belief[i, g] + belief[i, n_g + g])
+        belief[i, g] = half
+        belief[i, n_g + g] = half
 
 
 @hot
