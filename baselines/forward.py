@@ -30,6 +30,7 @@ from guide_env.crowd.kernels import (
     recorded_walk,
     run_to_exit,
 )
+from guide_env.crowd.population import find_hazard
 from guide_env.crowd.rng import TAG_AGENT, derive_keys, seed_to_u64, uniform
 from guide_env.driving import distance_field
 from guide_env.geometry.tables import Geometry, KernelGeometry, kernel_geometry
@@ -85,7 +86,7 @@ class ForwardModel:
         self.seed = seed_to_u64(seed)
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
-        self._bp = belief_params(config, geometry)
+        self._bp = belief_params(config, geometry, find_hazard(geometry, config))
         self._calls = 0
 
     def sample(

@@ -15,7 +15,13 @@ import numpy as np
 from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
 from guide_env.config import Config
 from guide_env.crowd.kernels import empty_state, in_map_rows, kernel_params
-from guide_env.crowd.population import Crowd, declines, unguided_travel_times, walk_on
+from guide_env.crowd.population import (
+    Crowd,
+    declines,
+    find_hazard,
+    unguided_travel_times,
+    walk_on,
+)
 from guide_env.driving import Bodies
 from guide_env.episode_kernel import (
     EpisodeKernel,
@@ -60,9 +66,8 @@ class GuidanceWorld:
         self.n_decisions = config.n_decisions
         self._g = kernel_geometry(geometry)
         self._p = kernel_params(config)
-        self.shared_args = SharedArgs(
-            tuple(self._g), tuple(self._p), tuple(belief_params(config, geometry))
-        )
+        self._bp = belief_params(config, geometry, find_hazard(geometry, config))
+        self.shared_args = SharedArgs(tuple(self._g), tuple(self._p), tuple(self._bp))
         self._steps_per_decision = config.steps_per_decision
         longest = (config.approach_steps if config.drives else config.switch_steps) + 1
         # the last model step of an episode: its decisions, then a service carried through
@@ -91,7 +96,7 @@ class GuidanceWorld:
         )
         self.actual_time = self.twin_time.copy()
         self.actual_censored = self.twin_censored.copy()
-        self.perception = Perception(self.geometry, cfg, self.seed, n)
+        self.perception = Perception(self.geometry, cfg, self.seed, n, self._bp)
         self.robots = self.bodies.robots()
         self.served = np.zeros(n, dtype=bool)
         self.attempted = np.zeros(n, dtype=bool)

@@ -6,6 +6,8 @@ numbers), so any policy sees the same visitors and any visitor's unguided twin c
 
 from __future__ import annotations
 
+import json
+import math
 from dataclasses import dataclass
 
 import numba as nb
@@ -204,3 +206,27 @@ class Crowd:
             "arrived": int(np.count_nonzero(mode == ARRIVED)),
             "censored": int(np.count_nonzero(mode == GAVE_UP)),
         }
+
+
+FIND_SAMPLE = 400  # [-] unguided visitors simulated for the hazard of finding one's route
+FIND_SEED = 0x5EE  # their seed, apart from every episode's
+
+
+def find_hazard(geometry: Geometry, config: Config) -> float:
+    """[-] the chance per step that a visitor out of sight finds its route: the model's own,
+    for a visitor met at a random moment of its walk. Of :data:`FIND_SAMPLE` simulated unguided
+    visitors with travel times T, the mean time left of one met at a random moment is
+    E[T^2] / (2 E[T]); the hazard is one step over it. Computed once per map and config; 0
+    where the robot's tracker sees everyone."""
+    if config.sensing != "line_of_sight":
+        return 0.0  # the paper's tracker sees everyone: nobody is out of sight
+    key = (geometry.key, json.dumps(config.to_dict(), sort_keys=True))
+    if key not in _HAZARDS:
+        arrivals = sample_arrivals(geometry, config, FIND_SEED, count=FIND_SAMPLE)
+        t, _ = unguided_travel_times(geometry, config, arrivals)
+        left = float(np.mean(t**2) / (2.0 * np.mean(t)))
+        _HAZARDS[key] = -math.expm1(-config.dt / max(left, config.dt))
+    return _HAZARDS[key]
+
+
+_HAZARDS: dict[tuple[str, str], float] = {}

@@ -38,7 +38,6 @@ knows less than the even prior. It is kept as the paper's own reading, for compa
 
 from __future__ import annotations
 
-import json
 import math
 from typing import NamedTuple
 
@@ -46,7 +45,6 @@ import numpy as np
 from scipy.special import i0e
 
 from guide_env.config import Config
-from guide_env.crowd.population import sample_arrivals, unguided_travel_times
 from guide_env.geometry.tables import Geometry, KernelGeometry, labels
 from guide_env.jit import hot
 from guide_env.perception.detector import (
@@ -106,9 +104,13 @@ class BeliefParams(NamedTuple):
     find_hazard: float  # [-] chance per step that a searcher out of sight finds its route (0:
     # the paper's tracker sees everyone)
     arrive_hazard: float  # [-] chance per step that a visitor who found its route arrives
+    limited_sight: bool  # the robot sees only what is in sight: visitors are met on their way
 
 
-def belief_params(config: Config, geometry: Geometry) -> BeliefParams:
+def belief_params(config: Config, geometry: Geometry, find_hazard: float = 0.0) -> BeliefParams:
+    """The constants of ``config``'s observation model on ``geometry``; ``find_hazard``: the
+    chance per step that a searcher out of sight finds its route (a sensor that sees only what
+    is in sight: :func:`guide_env.crowd.population.find_hazard`)."""
     eps = config.turn_probability_certain
     beta = config.direction_concentration
     p_straight_u = math.exp(-config.look_rate * config.detector_window)
@@ -143,32 +145,12 @@ def belief_params(config: Config, geometry: Geometry) -> BeliefParams:
         OUTLIER,
         1.0 / (math.pi * (2.0 * config.step_length) ** 2),
         *motion_tables(geometry, config),
-        find_hazard(geometry, config) if config.sensing == "line_of_sight" else 0.0,
+        find_hazard,
         # a visitor who has found its route is within the label radius of its destination:
         # half of it on average, walked at its speed
         -math.expm1(-config.dt * config.speed / (0.5 * config.label_radius)),
+        config.sensing == "line_of_sight",
     )
-
-
-FIND_SAMPLE = 400  # [-] unguided visitors simulated for the hazard of finding one's route
-FIND_SEED = 0x5EE  # their seed, apart from every episode's
-
-
-def find_hazard(geometry: Geometry, config: Config) -> float:
-    """[-] the chance per step that a visitor out of sight finds its route: the model's own,
-    for a visitor met at a random moment of its walk. Of :data:`FIND_SAMPLE` simulated unguided
-    visitors with travel times T, the mean time left of one met at a random moment is
-    E[T^2] / (2 E[T]); the hazard is one step over it. Computed once per map and config."""
-    key = (geometry.key, json.dumps(config.to_dict(), sort_keys=True))
-    if key not in _HAZARDS:
-        arrivals = sample_arrivals(geometry, config, FIND_SEED, count=FIND_SAMPLE)
-        t, _ = unguided_travel_times(geometry, config, arrivals)
-        left = float(np.mean(t**2) / (2.0 * np.mean(t)))
-        _HAZARDS[key] = -math.expm1(-config.dt / max(left, config.dt))
-    return _HAZARDS[key]
-
-
-_HAZARDS: dict[tuple[str, str], float] = {}
 
 
 def uniform_belief(n: int, n_destinations: int) -> np.ndarray:

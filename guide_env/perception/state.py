@@ -153,10 +153,10 @@ def perceive_row(
     if R.count[i] >= 2:
         x0, y0 = w[i, h - 1, 0], w[i, h - 1, 1]
         filter_step(T, P, R.belief, R.heading, i, x0, y0, w[i, h, 0], w[i, h, 1], scratch)
-    elif tracked == NEW_TRACK and not enter_row(
-        T, P, R.belief, R.heading, i, w[i, h, 0], w[i, h, 1], scratch
-    ):
-        on_its_way(R.belief, i)
+    elif tracked == NEW_TRACK:
+        entered = enter_row(T, P, R.belief, R.heading, i, w[i, h, 0], w[i, h, 1], scratch)
+        if P.limited_sight and not entered:  # met on its way: it may know its route
+            on_its_way(R.belief, i)
 
 
 @hot
@@ -218,13 +218,22 @@ class Perception:
     live arrays, for compiled code; the properties are read-only views of them.
     """
 
-    def __init__(self, geometry: Geometry, config: Config, seed: int, n: int) -> None:
+    def __init__(
+        self,
+        geometry: Geometry,
+        config: Config,
+        seed: int,
+        n: int,
+        params: BeliefParams | None = None,
+    ) -> None:
+        """``params``: the observation model's constants (default: ``belief_params`` of
+        ``config``, with nobody ever out of sight)."""
         self.geometry = geometry
         self.config = config
         self.n = n
         self.n_destinations = geometry.n_destinations
         n_dir = geometry.dir_cos.shape[0]
-        self.params: BeliefParams = belief_params(config, geometry)
+        self.params: BeliefParams = params or belief_params(config, geometry)
         self.state: PerceptionState = new_state(
             config,
             tracker_keys(seed, n),
