@@ -26,6 +26,7 @@ from guide_env.geometry import Geometry
 from guide_env.geometry.raycast import line_of_sight, segment_hits_walls
 from guide_env.geometry.tables import KernelGeometry, row_at
 from guide_env.maps.model import MapSpec
+from guide_env.perception.belief import cell_row
 from guide_env.perception.sight import in_sight, sensor_params
 from guide_env.perception.state import PerceptionState
 from guide_env.perception.tracking import tracked_position
@@ -218,21 +219,15 @@ def distance_field(G: KernelGeometry, x: float, y: float) -> np.ndarray:
             for dj in range(-1, 2):
                 if di == 0 and dj == 0:
                     continue
-                nb_row = _row(G, i + di, j + dj)
-                if nb_row < 0 or (di and dj and (_row(G, i + di, j) < 0 or _row(G, i, j + dj) < 0)):
+                nb_row = cell_row(G, i + di, j + dj)
+                cut = di and dj and (cell_row(G, i + di, j) < 0 or cell_row(G, i, j + dj) < 0)
+                if nb_row < 0 or cut:  # a diagonal may not cut a corner
                     continue
                 nd = d + (h * 1.4142135623730951 if di and dj else h)
                 if nd < dist[nb_row]:
                     dist[nb_row] = nd
                     heapq.heappush(heap, (nd, np.int64(nb_row)))
     return dist
-
-
-@nb.njit(cache=True)
-def _row(G: KernelGeometry, i: int, j: int) -> int:
-    if i < 0 or j < 0 or i >= G.nx or j >= G.ny:
-        return -1
-    return G.row_of_cell[j * G.nx + i]
 
 
 def home_position(geometry: Geometry, home: tuple[float, float] | None) -> np.ndarray:
