@@ -346,8 +346,8 @@ def test_a_model_of_another_env_version_warns_and_runs(tmp_path: Path) -> None:
 
 def test_the_shipped_model_is_picked_by_the_robots_body():
     """``ppo`` and ``ppo:III`` run the model trained with the world's robot: the lump-sum one,
-    or the one that drives (its observation holds the robot's position); a body no shipped
-    model was trained with is refused, naming it."""
+    the one that drives (its observation holds the robot's position) or the one that also sees
+    only what is in sight; a body no shipped model was trained with is refused, naming it."""
     lump = policies.make("ppo", build_world("III"))
     driving_world = build_world("III", robot_motion="drive")
     driving = policies.make("ppo", driving_world)
@@ -356,6 +356,11 @@ def test_the_shipped_model_is_picked_by_the_robots_body():
     assert driving.codec.size == _driving_world_size(driving_world)
     metrics = baselines.run_episode(driving_world, [driving], 0)
     assert metrics["guided"] > 0 and metrics["distance_driven"] > 0
+    seeing_world = build_world("III", robot_motion="drive", sensing="line_of_sight")
+    seeing = policies.make("ppo", seeing_world)
+    assert seeing.path.name == "domain_III_see.zip"
+    assert seeing.codec.slot_size == driving.codec.slot_size + 1  # the time out of sight
+    assert baselines.run_episode(seeing_world, [seeing], 0)["guided"] > 0
     with pytest.raises(ValueError, match="robot_motion='drive'"):
         policies.make("ppo", build_world("I", robot_motion="drive"))
 
