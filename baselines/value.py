@@ -120,7 +120,8 @@ class _ValueAgent(Agent):
 
 class V0Agent(_ValueAgent):
     """pi-V0: guide the candidate with the largest expected saving now, if it beats the robot's
-    cost (kappa times the robot time an offer is expected to take: ``Config.offer_cost``)."""
+    cost (kappa times the robot time an offer is expected to take: ``Config.offer_cost``, or
+    for a driving robot its predicted drive)."""
 
     name = "v0"
 
