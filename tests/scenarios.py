@@ -1,6 +1,7 @@
 """Small maps in the map format, shared by the tests."""
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 # Two rooms joined by a 2 m door, a pillar in the west room, a south entrance in the east room:
@@ -89,3 +90,24 @@ def error_lines(err: str) -> list[str]:
 
     notice = (jit.COMPILING, jit.COMPILED)
     return [line for line in err.strip().splitlines() if not line.startswith(notice)]
+
+
+def summary_records(inflow: float, extra: Callable[[int], dict]) -> list[dict]:
+    """Sweep records of pi-Now and pi-Vt on domain II, seeds 0-2, for the summary's tables:
+    the paper's columns, and ``extra(seed)``'s beside them."""
+    return [
+        {
+            "policy": p,
+            "domain": "II",
+            "inflow": inflow,
+            "seed": s,
+            "saved_time": 10.0 * s,
+            "guided": 3,
+            "undeployed_time": 500.0,
+            "attempted_switches": 6,
+            "net_value": 10.0 * s,
+            **extra(s),
+        }
+        for p in ("now", "vt")
+        for s in range(3)
+    ]

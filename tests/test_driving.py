@@ -10,6 +10,7 @@ import pytest
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scenarios import summary_records
 
 import baselines
 from baselines.switch_times import drive_times, robot_time
@@ -220,23 +221,13 @@ def test_a_switch_ends_with_the_robot_in_reach_and_sight_of_its_standing_target(
 
 def test_the_summary_shows_the_driving_table_where_the_robot_drove():
     def records(driven: float) -> list[dict]:
-        return [
-            {
-                "policy": p,
-                "domain": "II",
-                "inflow": 0.05,
-                "seed": s,
-                "saved_time": 10.0 * s,
-                "guided": 3,
-                "undeployed_time": 500.0,
-                "attempted_switches": 6,
-                "net_value": 10.0 * s,
+        def columns(s: int) -> dict:
+            return {
                 "distance_driven": driven * (s + 1),
                 "approach_time_median": 8.0 if driven else 20.0,
             }
-            for p in ("now", "vt")
-            for s in range(3)
-        ]
+
+        return summary_records(0.05, columns)
 
     lump, driving = summarise(records(0.0)), summarise(records(100.0))
     assert "table_4" not in lump and "Distance driven" not in markdown(lump)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scenarios import summary_records
 
 import baselines
 from guide_env.build import build_world
@@ -181,22 +182,7 @@ def test_the_value_agents_price_the_answer():
 
 def test_the_summary_adds_the_declined_offers_table_where_some_visitor_declined():
     def records(refused: int) -> list[dict]:
-        return [
-            {
-                "policy": p,
-                "domain": "II",
-                "inflow": 0.1,
-                "seed": s,
-                "saved_time": 10.0 * s,
-                "guided": 3,
-                "undeployed_time": 500.0,
-                "attempted_switches": 6,
-                "net_value": 10.0 * s,
-                "refused_offers": refused * s,
-            }
-            for p in ("now", "vt")
-            for s in range(3)
-        ]
+        return summary_records(0.1, lambda s: {"refused_offers": refused * s})
 
     without, declining = summarise(records(0)), summarise(records(1))
     assert "table_3" not in without and "Declined offers" not in markdown(without)
