@@ -86,7 +86,15 @@ class LearnedAgent(Agent):
                 f"{self.path} was trained with {n_slots} observation slots, the world has "
                 f"{world.n_slots}: build it with n_slots={n_slots}"
             )
-        self.codec = ObservationCodec(world.geometry, world.config, n_slots, n_destinations)
+        self.codec = ObservationCodec(
+            world.geometry, world.config, n_slots, n_destinations, world.n_waits
+        )
+        if trained.description["n_actions"] != self.codec.n_actions:
+            raise ValueError(
+                f"{self.path} chooses among {trained.description['n_actions']} actions, this "
+                f"world has {self.codec.n_actions} ({world.n_waits} waiting points): train a "
+                f"model with waiting={world.config.waiting!r} (train.py --waiting)"
+            )
         trained_on = trained.description["map_hash"]
         if trained_on is not None and trained_on != world.spec.content_hash():
             raise ValueError(

@@ -67,18 +67,26 @@ class TrainedModel:
 _MODELS: dict[tuple[str, int, int], TrainedModel] = {}  # per process, by file version
 
 
-BODY_FIELDS = ("robot_motion", "sensing")  # the world fields a model's observation depends on
-BODIES = {("lump", "global"): "", ("drive", "global"): "_drive", ("drive", "line_of_sight"): "_see"}
-"""A shipped built-in domain's model file suffix per robot body (motion, sensing)."""
+# the world fields a model's observations and actions depend on
+BODY_FIELDS = ("robot_motion", "sensing", "waiting")
+Body = tuple[str, str, str]
+PAPER_BODY: Body = ("lump", "global", "in_place")
+BODIES = {
+    PAPER_BODY: "",
+    ("drive", "global", "in_place"): "_drive",
+    ("drive", "line_of_sight", "in_place"): "_see",
+}
+"""A shipped built-in domain's model file suffix per robot body (motion, sensing, waiting)."""
 
 
-def body_of(config: Config | dict[str, Any]) -> tuple[str, str]:
-    """The robot's body in ``config`` (a ``Config`` or a saved one): its motion and sensing."""
+def body_of(config: Config | dict[str, Any]) -> Body:
+    """The robot's body in ``config`` (a ``Config`` or a saved one): its motion, sensing and
+    waiting."""
     fields = as_ran(config) if isinstance(config, dict) else config.to_dict()
-    return fields["robot_motion"], fields["sensing"]
+    return fields["robot_motion"], fields["sensing"], fields["waiting"]
 
 
-def model_path(model: str, body: tuple[str, str] = ("lump", "global")) -> Path:
+def model_path(model: str, body: Body = PAPER_BODY) -> Path:
     """The file a model argument names: a built-in domain id means its shipped model (the one
     trained with the robot's ``body``, :data:`BODIES`, where one was), a family of generated
     buildings (``procedural:KIND``) the shipped model trained on a pool of them."""
@@ -102,7 +110,7 @@ def run_config(path: Path) -> dict:
     return {}
 
 
-def shipped_model(map_hash: str, body: tuple[str, str] = ("lump", "global")) -> Path:
+def shipped_model(map_hash: str, body: Body = PAPER_BODY) -> Path:
     """The shipped model trained on the map with this content hash, with the robot's ``body``
     (:func:`body_of`: how it moves and what it sees)."""
     for path in sorted(PRETRAINED_DIR.glob("*.zip")):
@@ -112,9 +120,8 @@ def shipped_model(map_hash: str, body: tuple[str, str] = ("lump", "global")) -> 
             raise _refused(path, exc) from None
         if trained_on == map_hash and body_of(run_config(path).get("world_config", {})) == body:
             return path
-    how = (
-        "" if body == ("lump", "global") else f" with robot_motion={body[0]!r}, sensing={body[1]!r}"
-    )
+    how = ", ".join(f"{f}={v!r}" for f, v in zip(BODY_FIELDS, body, strict=True))
+    how = "" if body == PAPER_BODY else f" with {how}"
     raise ValueError(
         f"no shipped model was trained on this map{how}: name one, ppo:PATH.zip (see train.py)"
     )

@@ -4,8 +4,9 @@ A flat multilayer perceptron over 24 padded slots has to learn the same judgemen
 depends on which slot a pedestrian happens to hold. Here every slot is embedded by the same
 network (with the robot's state), pooled into a crowd context, and scored with that context:
 the logit of "initiate to slot k" is a function of pedestrian k and the crowd, so the policy is
-equivariant to slot order and learns from every pedestrian at once. Keep course and abort are
-scored from the context. The value is read from the pooled context alone.
+equivariant to slot order and learns from every pedestrian at once. Keep course, abort and the
+waiting points (the actions between the slots and abort, where the robot may be sent to wait)
+are scored from the context. The value is read from the pooled context alone.
 
 Works for ``PPO`` (:class:`SlotActorCriticPolicy`) and ``MaskablePPO``
 (:class:`MaskableSlotActorCriticPolicy`); both take as ``policy_kwargs`` ``n_slots`` and
@@ -58,16 +59,19 @@ class _SlotSet(nn.Module):
 
 class SlotNet(nn.Module):
     """The policy's ``mlp_extractor``: actor latents are the action logits themselves
-    (keep, one per slot, abort); critic latents feed SB3's linear value head."""
+    (keep, one per slot, one per waiting point, abort); critic latents feed SB3's linear value
+    head. The waiting points' logits, like keeping course's, come from the crowd's summary."""
 
-    def __init__(self, n_slots: int, slot_size: int, hidden: int, n_robot: int = N_ROBOT) -> None:
+    def __init__(
+        self, n_slots: int, slot_size: int, hidden: int, n_robot: int = N_ROBOT, n_waits: int = 0
+    ) -> None:
         super().__init__()
         self.n_slots, self.slot_size, self.n_robot = n_slots, slot_size, n_robot
-        self.latent_dim_pi = n_slots + 2
+        self.latent_dim_pi = n_slots + n_waits + 2
         self.latent_dim_vf = hidden
         self.actor_set = _SlotSet(slot_size, n_robot, hidden)
         self.slot_head = nn.Linear(2 * hidden, 1)
-        self.course_head = nn.Linear(hidden, 2)  # keep course, abort
+        self.course_head = nn.Linear(hidden, n_waits + 2)  # keep course, waiting points, abort
         self.critic_set = _SlotSet(slot_size, n_robot, hidden)
 
     def _split(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
@@ -115,7 +119,12 @@ class _SlotPolicyMixin:
                 f"observations of size {self.observation_space.shape[0]} do not hold "
                 f"{self.n_slots} slots after {self.n_robot} robot features"
             )
-        net = SlotNet(self.n_slots, size // self.n_slots, self.hidden, self.n_robot)
+        n_waits = int(self.action_space.n) - self.n_slots - 2  # the actions after the slots
+        if n_waits < 0:
+            raise ValueError(
+                f"{self.action_space} has no room for keep, {self.n_slots} slots and abort"
+            )
+        net = SlotNet(self.n_slots, size // self.n_slots, self.hidden, self.n_robot, n_waits)
         self.mlp_extractor = net
 
     def _build(self, lr_schedule: Any) -> None:

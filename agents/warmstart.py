@@ -102,7 +102,7 @@ class _Recorder(Agent):
             rows = np.searchsorted(peds.ids, view.slots[filled])  # ids are sorted
             remaining = np.zeros(self.codec.n_slots, dtype=np.float32)
             remaining[filled] = self.world.twin_time[peds.ids[rows]] - peds.time_in_map[rows]
-            candidates = view.action_mask[1:-1].copy()
+            candidates = view.action_mask[1 : 1 + self.codec.n_slots].copy()
             self.rows.append((self.codec.encode(view), candidates, view.slots, remaining))
             self.rewards.append(0.0)
         return self.now.act(view)

@@ -28,7 +28,12 @@ class EpisodeWorlds:
             self.map_hash: str | None = None  # a pool-trained model may run on any map
         else:
             world = build_world(settings.parsed_domain, 1, config=settings.world)
-            self._one = world, ObservationCodec(world.geometry, world.config, world.n_slots)
+            self._one = (
+                world,
+                ObservationCodec(
+                    world.geometry, world.config, world.n_slots, n_waits=world.n_waits
+                ),
+            )
             self.map_hash = world.spec.content_hash()  # checked when the model is used
 
     def __call__(self, episode: int) -> tuple[GuidanceWorld, ObservationCodec]:

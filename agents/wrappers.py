@@ -34,7 +34,8 @@ class EpisodeSeeds(gym.Wrapper):
 
 
 def has_choice(mask: np.ndarray) -> bool:
-    """Whether some pedestrian can be offered guidance (action mask of the environment)."""
+    """Whether the environment's action mask allows more than keeping course and aborting: some
+    pedestrian to offer guidance or some waiting point to move to."""
     return bool(mask[1:-1].any())
 
 

@@ -12,6 +12,7 @@ import abc
 from pathlib import Path
 from typing import ClassVar
 
+from baselines.waiting_rule import WaitingRule
 from guide_env.config import Config
 from guide_env.crowd.rng import TAG_AGENT, derive_key, seed_to_u64
 from guide_env.geometry import Geometry
@@ -41,6 +42,7 @@ class Agent(abc.ABC):
         self.robot = int(robot)
         self.seed = int(seed)  # the agent's own: its random draws, never the world's
         self.episode = 0
+        self._waiting = WaitingRule(world.geometry, world.config) if world.n_waits else None
 
     @classmethod
     def argument_files(cls, value: str) -> list[Path]:
@@ -58,6 +60,11 @@ class Agent(abc.ABC):
         draw apart."""
         key = derive_key(seed_to_u64(self.seed), TAG_AGENT, self.episode)
         return int(key if self.robot == 0 else derive_key(key, TAG_AGENT, self.robot))
+
+    def idle(self, view: RobotView) -> Action:
+        """What the robot does when it offers no guidance: keep course or, where it may be sent
+        to wait, the waiting rule's choice (:mod:`baselines.waiting_rule`)."""
+        return Action.keep() if self._waiting is None else self._waiting(view)
 
     @abc.abstractmethod
     def act(self, view: RobotView) -> Action:

@@ -41,7 +41,7 @@ class _ServingAgent(Agent):
             return Action.keep()
         row = self.choose(view, self.candidates(view))
         if row < 0:
-            return Action.keep()
+            return self.idle(view)
         return Action.initiate(int(view.pedestrians.ids[row]))
 
     @abc.abstractmethod

@@ -16,7 +16,7 @@ import numpy as np
 
 from baselines.agent import Agent
 from baselines.forward import ForwardModel, Futures
-from guide_env.actions import deployment_cost
+from guide_env.actions import KEEP, deployment_cost
 from guide_env.view import RobotView
 from guide_env.world import Action, GuidanceWorld
 
@@ -128,13 +128,13 @@ class V0Agent(_ValueAgent):
     def act(self, view: RobotView) -> Action:
         rows = self.candidates(view)
         if rows.size == 0:
-            return Action.keep()
+            return self.idle(view)
         f = self.futures(view, rows)
         gain = self.saving_now(f)
         best = int(np.argmax(gain))
         if self.pays(gain[best], self.prices(f)[best, 0]):
             return Action.initiate(int(view.pedestrians.ids[rows[best]]))
-        return Action.keep()
+        return self.idle(view)
 
 
 Valuation = Literal["mean", "realized"]
@@ -309,7 +309,8 @@ class VtAgent(_ValueAgent):
         return plan
 
     def act(self, view: RobotView) -> Action:
-        return self.act_on(self.plan(view))
+        action = self.act_on(self.plan(view))
+        return self.idle(view) if action.kind == KEEP else action
 
     def act_on(self, best: Plan | None) -> Action:
         """Initiate if the best plan serves its first now, and that pays."""

@@ -4,15 +4,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-KEEP, INITIATE, ABORT = "keep", "initiate", "abort"
+KEEP, INITIATE, ABORT, MOVE = "keep", "initiate", "abort", "move"
 
 
 @dataclass(frozen=True)
 class Action:
-    """What a robot does at a decision: keep course, initiate guidance to a pedestrian, or abort."""
+    """What a robot does at a decision: keep course, initiate guidance to a pedestrian, abort,
+    or move to a waiting point."""
 
     kind: str = KEEP
-    target: int = -1  # pedestrian id (arrival index) for INITIATE
+    target: int = -1  # pedestrian id (arrival index) for INITIATE, waiting point for MOVE
 
     @staticmethod
     def keep() -> Action:
@@ -25,6 +26,10 @@ class Action:
     @staticmethod
     def abort() -> Action:
         return Action(ABORT)
+
+    @staticmethod
+    def move(point: int) -> Action:
+        return Action(MOVE, int(point))
 
 
 _KEEP = Action(KEEP)

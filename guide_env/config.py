@@ -18,6 +18,7 @@ __all__ = [
     "ROBOT_MOTIONS",
     "RULES",
     "SENSINGS",
+    "WAITINGS",
     "Choice",
     "Config",
     "ConfigError",
@@ -33,6 +34,9 @@ ROBOT_OCCUPANCIES = ("switch", "switch_and_guide")
 ROBOT_MOTIONS = ("lump", "drive")
 # what the robot's tracker sees: everyone in the building (the paper's), or what is in sight
 SENSINGS = ("global", "line_of_sight")
+# where an available robot waits: where its last service left it, or where it is sent among the
+# map's waiting points (section 3.4)
+WAITINGS = ("in_place", "points")
 # fields added to Config since the first release, with the value every run before them had: a
 # saved configuration that lacks one ran so
 FIRST_RELEASE = {"robot_occupancy": "switch_and_guide"}
@@ -108,6 +112,8 @@ class Config:
     # paper's); "line_of_sight": a sensor at the (driving) robot, its range and view, walls
     sensor_range: float = 10.0  # [m] farthest a visitor is seen
     sensor_fov: float = math.radians(270.0)  # [rad] full field of view about the heading
+    waiting: str = "in_place"  # "in_place": an available robot stays where it is; "points":
+    # its actions include driving to one of the map's waiting points (section 3.4)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -137,6 +143,13 @@ class Config:
                 "config field 'sensing' ('line_of_sight') needs a robot with a position: "
                 "robot_motion='drive'",
                 "sensing",
+                "robot_motion",
+            )
+        if self.waiting == "points" and not self.drives:
+            raise ConfigError(
+                "config field 'waiting' ('points') needs a robot with a position: "
+                "robot_motion='drive'",
+                "waiting",
                 "robot_motion",
             )
         if self.approach_limit <= self.drive_prep:
@@ -365,5 +378,6 @@ RULES: dict[str, Number | Choice] = {
     "sensing": Choice(SENSINGS),
     "sensor_range": Number("(0, 1000]", "m"),
     "sensor_fov": Number("(0, 2pi]", "rad"),
+    "waiting": Choice(WAITINGS),
 }
 """Every field's admissible values; :meth:`Config.__post_init__` checks each against its rule."""

@@ -25,12 +25,10 @@ from guide_env.crowd.kernels import KernelParams, PedState, walk
 from guide_env.geometry import Geometry
 from guide_env.geometry.raycast import line_of_sight, segment_hits_walls
 from guide_env.geometry.tables import KernelGeometry, row_at
-from guide_env.maps.model import MapSpec
 from guide_env.perception.belief import cell_row
 from guide_env.perception.sight import in_sight, sensor_params
 from guide_env.perception.state import PerceptionState
 from guide_env.perception.tracking import tracked_position
-from guide_env.robot import Robot
 
 _AT = 1e-9  # [m] a corner this close is reached
 
@@ -230,12 +228,18 @@ def distance_field(G: KernelGeometry, x: float, y: float) -> np.ndarray:
     return dist
 
 
-def home_position(geometry: Geometry, home: tuple[float, float] | None) -> np.ndarray:
-    """[m] where a driving robot starts: the map's robot home (else its first entrance's entry
-    point), moved to the nearest walkable cell centre so that it stands in the robot's space."""
-    x, y = geometry.entry_xy[0] if home is None else home
+def walkable_point(geometry: Geometry, point: tuple[float, float]) -> np.ndarray:
+    """[m] the walkable cell centre nearest ``point``: where the robot stands for it (its space
+    is the walkable one)."""
+    x, y = point
     row = int(np.argmin(np.hypot(geometry.centres[:, 0] - x, geometry.centres[:, 1] - y)))
     return geometry.centres[row].copy()
+
+
+def home_position(geometry: Geometry, home: tuple[float, float] | None) -> np.ndarray:
+    """[m] where a driving robot starts: the map's robot home (else its first entrance's entry
+    point), at its :func:`walkable_point`."""
+    return walkable_point(geometry, geometry.entry_xy[0] if home is None else home)
 
 
 def home_pose(geometry: Geometry, home: tuple[float, float] | None) -> np.ndarray:
@@ -274,52 +278,3 @@ def plan_approach(
     args = (config.prep_steps, config.drive_step, config.reach, path)
     contact, end = pursue(G, R, np.asarray(start, dtype=np.float64), walked, track, sensor, *args)
     return path[: end + 1], contact >= 0
-
-
-class Bodies:
-    """The robots' bodies in one world: where they start, their shortest paths, and the poses
-    their sensor looks from (``poses[r, step]``, filled for each run before it runs)."""
-
-    def __init__(
-        self, spec: MapSpec, geometry: Geometry, config: Config, n_robots: int, last_step: int
-    ) -> None:
-        self.config = config
-        self.sensor = sensor_params(config)
-        self.poses = np.zeros((n_robots, last_step + 2, 3))  # (x, y, heading)
-        if config.drives:
-            self.routes = drive_routes(geometry)
-            self.home = home_pose(geometry, spec.robot_home)
-
-    def robots(self) -> list[Robot]:
-        """The world's robots at the start of an episode: at home if they drive."""
-        cfg = self.config
-        n = self.poses.shape[0]
-        if not cfg.drives:
-            return [Robot(cfg) for _ in range(n)]
-        return [Robot(cfg, position=self.home[:2], heading=float(self.home[2])) for _ in range(n)]
-
-    def approach(
-        self,
-        G: KernelGeometry,
-        P: KernelParams,
-        crowd: PedState,
-        tracks: PerceptionState,
-        robot: Robot,
-        target: int,
-        step: int,
-        walker: PedState,
-    ) -> tuple[np.ndarray | None, bool]:
-        """``robot``'s approach to ``target`` from model step ``step`` (:func:`plan_approach`;
-        None under the lump sum)."""
-        if robot.position is None:
-            return None, True
-        pose = robot.poses(step, step + 1)[0]
-        args = (G, P, self.routes, self.config, crowd, tracks, target, step, pose, walker)
-        return plan_approach(*args)
-
-    def look(self, robots: list[Robot], t0: int, n_steps: int) -> None:
-        """Every robot's pose after each of model steps ``t0 .. t0 + n_steps - 1``, where the
-        sensor looks from (only a limited sensor needs them)."""
-        if self.sensor[0]:
-            for k, robot in enumerate(robots):
-                self.poses[k, t0 + 1 : t0 + n_steps + 1] = robot.poses(t0 + 1, t0 + n_steps + 1)

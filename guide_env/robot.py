@@ -11,6 +11,7 @@ is then back at its task at once, in either accounting.
 
 A robot that drives (``robot_motion="drive"``) has a position; its switch lasts until it reaches
 the target (the world computes the approach when the switch starts) and fails if it never does.
+While available it may be sent to a waiting point: it drives there, available all the way.
 """
 
 from __future__ import annotations
@@ -56,6 +57,9 @@ class Robot:
     heading: float = 0.0  # [rad] where it faces: the direction of its last move
     approach: np.ndarray | None = None  # (n, 3) its poses (x, y, heading) along the switch
     driven: float = 0.0  # [m] distance driven so far
+    way: np.ndarray | None = None  # (n, 3) its poses on the way to a waiting point, from way_start
+    way_start: int = 0  # the model step it was sent there
+    goal: int = -1  # the waiting point it was last sent to and has not left for a visitor
 
     def __post_init__(self) -> None:
         if self.position is not None:
@@ -96,6 +100,7 @@ class Robot:
         target at the approach's end."""
         if not self.can_initiate():
             raise RuntimeError(f"robot is {self.mode.name}, it cannot initiate guidance")
+        self._settle(step)
         steps = self.switch_steps if approach is None else len(approach) - 1
         self.mode = RobotMode.SWITCHING
         self.target = target
@@ -114,21 +119,50 @@ class Robot:
 
     def poses(self, first: int, stop: int) -> np.ndarray:
         """A driving robot's poses (x, y, heading) at model steps ``first .. stop - 1``."""
-        if self.approach is None or self.mode != RobotMode.SWITCHING:
+        if self.approach is not None and self.mode == RobotMode.SWITCHING:
+            path, start = self.approach, self.services[-1].start_step
+        elif self.way is not None:
+            path, start = self.way, self.way_start
+        else:
             return np.tile([*self.position, self.heading], (stop - first, 1))
-        k = np.arange(first, stop) - self.services[-1].start_step
-        return self.approach[np.clip(k, 0, len(self.approach) - 1)]
+        return path[np.clip(np.arange(first, stop) - start, 0, len(path) - 1)]
+
+    def move(self, step: int, way: np.ndarray, goal: int) -> None:
+        """Drive to waiting point ``goal`` from model step ``step``, its poses on the ``way``
+        (row 0: where it is now), staying available."""
+        if not self.can_initiate():
+            raise RuntimeError(f"robot is {self.mode.name}, it cannot move to wait")
+        self._settle(step)
+        self.way, self.way_start, self.goal = way, step, goal
+
+    def _settle(self, step: int) -> None:
+        """A driving robot on its way to a waiting point stops there at ``step``."""
+        if self.way is not None:
+            self._walk(self.way, step - self.way_start)
+            self.way = None
+        self.goal = -1
+
+    def settle(self, step: int) -> None:
+        """Count the way to a waiting point driven by model step ``step`` (the episode's end)
+        and stay there."""
+        goal = self.goal
+        self._settle(step)
+        self.goal = goal
 
     def _stop(self, step: int) -> None:
         """A driving robot's switch ends at ``step``: it stays where it has got to."""
         if self.approach is None:
             return
-        start = self.services[-1].start_step
-        driven = self.approach[: min(max(step - start, 0), len(self.approach) - 1) + 1]
+        self._walk(self.approach, step - self.services[-1].start_step)
+        self.approach = None
+
+    def _walk(self, path: np.ndarray, k: int) -> None:
+        """The robot went the first ``k`` steps of ``path`` (its poses): it stands at the last,
+        the distance counted."""
+        driven = path[: min(max(k, 0), len(path) - 1) + 1]
         self.position = driven[-1, :2].copy()
         self.heading = float(driven[-1, 2])
         self.driven += float(np.hypot(*np.diff(driven[:, :2], axis=0).T).sum())
-        self.approach = None
 
     def steps_to_release(self) -> int:
         """Model steps until the service under way completes (0 if available), unless the

@@ -107,6 +107,10 @@ class PedestriansView:
         return row if row < len(self) and self.ids[row] == pedestrian else -1
 
 
+NO_WAITING_POINTS = np.zeros((0, 3))
+NO_WAITING_POINTS.flags.writeable = False
+
+
 class RobotView(NamedTuple):
     """Everything an agent may know at a decision (docs/MODEL.md section 5)."""
 
@@ -118,10 +122,14 @@ class RobotView(NamedTuple):
     remaining_time: float  # [s] left in the current switch or guidance
     pedestrians: PedestriansView
     slots: np.ndarray  # (n_slots,) int64 pedestrian id in each observation slot, or -1
-    # (n_slots + 2,) bool: keep, initiate to slot 0 .. n_slots - 1, abort; which are possible now
+    # (n_slots + W + 2,) bool: keep, initiate to slot 0 .. n_slots - 1, move to waiting point
+    # 0 .. W - 1, abort; which are possible now
     action_mask: np.ndarray
     position: np.ndarray | None = None  # (2,) [m] the robot's, if it drives (None: no body)
     heading: float = 0.0  # [rad] where a driving robot faces (its sensor's axis)
+    # (W, 3) the waiting points' poses (x, y, heading), the home first (none: it waits in place)
+    waiting_points: np.ndarray = NO_WAITING_POINTS
+    goal: int = -1  # the waiting point the robot was sent to and is at or on its way to, or -1
 
     @property
     def can_initiate(self) -> bool:
@@ -155,12 +163,20 @@ class ViewArgs(NamedTuple):
 
 
 def snapshot(
-    args: ViewArgs, index: int, robot: Robot, time: float, decision: int, dt: float, step: int
+    args: ViewArgs,
+    index: int,
+    robot: Robot,
+    time: float,
+    decision: int,
+    dt: float,
+    step: int,
+    waiting: np.ndarray = NO_WAITING_POINTS,
 ) -> RobotView:
     """Robot ``index``'s view at model step ``step``: the present pedestrians' rows, the slots
-    and the action mask in one compiled call, and the robot's own state."""
+    and the action mask in one compiled call, and the robot's own state (``waiting``: the
+    waiting points' poses it may be sent to)."""
     available, switching = robot.mode == RobotMode.AVAILABLE, robot.mode == RobotMode.SWITCHING
-    state = (index, available, switching, dt, step)
+    state = (index, available, switching, dt, step, len(waiting))
     ids, rows, flags, slots, mask = snapshot_rows(tuple(args), *state)
     # what the actions of this decision mean, for everyone who reads its view: never edited
     slots.flags.writeable = False
@@ -183,11 +199,12 @@ def snapshot(
     pose = None if robot.position is None else robot.poses(step, step + 1)[0]
     where, heading = (None, 0.0) if pose is None else (pose[:2].copy(), float(pose[2]))
     state = (robot.mode, robot.target, remaining)
-    return RobotView(time, decision, index, *state, peds, slots, mask, where, heading)
+    body = (where, heading, waiting, robot.goal)
+    return RobotView(time, decision, index, *state, peds, slots, mask, *body)
 
 
 @nb.njit(cache=True)
-def snapshot_rows(args, robot, available, switching, dt, step):
+def snapshot_rows(args, robot, available, switching, dt, step, n_waits):
     """Rows: x, y, vx, vy, time in map, time unseen, belief, heading (at model step ``step``);
     flags: served, attempted, another
     robot's target, offerable; then the slots and the action mask. ``args``: the fields of a
@@ -220,7 +237,7 @@ def snapshot_rows(args, robot, available, switching, dt, step):
                 flags[r, 2] = True
         flags[r, 3] = offerable(pid, v.present, v.closed, v.targets)
         r += 1
-    mask = np.empty(v.slots.shape[0] + 2, np.bool_)
+    mask = np.empty(v.slots.shape[0] + n_waits + 2, np.bool_)
     write_action_mask(mask, v.slots, v.present, v.closed, v.targets, available, switching)
     return ids, rows, flags, v.slots.copy(), mask
 
@@ -258,15 +275,17 @@ def write_action_mask(
     available: bool,
     switching: bool,
 ) -> None:
-    """The action mask into ``mask`` (n_slots + 2,): keep is always possible; initiating to a
-    slot while the robot is available, if its pedestrian may be offered guidance
-    (:func:`offerable`); abort while switching."""
+    """The action mask into ``mask`` (n_slots + W + 2,): keep is always possible; initiating
+    to a slot while the robot is available, if its pedestrian may be offered guidance
+    (:func:`offerable`); moving to any of the W waiting points while it is available; abort
+    while switching."""
     mask[:] = False
     mask[0] = True
     mask[-1] = switching
     if available:
         for k in range(slots.shape[0]):
             mask[k + 1] = offerable(slots[k], present, closed, targets)
+        mask[slots.shape[0] + 1 : mask.shape[0] - 1] = True
 
 
 @nb.njit(cache=True)

@@ -12,8 +12,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from guide_env.actions import ABORT, INITIATE, KEEP, Action, Outcome
+from guide_env.actions import ABORT, INITIATE, KEEP, MOVE, Action, Outcome
+from guide_env.bodies import Bodies
 from guide_env.config import Config
+from guide_env.course import KeepingCourse
 from guide_env.crowd.kernels import empty_state, in_map_rows, kernel_params
 from guide_env.crowd.population import (
     Crowd,
@@ -22,7 +24,6 @@ from guide_env.crowd.population import (
     unguided_travel_times,
     walk_on,
 )
-from guide_env.driving import Bodies
 from guide_env.episode_kernel import (
     EpisodeKernel,
     RunArgs,
@@ -43,7 +44,7 @@ from guide_env.view import RobotView, ViewArgs, assign_slots, offerable, snapsho
 DEFAULT_SLOTS = 24  # observation slots of the environments
 
 
-class GuidanceWorld:
+class GuidanceWorld(KeepingCourse):
     """The simulation behind both environments. Call :meth:`reset` before :meth:`decide`."""
 
     def __init__(
@@ -183,43 +184,17 @@ class GuidanceWorld:
         """Apply one action per robot (in index order), then advance one decision period."""
         return self.finish(*self.run(self.begin(actions, 1)))[0]
 
-    def choose(self, action: Action) -> tuple[Outcome, int, list[Outcome]]:
-        """Take ``action`` (the world's only robot's), then keep course until it can offer
-        guidance again or the episode ends. Returns the action's outcome, the number of
-        decisions kept course through after it and, in order, the outcomes of those in which
-        the robot was deployed or a service ended."""
-        self._one_robot()
-        before = self.decision
-        plan = self.begin([action], self.n_decisions - self.decision)  # may run on, keeping course
-        first, later = self.finish(*self.run(plan))
-        _, more = self.advance_to_choice()
-        return first[0], self.decision - before - 1, later + more
-
-    def advance_to_choice(self, until: int | None = None) -> tuple[int, list[Outcome]]:
-        """Keep course until the robot (the world's only one) can offer guidance, or until
-        decision ``until`` (default: the episode's end). Returns the decisions run and, in
-        order, the outcomes of those in which the robot was deployed or a service ended (in the
-        others nothing happened: their reward is zero)."""
-        self._one_robot()
-        until = self.n_decisions if until is None else until
-        ran, out = 0, []
-        while self.decision < until and not self.has_choice():
-            before = self.decision
-            plan = self.begin([Action.keep()], until - self.decision)
-            first, later = self.finish(*self.run(plan))
-            ran += self.decision - before
-            out += [first[0], *later]
-        return ran, out
-
-    def _one_robot(self) -> None:
-        if self.n_robots != 1:
-            raise ValueError(f"keeping course to a choice needs one robot, not {self.n_robots}")
-
     def has_choice(self, robot: int = 0) -> bool:
-        """Whether ``robot`` can offer guidance now: its action mask allows some pedestrian."""
-        return self.robots[robot].mode == RobotMode.AVAILABLE and nameable(
-            self.slots, self._present, self.closed, self._targets
-        )
+        """Whether ``robot`` has a choice now: it is available and its action mask allows some
+        pedestrian or, where it may be sent to wait, some waiting point."""
+        if self.robots[robot].mode != RobotMode.AVAILABLE:
+            return False
+        return self.n_waits > 0 or nameable(self.slots, self._present, self.closed, self._targets)
+
+    @property
+    def n_waits(self) -> int:
+        """The waiting points a robot may be sent to (0: it waits in place)."""
+        return self.bodies.n_waits
 
     def begin(self, actions: list[Action], max_decisions: int) -> RunPlan:
         """Apply one action per robot (in index order) and plan up to ``max_decisions``
@@ -238,6 +213,8 @@ class GuidanceWorld:
         for robot in self.robots:
             if robot.mode == RobotMode.AVAILABLE:
                 seek = True
+                if self.n_waits:  # it has a choice at every decision
+                    limit = 1
             else:  # the decision in which the service completes, unless the target leaves first
                 limit = min(limit, -(-robot.steps_to_release() // spd))
         self._t0 = t0
@@ -268,6 +245,8 @@ class GuidanceWorld:
         self.overflow += overflow
         if self.done:
             self._drain([later[-1]] if later else first)
+            for robot in self.robots:
+                robot.settle(self.crowd.step_index)  # the way driven to wait is counted
             changed = True
         if changed:
             self._sync_targets()
@@ -302,6 +281,8 @@ class GuidanceWorld:
             robot.abort(self.crowd.step_index)
             self._sync_targets()
             return Outcome()
+        if action.kind == MOVE:
+            return self._move(r, action.target)
         if action.kind != INITIATE:
             return Outcome(invalid=True, reason=f"unknown action kind {action.kind!r}")
         if not robot.can_initiate():
@@ -318,6 +299,21 @@ class GuidanceWorld:
         )
         self.attempted[action.target] = True
         self._sync_targets()
+        return Outcome()
+
+    def _move(self, r: int, point: int) -> Outcome:
+        """Send robot ``r`` to waiting point ``point`` (if it is going there, it goes on)."""
+        robot = self.robots[r]
+        if not self.n_waits:
+            why = "the robot waits in place: waiting points need config waiting='points'"
+            return Outcome(invalid=True, reason=why)
+        if not robot.can_initiate():
+            return Outcome(invalid=True, reason=f"robot {r} is {robot.mode.name}")
+        if not 0 <= point < self.n_waits:
+            why = f"waiting point {point} is not one of the map's 0 .. {self.n_waits - 1}"
+            return Outcome(invalid=True, reason=why)
+        if robot.goal != point:
+            self.bodies.send(robot, point, self.crowd.step_index)
         return Outcome()
 
     def _end_service(self, event: str, pedestrian: int, out: Outcome) -> None:
@@ -380,7 +376,7 @@ class GuidanceWorld:
 
     def _build_view(self, robot: int) -> RobotView:
         args = (self.view_args, robot, self.robots[robot], self.time, self.decision)
-        return snapshot(*args, self.config.dt, self.crowd.step_index)
+        return snapshot(*args, self.config.dt, self.crowd.step_index, self.bodies.waiting)
 
     def remaining_time(self, robot: int) -> float:
         """[s] left in ``robot``'s current switch or guidance (its view's ``remaining_time``)."""

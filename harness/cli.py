@@ -9,7 +9,14 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from guide_env.config import OBSERVATION_MODELS, ROBOT_MOTIONS, SENSINGS, Config, ConfigError
+from guide_env.config import (
+    OBSERVATION_MODELS,
+    ROBOT_MOTIONS,
+    SENSINGS,
+    WAITINGS,
+    Config,
+    ConfigError,
+)
 from guide_env.domain import Domain, parse_domain, parse_domains
 from guide_env.versions import LATEST, VERSIONS, version_fields
 
@@ -28,6 +35,7 @@ WORLD_ARGUMENTS = {
     "sensing": "--sensing",
     "sensor_range": "--sensor-range",
     "sensor_fov": "--sensor-fov",
+    "waiting": "--waiting",
 }
 """``Config`` fields that ``evaluate.py`` and ``train.py`` take as arguments."""
 
@@ -108,14 +116,24 @@ WORLD_OPTIONS = (
     ),
     ("sensor_range", float, "[m] farthest the sensor sees (default 10)"),
     ("sensor_fov", float, "[rad] the sensor's full field of view (default 4.712: 270 degrees)"),
+    (
+        "waiting",
+        str,
+        "in_place: an available robot stays where it is (default); points: it may be sent to "
+        "the map's waiting points, and the scripted agents send it by their waiting rule "
+        "(needs --robot-motion drive)",
+    ),
 )
 
 
 def add_world_options(parser: argparse.ArgumentParser) -> None:
     """The world's options beyond the paper's setting (:data:`WORLD_OPTIONS`): how visitors
-    answer the robot's offers, whether the robot drives to them and what its sensor sees."""
+    answer the robot's offers, whether the robot drives to them, what its sensor sees and where
+    it waits."""
     for field, kind, text in WORLD_OPTIONS:
-        options = {"robot_motion": ROBOT_MOTIONS, "sensing": SENSINGS}.get(field)
+        options = {"robot_motion": ROBOT_MOTIONS, "sensing": SENSINGS, "waiting": WAITINGS}.get(
+            field
+        )
         extra = {"choices": list(options)} if options else {}
         parser.add_argument(
             WORLD_ARGUMENTS[field], type=kind, default=getattr(_DEFAULT, field), help=text, **extra

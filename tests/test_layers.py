@@ -16,9 +16,9 @@ Layers inside guide_env, from the bottom (a module imports only its own layer or
     geometry    guide_env.geometry.*
     crowd       guide_env.crowd.*
     perception  guide_env.perception.*
-    robot       guide_env.robot, .actions
+    robot       guide_env.robot, .actions, .driving, .waiting, .bodies (the robot's body)
     view        guide_env.view (what the world shows an agent; the world builds it)
-    world       guide_env.world, .world_of, .episode_kernel, .episode_report, .procedural,
+    world       guide_env.world, .course, .world_of, .episode_kernel, .episode_report, .procedural,
                 .domain (names parsed), .build (build_world)
     viz         guide_env.viz.* (drawing, recording, rendering: below the adapters)
     envs        guide_env (the package: registers the ids), guide_env.envs.* (the adapters)
@@ -57,12 +57,22 @@ GUIDE_ENV_LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("geometry", ("guide_env.geometry",)),
     ("crowd", ("guide_env.crowd",)),
     ("perception", ("guide_env.perception",)),
-    ("robot", ("guide_env.robot", "guide_env.actions", "guide_env.driving")),
+    (
+        "robot",
+        (
+            "guide_env.robot",
+            "guide_env.actions",
+            "guide_env.driving",
+            "guide_env.waiting",
+            "guide_env.bodies",
+        ),
+    ),
     ("view", ("guide_env.view",)),
     (
         "world",
         (
             "guide_env.world",
+            "guide_env.course",
             "guide_env.world_of",
             "guide_env.episode_report",
             "guide_env.episode_kernel",

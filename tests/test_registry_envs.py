@@ -281,9 +281,14 @@ def test_make_vec_builds_the_native_vector_env(env_id: str, map_file: str) -> No
 ANSWERS = {"acceptance": 0.5}  # half the visitors decline offers
 BODY = {"robot_motion": "drive"}  # the robot drives to its visitors
 SIGHT = {**BODY, "sensing": "line_of_sight"}  # and sees only what is in sight
+WAITING = {**SIGHT, "waiting": "points"}  # and may be sent to waiting points
 
 
-@pytest.mark.parametrize("options", [ANSWERS, BODY, SIGHT], ids=["declining", "driving", "seeing"])
+@pytest.mark.parametrize(
+    "options",
+    [ANSWERS, BODY, SIGHT, WAITING],
+    ids=["declining", "driving", "seeing", "waiting"],
+)
 def test_the_checkers_pass_with_the_options_on(map_file, options):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     for env_id in ("GuideInit-DomainII-v1", "GuideInit-Custom-v1"):

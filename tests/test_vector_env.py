@@ -73,12 +73,17 @@ def test_kappa_and_the_paper_observations_agree_too() -> None:
     assert _assert_same_run(native, sync, seed=[3, 11], steps=30, rng_seed=5) >= 2
 
 
-@pytest.mark.parametrize("sensing", ["global", "line_of_sight"])
-def test_a_driving_robot_agrees_too(sensing: str) -> None:
-    kw = {**SHORT, "robot_motion": "drive", "sensing": sensing, "choices_only": True}
+@pytest.mark.parametrize(
+    ("sensing", "waiting"),
+    [("global", "in_place"), ("line_of_sight", "in_place"), ("line_of_sight", "points")],
+)
+def test_a_driving_robot_agrees_too(sensing: str, waiting: str) -> None:
+    kw = {**SHORT, "robot_motion": "drive", "sensing": sensing, "waiting": waiting}
+    kw["choices_only"] = True
     native = GuidanceVectorEnv(2, "II", **kw)
     sync = _sync(lambda: GuidanceInitiationEnv("II", **kw), 2)
-    assert _assert_same_run(native, sync, seed=[4, 9], steps=30, rng_seed=2) >= 2
+    steps = 30 if waiting == "in_place" else 200  # a choice at every decision: more steps
+    assert _assert_same_run(native, sync, seed=[4, 9], steps=steps, rng_seed=2) >= 2
 
 
 def test_the_thread_count_changes_nothing() -> None:

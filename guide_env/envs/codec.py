@@ -2,7 +2,8 @@
 
 The observation holds the robot's state, then one block per observation slot of the view
 (:attr:`~guide_env.view.RobotView.slots`): empty slots are zeros. The action names a slot, so an
-action means the pedestrian in that slot of the view it answers. The environment and a learned
+action means the pedestrian in that slot of the view it answers; where the robot may be sent to
+wait, the actions after the slots name the waiting points. The environment and a learned
 agent encode the same view, so they see the same numbers.
 """
 
@@ -26,7 +27,7 @@ from guide_env.envs.encoding import (
 from guide_env.geometry import Geometry
 from guide_env.jit import compiled_for
 from guide_env.view import RobotView
-from guide_env.world import ABORT, INITIATE, KEEP, Action, GuidanceWorld
+from guide_env.world import ABORT, INITIATE, KEEP, MOVE, Action, GuidanceWorld
 
 __all__ = [
     "BODY_FEATURES",
@@ -45,10 +46,17 @@ class ObservationCodec:
     config) and the number of slots."""
 
     def __init__(
-        self, geometry: Geometry, config: Config, n_slots: int, n_destinations: int | None = None
+        self,
+        geometry: Geometry,
+        config: Config,
+        n_slots: int,
+        n_destinations: int | None = None,
+        n_waits: int = 0,
     ) -> None:
         if n_slots < 1:
             raise ValueError(f"n_slots must be at least 1, got {n_slots}")
+        if n_waits < 0:
+            raise ValueError(f"n_waits must be at least 0, got {n_waits}")
         n_g = geometry.n_destinations if n_destinations is None else n_destinations
         if n_g < geometry.n_destinations:
             raise ValueError(
@@ -56,6 +64,8 @@ class ObservationCodec:
                 f"{geometry.n_destinations}, got {n_destinations}"
             )
         self.n_slots = n_slots
+        self.n_waits = n_waits  # waiting points the actions name (0: the robot waits in place)
+        self.n_actions = n_slots + n_waits + 2
         self.n_destinations = n_g  # belief entries per half: the map's, or a pool's most
         self.n_beliefs = 2 * n_g
         sight = len(SIGHT_FEATURES) if config.sensing == "line_of_sight" else 0
@@ -98,8 +108,9 @@ class ObservationCodec:
 
     @property
     def action_space(self) -> spaces.Discrete:
-        """0: keep course; 1..n_slots: initiate guidance to that slot; n_slots + 1: abort."""
-        return spaces.Discrete(self.n_slots + 2)
+        """0: keep course; 1 .. n_slots: initiate guidance to that slot; n_slots + 1 ..
+        n_slots + n_waits: move to that waiting point; n_slots + n_waits + 1: abort."""
+        return spaces.Discrete(self.n_actions)
 
     def encode(self, view: RobotView) -> np.ndarray:
         """The observation of ``view`` (a world's: every slot's pedestrian is one of its rows)."""
@@ -141,17 +152,10 @@ class ObservationCodec:
         ``encode(world.view(robot))`` and its ``action_mask``, read straight from the world's
         arrays without building the view (what an environment's step needs)."""
         obs = np.empty(self.size, dtype=np.float32)
-        mask = np.empty(self.n_slots + 2, dtype=np.bool_)
+        mask = np.empty(self.n_actions, dtype=np.bool_)
         me = world.robots[robot]
         if world.view_tuple is not self._encoder_of:  # another episode's arrays: type them
-            if (
-                world.n_slots != self.n_slots
-                or world.geometry.n_destinations != self._map_destinations
-            ):
-                raise ValueError(
-                    f"the world has {world.n_slots} slots and {world.geometry.n_destinations} "
-                    f"destinations, this encoding {self.n_slots} and {self._map_destinations}"
-                )
+            self._check_world(world)
             self._encoder = compiled_for(
                 encode_world,
                 world.view_tuple,
@@ -188,6 +192,15 @@ class ObservationCodec:
         mask.flags.writeable = False  # what the actions of this decision mean: never edited
         return obs, mask
 
+    def _check_world(self, world: GuidanceWorld) -> None:
+        ours = (self.n_slots, self._map_destinations, self.n_waits)
+        theirs = (world.n_slots, world.geometry.n_destinations, world.n_waits)
+        if ours != theirs:
+            raise ValueError(
+                f"the world has {theirs[0]} slots, {theirs[1]} destinations and {theirs[2]} "
+                f"waiting points, this encoding {ours[0]}, {ours[1]} and {ours[2]}"
+            )
+
     @property
     def constants(self) -> np.ndarray:
         """What the encoding scales by (the map's extent and the config's units), as
@@ -216,21 +229,28 @@ class ObservationCodec:
         a = int(action)
         if a == 0:
             return Action.keep()
-        if a == self.n_slots + 1:
+        if a == self.n_actions - 1:
             return Action.abort()
         if 1 <= a <= self.n_slots:
             pid = slots[a - 1]
             return Action.initiate(pid) if pid >= 0 else Action(INITIATE, -1)
-        raise ValueError(f"action {action!r} is outside Discrete({self.n_slots + 2})")
+        if self.n_slots < a < self.n_actions - 1:
+            return Action.move(a - self.n_slots - 1)
+        raise ValueError(f"action {action!r} is outside Discrete({self.n_actions})")
 
     def action_of(self, action: Action, view: RobotView) -> int:
         """The Discrete action meaning ``action`` in ``view``: keep -> 0, initiate -> the
-        target's slot + 1, abort -> ``n_slots + 1``. A pedestrian without a slot (more in the
-        map than there are slots) cannot be named by the action space: keep (0)."""
+        target's slot + 1, move -> ``n_slots + 1`` + the waiting point, abort -> the last. A
+        pedestrian without a slot (more in the map than there are slots) cannot be named by the
+        action space: keep (0)."""
         if action.kind == KEEP:
             return 0
         if action.kind == ABORT:
-            return self.n_slots + 1
+            return self.n_actions - 1
+        if action.kind == MOVE:
+            if not 0 <= action.target < self.n_waits:
+                raise ValueError(f"waiting point {action.target} is not one of {self.n_waits}")
+            return self.n_slots + 1 + action.target
         if action.kind == INITIATE:
             slots = np.flatnonzero(view.slots == action.target)
             return int(slots[0]) + 1 if slots.size else 0

@@ -48,7 +48,9 @@ class PoolWorlds:
             world = GuidanceWorld(
                 spec, get_geometry(spec, self.config), self.config, 1, self.n_slots
             )
-            codec = ObservationCodec(world.geometry, self.config, self.n_slots, self.n_destinations)
+            codec = ObservationCodec(
+                world.geometry, self.config, self.n_slots, self.n_destinations, world.n_waits
+            )
             self._kept[k] = (world, codec)
             while len(self._kept) > WORLDS_KEPT:
                 self._kept.popitem(last=False)

@@ -100,7 +100,9 @@ class GuidanceParallelEnv(ParallelEnv):
         self.metadata = {**self.metadata, "name": f"guide_init_{version}"}
         self.world = build_world(domain, n_robots, n_slots, config, **overrides)
         self.config = self.world.config
-        self.codec = ObservationCodec(self.world.geometry, self.config, n_slots)
+        self.codec = ObservationCodec(
+            self.world.geometry, self.config, n_slots, n_waits=self.world.n_waits
+        )
         self.possible_agents = [f"robot_{i}" for i in range(n_robots)]
         self.agents: list[str] = []
         # One space object per agent, returned on every call (PettingZoo's convention).

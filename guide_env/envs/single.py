@@ -175,7 +175,9 @@ class GuidanceInitiationEnv(gym.Env):
         self.choices_only = bool(choices_only)
         self.world = build_world(domain, 1, n_slots, config, **overrides)
         self.config = self.world.config
-        self.codec = ObservationCodec(self.world.geometry, self.config, n_slots)
+        self.codec = ObservationCodec(
+            self.world.geometry, self.config, n_slots, n_waits=self.world.n_waits
+        )
         self.observation_space = self.codec.observation_space
         self.action_space = self.codec.action_space
         self.render_mode = render_mode

@@ -265,7 +265,9 @@ class GuidanceVectorEnv(VectorEnv):
             GuidanceWorld(first.spec, first.geometry, first.config, 1, n_slots)
             for _ in range(num_envs - 1)
         ]
-        return worlds, ObservationCodec(first.geometry, first.config, n_slots)
+        return worlds, ObservationCodec(
+            first.geometry, first.config, n_slots, n_waits=first.n_waits
+        )
 
     def _select_world(self, i: int, options: dict | None) -> tuple[dict | None, dict[str, Any]]:
         """The world env ``i``'s next episode runs in (one map here: its own); returns the

@@ -46,6 +46,8 @@ class MapSpec:
     destinations: tuple[Destination, ...]
     robot_home: tuple[float, float] | None = None
     source: str = "<memory>"
+    # [m] where a robot may be sent to wait (none given: derived from the geometry)
+    waiting_points: tuple[tuple[float, float], ...] = ()
 
     def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """Every boundary edge of the free space (exterior and holes) as a segment."""
@@ -66,7 +68,8 @@ class MapSpec:
         }
 
     def content_hash(self) -> str:
-        """Hash of the geometry that matters to the model (name, home and source excluded)."""
+        """Hash of the geometry that matters to the crowd model (name, source and the robot's
+        home and waiting points excluded)."""
         blob = json.dumps(self.canonical(), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:20]
 

@@ -41,9 +41,12 @@ _TOP_KEYS = frozenset(
         "entrances",
         "destinations",
         "robot_home",
+        "waiting_points",
     }
 )
-PLACE_KEYS = frozenset({"name", "description", "entrances", "destinations", "robot_home"})
+PLACE_KEYS = frozenset(
+    {"name", "description", "entrances", "destinations", "robot_home", "waiting_points"}
+)
 _ENTRANCE_KEYS = frozenset({"name", "position", "heading_deg", "description"})
 _DESTINATION_KEYS = frozenset({"name", "position", "weight", "description"})
 
@@ -54,6 +57,7 @@ class Places(NamedTuple):
     entrances: tuple[Entrance, ...]
     destinations: tuple[Destination, ...]
     robot_home: tuple[float, float] | None
+    waiting_points: tuple[tuple[float, float], ...] = ()
 
 
 def read_json(path: Path) -> Any:
@@ -120,13 +124,15 @@ def map_from_dict(data: Any, source: str, config: Config | None = None) -> MapSp
         destinations=places.destinations,
         robot_home=places.robot_home,
         source=source,
+        waiting_points=places.waiting_points,
     )
     validate(spec, cfg)
     return spec
 
 
 def parse_places(data: Mapping[str, Any], source: str) -> Places:
-    """Parse ``entrances``, ``destinations`` and the optional ``robot_home`` of a map or sidecar."""
+    """Parse ``entrances``, ``destinations`` and the optional ``robot_home`` and
+    ``waiting_points`` of a map or sidecar."""
     entrances = []
     for i, item in enumerate(as_list(require(data, "entrances", source, ""), source, "entrances")):
         el = f"entrances[{i}]"
@@ -156,7 +162,9 @@ def parse_places(data: Mapping[str, Any], source: str) -> Places:
         )
     home = data.get("robot_home")
     robot_home = None if home is None else as_point(home, source, "robot_home")
-    return Places(tuple(entrances), tuple(destinations), robot_home)
+    points = as_list(data.get("waiting_points", []), source, "waiting_points")
+    waiting = tuple(as_point(p, source, f"waiting_points[{i}]") for i, p in enumerate(points))
+    return Places(tuple(entrances), tuple(destinations), robot_home, waiting)
 
 
 def _free_space(free: list[Polygon], obstacles: list[Polygon], source: str) -> Polygon:

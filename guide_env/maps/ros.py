@@ -25,7 +25,7 @@ from guide_env.maps.validation import BOUNDARY_TOLERANCE, validate
 
 SIDECAR_SUFFIXES = (".guideinit.yaml", ".guideinit.yml", ".guideinit.json")
 MODES = ("trinary", "scale", "raw")
-_PLACE_ELEMENTS = ("name", "entrances", "destinations", "robot_home")
+_PLACE_ELEMENTS = ("name", "entrances", "destinations", "robot_home", "waiting_points")
 _WHITESPACE = b" \t\n\r\v\f"
 
 
@@ -88,6 +88,7 @@ def load_ros_map(path: str | os.PathLike[str], config: Config | None = None) -> 
         destinations=places.destinations,
         robot_home=places.robot_home,
         source=src,
+        waiting_points=places.waiting_points,
     )
     try:
         validate(spec, cfg)

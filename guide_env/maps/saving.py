@@ -38,6 +38,8 @@ def save_map(spec: MapSpec, path: str | os.PathLike[str]) -> None:
     ]
     if spec.robot_home is not None:
         fields.append(("robot_home", _plain(spec.robot_home)))
+    if spec.waiting_points:
+        fields.append(("waiting_points", [_plain(p) for p in spec.waiting_points]))
     lines = []
     for key, value in fields:
         if isinstance(value, list) and value and not isinstance(value[0], float):

@@ -43,6 +43,10 @@ def validate(spec: MapSpec, config: Config) -> None:
         home = _finite_point(spec.robot_home, src, "robot_home")
         if not free.covers(home):
             raise MapError(src, "robot_home", f"{_fmt(spec.robot_home)} is outside free space")
+    for i, point in enumerate(spec.waiting_points):
+        el = f"waiting_points[{i}]"
+        if not free.covers(_finite_point(point, src, el)):
+            raise MapError(src, el, f"{_fmt(point)} is outside free space")
     _validate_reachability(spec, config)
 
 
