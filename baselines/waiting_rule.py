@@ -1,4 +1,4 @@
-"""The scripted agents' waiting rule (docs/MODEL.md section 5.5): where a robot that may be sent
+"""The scripted agents' waiting rule (docs/MODEL.md section 5.2): where a robot that may be sent
 to wait goes while it offers no guidance.
 
 It goes to the waiting point whose sensor would see most of the visitors it may offer guidance

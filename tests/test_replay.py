@@ -126,6 +126,20 @@ def test_a_driving_robots_positions_are_recorded_and_in_the_page():
     assert page_data(replay_html(recorder.recordings[0]))["robot_xy"] is None
 
 
+def test_the_page_marks_the_waiting_points_where_the_robot_may_be_sent():
+    options = {"robot_motion": "drive", "sensing": "line_of_sight", "waiting": "points"}
+    world = build_world("II", 1, inflow=0.1, duration=300.0, **options)
+    recorder = EpisodeRecorder("now")
+    baselines.run_episode(world, [policies.make("now", world)], 4, recorder)
+    page = page_data(replay_html(recorder.recordings[0]))
+    np.testing.assert_allclose(page["map"]["waiting"], world.bodies.waiting[:, :2], atol=1e-3)
+    assert len(page["map"]["waiting"]) == world.n_waits == 5
+    lump = build_world("II", 1, duration=60.0)
+    recorder = EpisodeRecorder("now")
+    baselines.run_episode(lump, [policies.make("now", lump)], 4, recorder)
+    assert page_data(replay_html(recorder.recordings[0]))["map"]["waiting"] == []
+
+
 def test_an_action_at_the_last_decision_is_stamped_at_its_start():
     """The last frame follows the services carried through after the end; an action taken at
     the last decision still happened at that decision's start."""

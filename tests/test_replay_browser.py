@@ -47,8 +47,10 @@ FLAGS = (
 )
 
 
-# the paper's robot, and one that drives and sees only what is in sight (its path and view drawn)
-BODIES = {"lump": {}, "seeing": {"robot_motion": "drive", "sensing": "line_of_sight"}}
+# the paper's robot, one that drives and sees only what is in sight (its path and view drawn),
+# and one that may be sent to waiting points (drawn too)
+SEEING = {"robot_motion": "drive", "sensing": "line_of_sight"}
+BODIES = {"lump": {}, "seeing": SEEING, "waiting": {**SEEING, "waiting": "points"}}
 
 
 @pytest.fixture(scope="module", params=list(BODIES))

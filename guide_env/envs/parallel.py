@@ -6,7 +6,7 @@
 | API | Parallel (`pettingzoo.ParallelEnv`), metadata name `guide_init_<version>` |
 | Agents | `agents = ["robot_0", ..., "robot_{n_robots - 1}"]` |
 | Agents count | `n_robots` (default 2), fixed for the episode |
-| Action shape | `Discrete(n_slots + 2)` per agent |
+| Action shape | `Discrete(n_slots + W + 2)` per agent (W waiting points, 0 by default) |
 | Observation shape | `Box(-1, 1, (5 + n_slots * (9 + 2G),), float32)` per agent |
 
 ## Agents
@@ -20,9 +20,10 @@ Gymnasium environment's for the same seed.
 ## Action and observation spaces
 
 Those of :class:`guide_env.envs.single.GuidanceInitiationEnv` (its docstring has the tables):
-``0`` keep course, ``1 .. n_slots`` initiate guidance to that slot's pedestrian, ``n_slots + 1``
-abort; five robot features (this agent's own mode, time left in its service, episode time) then the
-slots, which every agent sees alike (``is_target`` marks this agent's target).
+``0`` keep course, ``1 .. n_slots`` initiate guidance to that slot's pedestrian, then one action
+per waiting point (``waiting="points"``), the last abort; five robot features (this agent's own
+mode, time left in its service, episode time) then the slots, which every agent sees alike
+(``is_target`` marks this agent's target).
 ``infos[agent]["action_mask"]`` (``np.int8``) and :meth:`GuidanceParallelEnv.action_mask`
 (bool) give each agent's valid actions. ``observation_space(agent)`` and
 ``action_space(agent)`` return the same object at every call.

@@ -38,13 +38,14 @@ class GuidanceInitiationEnv(gym.Env):
 
     ## Action Space
 
-    `Discrete(n_slots + 2)`:
+    `Discrete(n_slots + W + 2)`, W the waiting points (0 unless `waiting="points"`):
 
     | action | meaning |
     |---|---|
     | `0` | keep course (the robot goes on with its own task or its service under way) |
     | `1 .. n_slots` | initiate guidance to the pedestrian in slot `action - 1` |
-    | `n_slots + 1` | abort the switch under way |
+    | `n_slots + 1 .. n_slots + W` | drive to waiting point `action - n_slots - 1` (0: home) |
+    | `n_slots + W + 1` | abort the switch under way |
 
     An action that is not possible now (robot busy, empty slot, pedestrian already served,
     declined an offer or gone, nothing to abort) is ignored, reported as

@@ -49,6 +49,8 @@ def _map_payload(rec: Recording) -> dict[str, Any]:
             {"name": d.name, "x": d.position[0], "y": d.position[1]} for d in spec.destinations
         ],
         "home": list(spec.robot_home) if spec.robot_home is not None else None,
+        # where the robot may be sent to wait (the home first), if it may
+        "waiting": [[round(float(v), 3) for v in pose[:2]] for pose in rec.world.bodies.waiting],
     }
 
 
