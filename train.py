@@ -102,7 +102,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     print(f"best model: {best}")
     maps = " --maps 30" if settings.family() else ""
-    print(f"evaluate it: python evaluate.py --policy now ppo:{best} --domain {args.domain}{maps}")
+    same = f"{maps}{cli.world_arguments(args)}"  # in the world it was trained in
+    print(f"evaluate it: python evaluate.py --policy now ppo:{best} --domain {args.domain}{same}")
     return 0
 
 

@@ -12,6 +12,8 @@ policy by regression:
   in units of ``tau`` seconds (capped at ``CAP``); present slots that cannot be chosen to
   ``LOW``;
 - the logit of keeping course to ``threshold / tau``;
+- where the robot may be sent to wait, the logit of the waiting point pi-Now's waiting rule went
+  to one above keeping course's, the others to ``LOW``;
 - the value to the discounted return that followed (pi-Now's, scaled as PPO sees it).
 
 The fitted policy guides whoever it expects to search the longest, once that exceeds
@@ -36,7 +38,7 @@ from agents.wrappers import has_choice
 from baselines import Agent, NowAgent, run_episode
 from guide_env.envs.codec import ObservationCodec
 from guide_env.view import RobotView
-from guide_env.world import Action, GuidanceWorld
+from guide_env.world import MOVE, Action, GuidanceWorld
 
 # [s] longer searches are labelled as this long, so that rare long walks do not rule the fit
 CAP = 600.0
@@ -51,6 +53,7 @@ class Demonstrations:
     candidates: np.ndarray  # (N, S) bool: slot k can be offered guidance
     pedestrians: np.ndarray  # (N, S) int64 id of slot k's pedestrian, -1 if empty
     remaining: np.ndarray  # (N, S) float32 [s] slot k's remaining unguided search (0 if empty)
+    moves: np.ndarray  # (N,) int64 the waiting point pi-Now went to at the choice, -1 if none
     rewards: np.ndarray  # (N,) float32 the reward that followed the choice (scaled)
     returns: np.ndarray  # (N,) float32 discounted return from this choice on
     episode_seeds: np.ndarray  # (N,) int64 the episode of each row
@@ -80,7 +83,8 @@ class _Recorder(Agent):
         self.now = NowAgent(world)
         # unlike an agent that acts, it keeps the world: the labels are hindsight (the twins)
         self.world, self.codec, self.scale = world, codec, reward_scale
-        self.rows: list[tuple[np.ndarray, ...]] = []  # obs, candidates, slots, remaining
+        # obs, candidates, slots, remaining, the waiting point moved to (-1: none)
+        self.rows: list[tuple[Any, ...]] = []
         self.rewards: list[float] = []  # raw, per recorded decision: scaled once complete
 
     def use(self, world: GuidanceWorld, codec: ObservationCodec) -> GuidanceWorld:
@@ -97,15 +101,17 @@ class _Recorder(Agent):
 
     def act(self, view: RobotView) -> Action:
         last = view.decision == self.world.n_decisions - 1
+        action = self.now.act(view)
         if has_choice(view.action_mask) or (last and len(self.rows) == self.first):
             peds, filled = view.pedestrians, view.slots >= 0
             rows = np.searchsorted(peds.ids, view.slots[filled])  # ids are sorted
             remaining = np.zeros(self.codec.n_slots, dtype=np.float32)
             remaining[filled] = self.world.twin_time[peds.ids[rows]] - peds.time_in_map[rows]
             candidates = view.action_mask[1 : 1 + self.codec.n_slots].copy()
-            self.rows.append((self.codec.encode(view), candidates, view.slots, remaining))
+            moved = action.target if action.kind == MOVE else -1
+            self.rows.append((self.codec.encode(view), candidates, view.slots, remaining, moved))
             self.rewards.append(0.0)
-        return self.now.act(view)
+        return action
 
     def after_decision(self, world: GuidanceWorld, actions: list, outcomes: list) -> None:
         if len(self.rows) > self.first:  # rewards before the first handed decision are none
@@ -136,12 +142,13 @@ def collect(
             discounted.append(g)
         returns.extend(reversed(discounted))
         seeds.extend([seed] * (len(recorder.rows) - start))
-    obs, candidates, slots, remaining = list(zip(*recorder.rows, strict=True)) or [()] * 4
+    obs, candidates, slots, remaining, moves = list(zip(*recorder.rows, strict=True)) or [()] * 5
     return Demonstrations(
         obs=np.asarray(obs, dtype=np.float32),
         candidates=np.asarray(candidates, dtype=bool),
         pedestrians=np.asarray(slots, dtype=np.int64),
         remaining=np.asarray(remaining, dtype=np.float32),
+        moves=np.asarray(moves, dtype=np.int64),
         rewards=np.asarray(recorder.rewards, dtype=np.float32),
         returns=np.asarray(returns, dtype=np.float32),
         episode_seeds=np.asarray(seeds, dtype=np.int64),
@@ -169,6 +176,10 @@ def fit(
     labels = np.where(demos.candidates, np.minimum(np.maximum(demos.remaining, 0), CAP) / tau, LOW)
     labels = th.as_tensor(labels, dtype=th.float32)
     keep_label = float(threshold) / tau
+    waits = net.latent_dim_pi - net.n_slots - 2
+    wait_labels = th.full((len(demos), waits), LOW)
+    moved = np.flatnonzero(demos.moves >= 0)
+    wait_labels[moved, demos.moves[moved]] = keep_label + 1.0
     returns = th.as_tensor(demos.returns)
     optimiser = th.optim.Adam(policy.parameters(), lr=learning_rate)
     generator = th.Generator().manual_seed(seed)
@@ -178,9 +189,12 @@ def fit(
         total, batches = 0.0, 0
         for idx in th.randperm(len(demos), generator=generator).split(batch_size):
             logits, latent_vf = net(obs[idx])
-            slots, p = logits[:, 1:-1], present[idx]
+            slots, p = logits[:, 1 : 1 + net.n_slots], present[idx]
             slot_loss = ((slots - labels[idx]) ** 2 * p).sum() / p.sum().clamp(min=1)
             keep_loss = ((logits[:, 0] - keep_label) ** 2).mean()
+            if waits:
+                wait = logits[:, 1 + net.n_slots : -1]
+                keep_loss = keep_loss + ((wait - wait_labels[idx]) ** 2).mean()
             value_loss = ((policy.value_net(latent_vf).squeeze(-1) - returns[idx]) ** 2).mean()
             loss = slot_loss + keep_loss + value_loss
             optimiser.zero_grad()

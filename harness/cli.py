@@ -145,6 +145,15 @@ def world_options(args: argparse.Namespace) -> dict[str, float | str]:
     return {field: getattr(args, field) for field, _, _ in WORLD_OPTIONS}
 
 
+def world_arguments(args: argparse.Namespace) -> str:
+    """The world options given away from their defaults, as command-line arguments (for a
+    command that should run in the same world)."""
+    given = world_options(args)
+    return "".join(
+        f" {WORLD_ARGUMENTS[f]} {v}" for f, v in given.items() if v != getattr(_DEFAULT, f)
+    )
+
+
 def check_world(version: str = LATEST, **overrides: object) -> Config:
     """The world ``Config`` of env ``version`` with these overrides; a bad field raises
     :class:`ArgumentError` naming the command-line argument it came from (``Config`` is the one

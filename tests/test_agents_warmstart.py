@@ -20,7 +20,7 @@ from agents.training import EnvFactory, TrainError, TrainSettings, load_hyperpar
 from agents.warmstart import CAP, Demonstrations, collect, fit
 from guide_env.build import build_world
 from guide_env.config import Config
-from guide_env.envs.codec import SLOT_FEATURES
+from guide_env.envs.codec import BODY_FEATURES, SLOT_FEATURES
 
 WORLD = {"duration": 200.0}
 INFLOW = 0.1
@@ -181,3 +181,32 @@ def test_warm_start_hyperparameters_are_checked(files, tmp_path: Path) -> None:
         bad.write_text("\n".join([*lines, f"  {text}"]) + "\n")
         with pytest.raises(TrainError, match=message):
             load_hyperparams(_settings(files, hyperparams=str(bad)))
+
+
+def test_with_waiting_points_the_fit_learns_where_the_rule_waits(files) -> None:
+    """Where the robot may be sent to wait, pi-Now's choices include its waiting rule's moves
+    (made only when nobody can be offered guidance); the fitted policy makes the same move
+    there, and keeps course where the rule stayed."""
+    world = Config(inflow=INFLOW, robot_motion="drive", waiting="points", **WORLD)
+    source = EnvFactory(_settings(files, world=world), SCALE, rank=3)
+    demos = collect(source, 6, GAMMA, progress=False)
+    moved = demos.moves >= 0
+    assert moved.sum() >= 3 and not demos.candidates[moved].any()
+    env = source()
+    model = MaskablePPO(
+        MaskableSlotActorCriticPolicy,
+        env,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"hidden": 32, "n_slots": 24, "n_robot": N_ROBOT + len(BODY_FEATURES)},
+    )
+    policy = model.policy
+    n_slots = policy.mlp_extractor.n_slots
+    assert policy.mlp_extractor.latent_dim_pi == env.action_space.n == n_slots + 5 + 2
+    fit(policy, demos, epochs=60, tau=20.0, threshold=0.0, learning_rate=3e-3, batch_size=16)
+    idle = ~demos.candidates.any(axis=1)  # nobody to offer: keep course or move
+    with th.no_grad():
+        logits = policy.mlp_extractor.forward_actor(th.as_tensor(demos.obs[idle])).numpy()
+    choice = np.concatenate([logits[:, :1], logits[:, 1 + n_slots : -1]], axis=1).argmax(axis=1)
+    expected = np.where(demos.moves[idle] >= 0, demos.moves[idle] + 1, 0)
+    assert np.mean(choice == expected) > 0.9

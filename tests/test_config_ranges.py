@@ -20,7 +20,7 @@ NUMERIC = sorted(name for name, rule in RULES.items() if isinstance(rule, Number
 
 def test_every_field_has_a_rule_and_the_defaults_pass_them() -> None:
     assert set(RULES) == {f.name for f in fields(Config)}
-    choices = {"observation_model", "robot_occupancy", "robot_motion", "sensing"}  # options
+    choices = {"observation_model", "robot_occupancy", "robot_motion", "sensing", "waiting"}
     assert not choices & set(NUMERIC) and len(NUMERIC) == len(RULES) - len(choices)
     Config()
 
