@@ -44,6 +44,12 @@ class ArgumentError(ValueError):
     """A command-line argument cannot be used; the message names it and its value."""
 
 
+def command_name(prog: str) -> str:
+    """How a command's messages name it: a checkout's script by its file (``python evaluate.py``
+    says ``evaluate.py``), any other by its whole name (``guideinit evaluate``)."""
+    return prog.removeprefix("python ") if prog.endswith(".py") else prog
+
+
 def check_out(out: Path, argument: str = "--out") -> None:
     """Refuse an output folder that is a file, lies below one, or cannot be written, without
     creating anything: the nearest existing folder on its path must take a new entry (tried

@@ -1,8 +1,9 @@
 """Episode replays: any policy's episode as a self-contained HTML page to watch in a browser.
 
-    python -m harness.replay --policy vt --domain II --inflow 0.05 --seed 0 --out ep.html
+    guideinit replay --policy vt --domain II --inflow 0.05 --seed 0 --out ep.html
 
-runs the episode that ``evaluate.py`` runs as that (policy, domain, inflow, seed), recording
+(also ``python -m harness.replay ...``) runs the episode that ``guideinit evaluate`` runs as
+that (policy, domain, inflow, seed) in the same world options, recording
 it decision by decision (:class:`guide_env.viz.recording.EpisodeRecorder`), and writes the page
 (:mod:`guide_env.viz.replay_page`). ``evaluate.py --replay K`` writes the replays of the first
 ``K`` seeds of every cell beside its tables.
@@ -53,10 +54,11 @@ def write_replays(config: SweepConfig, count: int, folder: Path) -> list[Path]:
     return written
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        prog="python -m harness.replay", description=__doc__.splitlines()[0]
-    )
+PROG = "guideinit replay"
+
+
+def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument(
         "--policy",
         default="vt",
@@ -72,6 +74,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     cli.add_observation_model(parser)
+    cli.add_world_options(parser)
     cli.add_env_version(parser)
     parser.add_argument(
         "--out",
@@ -82,8 +85,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = PROG) -> int:
+    """Record the episode and write its page; return the exit code (``prog``: the command's
+    name in its messages)."""
+    args = parse_args(argv, prog)
     try:
         domain = cli.check_domain(args.domain)  # the name episode keys carry: "ii" is "II"
         key = EpisodeKey(args.policy, domain.name, float(args.inflow), args.seed)
@@ -99,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             kappa=args.kappa,
             inflow=key.inflow,
             observation_model=args.observation_model,
+            **cli.world_options(args),
         )
         config = SweepConfig(
             policies=(key.policy,),
@@ -111,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             recording, metrics = record_key(key, config)
         path = write_replay(recording, out)
     except (cli.ArgumentError, ValueError, OSError) as exc:
-        print(f"python -m harness.replay: error: {exc}", file=sys.stderr)
+        print(f"{cli.command_name(prog)}: error: {exc}", file=sys.stderr)
         return 2
     size = path.stat().st_size / 1e6
     print(
@@ -122,4 +128,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(prog="python -m harness.replay"))

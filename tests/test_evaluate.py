@@ -3,19 +3,18 @@ duplicates, worker-count invariance, argument errors (exit code 2) and the stati
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 import subprocess
 import sys
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
 import pytest
 
 from harness import bootstrap_ci, load_records, paired_differences, summarise
+from harness import evaluate_command as evaluate
 from harness.sweep import record_key, strip_wall
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,7 +153,6 @@ def test_a_sweep_saved_before_the_robot_time_field_ran_as_v0() -> None:
 
 
 def test_env_version_sets_the_worlds_fields(tmp_path: Path) -> None:
-    evaluate = _evaluate_module()
     for version, occupancy in (("v0", "switch_and_guide"), ("v1", "switch")):
         args = evaluate.parse_args(["--env-version", version, "--policy", "now"])
         config = evaluate.sweep_config(args, tmp_path / version)
@@ -167,7 +165,6 @@ def test_env_version_sets_the_worlds_fields(tmp_path: Path) -> None:
 def test_validation_runs_held_out_seeds(tmp_path: Path) -> None:
     """--validation runs seeds from 2**31 (apart from the benchmark's and training's); config.json
     records the first seed only then, so the configs of earlier sweeps still compare equal."""
-    evaluate = _evaluate_module()
     config = evaluate.sweep_config(evaluate.parse_args(["--seeds", "3"]), tmp_path / "a")
     assert "first_seed" not in config.to_dict()
     out = tmp_path / "validation"
@@ -189,14 +186,6 @@ def test_workers_do_not_change_results(tmp_path: Path) -> None:
     assert len(comparable(one)) == 8
     assert comparable(one) == comparable(two)
     assert (one / "summary.json").read_text() == (two / "summary.json").read_text()
-
-
-def _evaluate_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("evaluate_cli", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.mark.parametrize(
@@ -222,7 +211,7 @@ def test_bad_arguments_exit_2_before_running(
     broken.write_text("{not a map")
     args = [str(broken) if a == "MAPFILE" else a for a in args]
     out = tmp_path / "out"
-    code = _evaluate_module().main([*args, "--duration", "60", "--out", str(out)])
+    code = evaluate.main([*args, "--duration", "60", "--out", str(out)])
     assert code == 2
     err = capsys.readouterr().err
     assert "error" in err and named in err
@@ -308,7 +297,7 @@ def test_observation_model_and_belief_quality_options(tmp_path: Path, capsys) ->
         out = tmp_path / model
         args = ["--policy", "now", "--domain", "II", "--inflow", "0.1", "--seeds", "2"]
         args += ["--duration", "150", "--workers", "1", "--no-plots", "--out", str(out)]
-        code = _evaluate_module().main([*args, "--observation-model", model, "--belief-quality"])
+        code = evaluate.main([*args, "--observation-model", model, "--belief-quality"])
         assert code == 0
         assert "information gain over the even prior" in capsys.readouterr().out
         config = json.loads((out / "config.json").read_text())

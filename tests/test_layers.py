@@ -7,7 +7,7 @@ of ``importlib.import_module``). Importing ``a.b.c`` also runs the ``__init__`` 
 
 Packages, from the bottom (a package imports only those below it):
 
-    guide_env < baselines < agents < harness < evaluate.py / train.py
+    guide_env < baselines < agents < harness < guideinit < evaluate.py / train.py
 
 Layers inside guide_env, from the bottom (a module imports only its own layer or those below):
 
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("guide_env", "baselines", "agents", "harness")
+PACKAGES = ("guide_env", "baselines", "agents", "harness", "guideinit")
 SCRIPTS = ("evaluate", "train")
 PACKAGE_ORDER = (*PACKAGES, *SCRIPTS)
 
