@@ -71,6 +71,13 @@ def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
         help="episodes per cell: seeds 0..N-1 (with --validation, held-out ones)",
     )
     parser.add_argument(
+        "--robots",
+        type=int,
+        default=1,
+        help="robots sharing each building (default 1; up to 8), each run by its own agent "
+        "of the policy: a fleet",
+    )
+    parser.add_argument(
         "--validation",
         action="store_true",
         help="run N held-out validation episodes (seeds 2**31 .. 2**31+N-1) instead of the "
@@ -208,6 +215,7 @@ def sweep_config(args: argparse.Namespace, out: Path) -> Any:
         seeds=args.seeds,
         first_seed=sweep.VALIDATION_SEED if args.validation else 0,
         world=worlds[0],  # each episode's inflow is its key's
+        robots=args.robots,
     )
 
 
@@ -258,13 +266,12 @@ def write_figures(config: Any, summary: dict, records: list[dict], out: Path) ->
     except ImportError:
         print("plots skipped: pip install 'guideinit[plots]' for them", file=sys.stderr)
         return
-    from harness import plots, policies
-    from harness.sweep import world_for
+    from harness import plots
+    from harness.sweep import agents_for, world_for
 
     written = plots.write_plots(summary, records, out)
     policy, domain, inflow = config.policies[-1], config.domains[0], config.inflows[0]
     world = world_for(config, domain, inflow)
-    agent = policies.make(policy, world, seed=config.agent_seed)
     name = f"episode_{policy}_{plots.safe_name(domain)}_{inflow}_seed0.png"
-    written.append(plots.plot_episode(world, agent, 0, out / name))
+    written.append(plots.plot_episode(world, agents_for(config, policy, world), 0, out / name))
     print("plots: " + ", ".join(p.name for p in written))

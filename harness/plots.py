@@ -288,14 +288,15 @@ def write_plots(
     return written
 
 
-def record_episode(world: GuidanceWorld, agent: Agent, seed: int) -> dict[str, Any]:
-    """Run one episode of ``agent`` (driving robot 0) on ``world`` with a recorder watching
+def record_episode(world: GuidanceWorld, agent: Agent | list[Agent], seed: int) -> dict[str, Any]:
+    """Run one episode of ``agent`` (driving robot 0; a list: one per robot) on ``world`` with
+    a recorder watching
     (:class:`~guide_env.viz.recording.EpisodeRecorder`, as replays are made): ``tracks``
     ``(n, D, 2)``, each pedestrian's true position at the start and after every decision (NaN
     where absent), ``steps`` ``(D,)`` the model step of each, and ``services``, robot 0's
     attempted switches as dicts (target, start_step, guide_step, outcome)."""
     recorder = EpisodeRecorder()
-    run_episode(world, [agent], seed, after_decision=recorder)
+    run_episode(world, agent if isinstance(agent, list) else [agent], seed, recorder)
     rec = recorder.recordings[-1]
     return {
         "tracks": rec.tracks(),
@@ -335,7 +336,7 @@ def _service_mark(sv: dict) -> tuple[str, int]:
 
 
 def plot_episode(
-    world: GuidanceWorld, agent: Agent, seed: int, path: str | os.PathLike[str]
+    world: GuidanceWorld, agent: Agent | list[Agent], seed: int, path: str | os.PathLike[str]
 ) -> Path:
     """Run one episode (see :func:`record_episode`) and draw it to the PNG ``path``: the map,
     every pedestrian's true trajectory (sampled once per decision), and a star where each guided

@@ -19,9 +19,9 @@ import baselines
 from guide_env import jit
 from guide_env.viz.recording import EpisodeRecorder, Recording
 from guide_env.viz.replay_page import write_replay
-from harness import cli, policies
+from harness import cli
 from harness.plots import safe_name
-from harness.sweep import EpisodeKey, SweepConfig, world_for
+from harness.sweep import EpisodeKey, SweepConfig, agents_for, validate_robots, world_for
 
 
 def record_key(key: EpisodeKey, config: SweepConfig) -> tuple[Recording, dict[str, float]]:
@@ -29,9 +29,9 @@ def record_key(key: EpisodeKey, config: SweepConfig) -> tuple[Recording, dict[st
     :func:`~harness.sweep.run_episode_key`) with a recorder watching; returns its recording
     and the episode's metrics."""
     world = world_for(config, key.domain, key.inflow)
-    agent = policies.make(key.policy, world, seed=config.agent_seed)
+    agents = agents_for(config, key.policy, world)
     recorder = EpisodeRecorder(label=key.policy)
-    metrics = baselines.run_episode(world, [agent], seed=key.seed, after_decision=recorder)
+    metrics = baselines.run_episode(world, agents, seed=key.seed, after_decision=recorder)
     return recorder.recordings[-1], metrics
 
 
@@ -71,6 +71,7 @@ def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
     )
     parser.add_argument("--inflow", type=float, default=0.05, help="[1/s]")
     parser.add_argument("--seed", type=int, default=0, help="the episode (evaluate.py's seed)")
+    parser.add_argument("--robots", type=int, default=1, help="robots in the building (a fleet)")
     parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     cli.add_observation_model(parser)
@@ -112,7 +113,9 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
             inflows=(key.inflow,),
             seeds=key.seed + 1,
             world=world,
+            robots=args.robots,
         )
+        validate_robots(config)
         with jit.compile_notice():
             recording, metrics = record_key(key, config)
         path = write_replay(recording, out)

@@ -37,6 +37,7 @@ EPISODES_FILE = "episodes.jsonl"
 KEY_FIELDS: tuple[str, ...] = ("policy", "domain", "inflow", "seed")
 WALL_FIELDS: tuple[str, ...] = ("wall_time",)
 MAX_SEEDS = 10_000  # per cell; every key of a sweep is held in memory
+MAX_ROBOTS = 8  # robots of a fleet at most
 VALIDATION_SEED = VALIDATION_START  # the first held-out episode, apart from benchmark and training
 DEFAULT_MAPS = 30  # generated buildings per family (procedural:KIND) in a sweep
 # config.json's copies of world fields that its world_config holds too (kept for its readers)
@@ -63,7 +64,8 @@ class SweepConfig:
     ``world`` is every episode's world ``Config`` but for its inflow, which is the episode
     key's; ``agent_seed`` is the seed every agent is built with. The episodes are seeds
     ``first_seed .. first_seed + seeds - 1``: the benchmark's from 0, held-out validation ones
-    (for choosing an agent's settings) from :data:`VALIDATION_SEED`.
+    (for choosing an agent's settings) from :data:`VALIDATION_SEED`. ``robots`` robots share
+    each building, each run by its own agent of the episode's policy (a fleet).
     """
 
     policies: tuple[str, ...] = DEFAULT_POLICIES
@@ -73,6 +75,7 @@ class SweepConfig:
     agent_seed: int = 0
     world: Config = field(default_factory=Config)
     first_seed: int = 0
+    robots: int = 1
 
     def __post_init__(self) -> None:  # domains may be given by name
         object.__setattr__(self, "domains", tuple(parse_domain(d) for d in self.domains))
@@ -130,6 +133,8 @@ class SweepConfig:
         }
         if self.first_seed:  # written only when set, so earlier sweeps' configs still compare
             base["first_seed"] = self.first_seed
+        if self.robots != 1:  # the same: a fleet's only
+            base["robots"] = self.robots
         # JSON round trip: tuples become lists, so a saved config compares equal to a new one
         return json.loads(json.dumps(base, sort_keys=True))
 
@@ -163,6 +168,12 @@ def canonical_domains(
         raise SweepError(f"argument --domain: {exc}") from exc
 
 
+def validate_robots(config: SweepConfig) -> None:
+    """Refuse a fleet of fewer than one or more than :data:`MAX_ROBOTS` robots."""
+    if not 1 <= config.robots <= MAX_ROBOTS:
+        raise SweepError(f"argument --robots: must be in [1, {MAX_ROBOTS}], got {config.robots}")
+
+
 def validate(config: SweepConfig) -> None:
     """Check every argument before any episode runs, so a bad sweep fails at once and names
     the problem. Builds each domain's world once (which also fills the geometry cache before
@@ -181,6 +192,7 @@ def validate(config: SweepConfig) -> None:
         raise SweepError(f"argument --seeds: must be in [1, {MAX_SEEDS}], got {config.seeds}")
     if not 0 <= config.first_seed <= VALIDATION_END - config.seeds:
         raise SweepError(f"the first seed must be in [0, 2**32 - seeds], got {config.first_seed}")
+    validate_robots(config)
     if not config.inflows:
         raise SweepError("no inflow given")
     if not config.domains:
@@ -195,27 +207,35 @@ def validate(config: SweepConfig) -> None:
         if d.is_family:
             raise SweepError(f"domain {d.name!r} is a family: give its maps (canonical_domains)")
         try:
-            world = build_world(d, 1, config=config.world_at(config.inflows[0]))
+            world = build_world(d, config.robots, config=config.world_at(config.inflows[0]))
         except (ValueError, OSError) as exc:  # MapError and ConfigError are ValueErrors
             raise SweepError(f"domain {d.name!r} cannot be used: {exc}") from exc
         for p in config.policies:  # e.g. a missing model, or one trained for another map
             try:
-                policies.make(p, world, seed=config.agent_seed)
+                agents_for(config, p, world)
             except (ValueError, OSError) as exc:
                 raise SweepError(f"policy {p!r} cannot run on domain {d.name!r}: {exc}") from exc
 
 
-_WORLDS: dict[tuple[Domain, Config], GuidanceWorld] = {}
+_WORLDS: dict[tuple[Domain, Config, int], GuidanceWorld] = {}
 
 
 def world_for(config: SweepConfig, domain: str | Domain, inflow: float) -> GuidanceWorld:
     """This process's world for a domain (by its name in the sweep) and inflow, built once:
     ``world.reset(seed)`` makes an episode independent of what ran before in the same world."""
-    key = (config.domain(domain), config.world_at(inflow))
+    key = (config.domain(domain), config.world_at(inflow), config.robots)
     world = _WORLDS.get(key)
     if world is None:
-        world = _WORLDS[key] = build_world(key[0], 1, config=key[1])
+        world = _WORLDS[key] = build_world(key[0], config.robots, config=key[1])
     return world
+
+
+def agents_for(config: SweepConfig, policy: str, world: GuidanceWorld) -> list[baselines.Agent]:
+    """The agents of ``policy`` for every robot of ``world`` (a sweep's): one each, built with
+    the sweep's agent seed (each robot draws apart: its index keys its stream)."""
+    return [
+        policies.make(policy, world, seed=config.agent_seed, robot=r) for r in range(config.robots)
+    ]
 
 
 def run_episode_key(key: EpisodeKey, config: SweepConfig) -> dict[str, Any]:
@@ -223,8 +243,7 @@ def run_episode_key(key: EpisodeKey, config: SweepConfig) -> dict[str, Any]:
     ``baselines.run_episode`` and ``wall_time`` (seconds, the only non-deterministic field)."""
     start = time.perf_counter()
     world = world_for(config, key.domain, key.inflow)
-    agent = policies.make(key.policy, world, seed=config.agent_seed)
-    metrics = baselines.run_episode(world, [agent], seed=key.seed)
+    metrics = baselines.run_episode(world, agents_for(config, key.policy, world), seed=key.seed)
     record: dict[str, Any] = dict(key._asdict())
     for name, value in metrics.items():
         record[name] = int(value) if isinstance(value, int) else float(value)
