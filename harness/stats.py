@@ -9,13 +9,17 @@ same fixed rng seed, so a summary depends only on the records, not on their orde
 
 from __future__ import annotations
 
+import inspect
 from collections import defaultdict
 from collections.abc import Sequence
 from itertools import combinations
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
+# scipy's name for the bootstrap's generator: rng from 1.15, random_state before
+RNG = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
 N_RESAMPLES = 2000
 LEVEL = 0.95
 BOOTSTRAP_SEED = 20240601
@@ -55,20 +59,25 @@ def bootstrap_ci(
     level: float = LEVEL,
     seed: int = BOOTSTRAP_SEED,
 ) -> tuple[float, float]:
-    """Percentile-bootstrap confidence interval of the mean of ``values``: resample with
-    replacement ``n_resamples`` times (fixed ``seed``: the same values always give the same
-    interval) and take the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of the means.
-    A single value gives the degenerate interval ``(v, v)``."""
+    """Percentile-bootstrap confidence interval of the mean of ``values``
+    (``scipy.stats.bootstrap``): ``n_resamples`` resamples with replacement (fixed ``seed``: the
+    same values always give the same interval), the ``(1 - level) / 2`` and ``(1 + level) / 2``
+    quantiles of their means. A single value (or all equal) gives the degenerate interval
+    ``(v, v)``."""
     x = np.asarray(values, dtype=float)
     if x.size == 0:
         raise ValueError("bootstrap_ci needs at least one value")
     if x.size == 1 or np.all(x == x[0]):
         return float(x[0]), float(x[0])
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, x.size, size=(n_resamples, x.size))
-    means = x[idx].mean(axis=1)
-    lo, hi = np.quantile(means, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
-    return float(lo), float(hi)
+    ci = stats.bootstrap(
+        (x,),
+        np.mean,
+        n_resamples=n_resamples,
+        confidence_level=level,
+        method="percentile",
+        **{RNG: np.random.default_rng(seed)},
+    ).confidence_interval
+    return float(ci.low), float(ci.high)
 
 
 def describe(values: Sequence[float] | np.ndarray) -> dict[str, float]:

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from harness import bootstrap_ci, load_records, paired_differences, summarise
 from harness import evaluate_command as evaluate
@@ -237,6 +239,28 @@ def test_bootstrap_ci_contains_the_mean_and_is_deterministic() -> None:
     assert bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
     with pytest.raises(ValueError):
         bootstrap_ci([])
+
+
+def _percentile_bootstrap(x: np.ndarray, n: int, level: float, seed: int) -> tuple[float, float]:
+    """The percentile bootstrap written out: n resamples of len(x) indices drawn at once."""
+    idx = np.random.default_rng(seed).integers(0, x.size, size=(n, x.size))
+    lo, hi = np.quantile(x[idx].mean(axis=1), [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    values=st.lists(st.floats(-1e4, 1e4), min_size=2, max_size=60),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_scipys_bootstrap_gives_the_written_out_figures(values: list[float], seed: int) -> None:
+    """The summaries' intervals come from scipy.stats.bootstrap; they are the figures of the
+    percentile bootstrap written out with the same generator, so earlier tables still hold."""
+    x = np.array(values)
+    if np.all(x == x[0]):
+        return
+    expected = _percentile_bootstrap(x, 2000, 0.95, seed)
+    assert bootstrap_ci(x, seed=seed) == pytest.approx(expected, rel=1e-12, abs=1e-9)
 
 
 def test_paired_differences_are_the_mean_of_per_seed_differences() -> None:
