@@ -59,7 +59,9 @@ class Agent(abc.ABC):
         independent of the world's streams, so runs are reproducible per episode and robots
         draw apart."""
         key = derive_key(seed_to_u64(self.seed), TAG_AGENT, self.episode)
-        return int(key if self.robot == 0 else derive_key(key, TAG_AGENT, self.robot))
+        if self.robot:  # a key as uint64: a Python int above 2**63 fits no int64 argument
+            key = derive_key(seed_to_u64(key), TAG_AGENT, self.robot)
+        return int(key)
 
     def idle(self, view: RobotView) -> Action:
         """What the robot does when it offers no guidance: keep course or, where it may be sent

@@ -1,8 +1,9 @@
-"""The ``guideinit`` command: ``guideinit evaluate``, ``guideinit train`` and ``guideinit replay``.
+"""The ``guideinit`` command: ``guideinit evaluate``, ``train``, ``replay`` and ``dataset``.
 
 Installed with the package (a console script; ``python -m guideinit`` runs the same). Each
 subcommand takes the options of its module (:mod:`harness.evaluate_command`,
-:mod:`harness.train_command`, :mod:`harness.replay`); ``guideinit SUBCOMMAND --help`` lists them.
+:mod:`harness.train_command`, :mod:`harness.replay`, :mod:`harness.dataset`); ``guideinit
+SUBCOMMAND --help`` lists them.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ SUBCOMMANDS = {
     "evaluate": ("harness.evaluate_command", "run policies over domains, inflows and seeds"),
     "train": ("harness.train_command", "train a learned initiator (needs guideinit[rl])"),
     "replay": ("harness.replay", "write one episode as an HTML page to watch"),
+    "dataset": ("harness.dataset", "record a policy's episodes as a Minari dataset for offline RL"),
 }
 
 

@@ -24,7 +24,7 @@ def _records(out: Path) -> list[dict]:
 
 def test_usage_help_version_and_unknown_subcommands(capsys) -> None:
     assert main([]) == 2
-    assert "usage: guideinit {evaluate,train,replay}" in capsys.readouterr().err
+    assert "usage: guideinit {evaluate,train,replay,dataset}" in capsys.readouterr().err
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
     assert all(name in out for name in SUBCOMMANDS)

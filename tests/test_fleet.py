@@ -12,7 +12,7 @@ from harness.fleet import FleetError, fleet_markdown, fleet_rows, read_fleets
 from harness.stats import paired_differences
 from harness.sweep import SweepConfig, SweepError, load_records, validate
 
-SWEEP = ["--policy", "now", "uncertainty", "--domain", "II", "--inflow", "0.1", "--seeds", "3"]
+SWEEP = ["--policy", "now", "vt", "--domain", "II", "--inflow", "0.1", "--seeds", "3"]
 SWEEP += ["--duration", "150", "--workers", "1", "--no-plots"]
 
 
@@ -44,7 +44,7 @@ def test_a_fleet_sweep_runs_every_robot_and_says_so(fleets: list[Path]) -> None:
 def test_the_fleet_table_pairs_each_size_with_the_next_smaller(fleets: list[Path]) -> None:
     rows = fleet_rows(read_fleets(list(reversed(fleets))))  # any order of folders
     assert [(r["policy"], r["robots"]) for r in rows] == [
-        (p, n) for p in ("now", "uncertainty") for n in (1, 2, 3)
+        (p, n) for p in ("now", "vt") for n in (1, 2, 3)
     ]
     records = {
         n: load_records(f / "episodes.jsonl") for n, f in zip((1, 2, 3), fleets, strict=True)
