@@ -12,7 +12,6 @@ the keys already in ``episodes.jsonl``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -25,10 +24,11 @@ import baselines
 from agents.seeds import VALIDATION_END, VALIDATION_START
 from guide_env.build import build_world
 from guide_env.config import Config, as_ran
-from guide_env.domain import PREFIX, Domain, parse_domain, parse_domains
+from guide_env.domain import Domain, parse_domain, parse_domains
 from guide_env.maps.builtin import BUILTIN_DOMAINS
 from guide_env.world import GuidanceWorld
 from harness import policies
+from harness.provenance import argument_files, map_hash, sha256
 
 DEFAULT_POLICIES: tuple[str, ...] = ("now", "uncertainty", "v0", "vt")
 DEFAULT_INFLOWS: tuple[float, ...] = (0.025, 0.05, 0.1)
@@ -127,9 +127,9 @@ class SweepConfig:
             },
             "world_config": world,
             "map_files": {
-                d.name: _map_hash(d, self.world) for d in self.domains if d.builtin is None
+                d.name: map_hash(d, self.world) for d in self.domains if d.builtin is None
             },
-            "policy_files": {str(f): _sha256(f) for p in self.policies for f in _argument_files(p)},
+            "policy_files": {str(f): sha256(f) for p in self.policies for f in argument_files(p)},
         }
         if self.first_seed:  # written only when set, so earlier sweeps' configs still compare
             base["first_seed"] = self.first_seed
@@ -137,23 +137,6 @@ class SweepConfig:
             base["robots"] = self.robots
         # JSON round trip: tuples become lists, so a saved config compares equal to a new one
         return json.loads(json.dumps(base, sort_keys=True))
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def _map_hash(domain: Domain, world: Config) -> str:
-    """A map file's SHA-256, or a generated map's content hash (``procedural:`` before it)."""
-    if domain.path is None:
-        return PREFIX + domain.load(world).content_hash()
-    return _sha256(domain.path)
-
-
-def _argument_files(policy: str) -> list[Path]:
-    """Files a policy runs from (a trained model), for the saved config."""
-    base, _, value = policy.partition(":")
-    return policies.agent_class(base).argument_files(value)
 
 
 def canonical_domains(
