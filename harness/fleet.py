@@ -2,8 +2,8 @@
 
     python -m harness.fleet out/fleet-1 out/fleet-2 out/fleet-3 out/fleet-4 [--md fleet.md]
 
-reads the sweeps' records (``evaluate.py --robots N --out ...``, one N per folder; the same world
-and seeds) and prints, per domain, inflow, policy and fleet size: the saved time and guided
+reads the sweeps' records (``evaluate.py --robots N --out ...``, each of one N; the same world and
+seeds) and prints, per domain, inflow, policy and fleet size: the saved time and guided
 visitors (means over seeds with 95% bootstrap intervals), the undeployed time per robot, and the
 marginal saved time of the N-th robot: the paired difference, seed by seed, between the fleet of
 N robots and the fleet of N - 1.
@@ -29,8 +29,9 @@ class FleetError(ValueError):
 
 
 def read_fleets(folders: list[Path]) -> dict[int, list[dict[str, Any]]]:
-    """Each sweep's records by its fleet size (``robots`` in its ``config.json``, 1 if absent);
-    the sweeps must agree on :data:`SAME` and differ in their fleet sizes."""
+    """The sweeps' records by fleet size (``robots`` in each ``config.json``, 1 if absent); the
+    sweeps must agree on :data:`SAME`, and those of one size run different episodes (other
+    policies, say)."""
     fleets: dict[int, list[dict[str, Any]]] = {}
     first: dict[str, Any] | None = None
     for folder in folders:
@@ -40,14 +41,21 @@ def read_fleets(folders: list[Path]) -> dict[int, list[dict[str, Any]]]:
         except (OSError, json.JSONDecodeError) as exc:
             raise FleetError(f"{path}: cannot read the sweep's configuration: {exc}") from exc
         robots = int(config.get("robots", 1))
-        if robots in fleets:
-            raise FleetError(f"{folder}: a second sweep of {robots} robot(s)")
         first = first or config
         for name in SAME:
             if config.get(name) != first.get(name):
                 raise FleetError(f"{folder}: {name} differs from {folders[0]}'s")
-        fleets[robots] = load_records(folder / "episodes.jsonl")
+        records = fleets.setdefault(robots, [])
+        keys = {_key(r) for r in records}
+        more = load_records(folder / "episodes.jsonl")
+        if any(_key(r) in keys for r in more):
+            raise FleetError(f"{folder}: repeats episodes of another sweep of {robots} robot(s)")
+        records.extend(more)
     return dict(sorted(fleets.items()))
+
+
+def _key(record: dict[str, Any]) -> tuple[Any, ...]:
+    return record["policy"], record["domain"], record["inflow"], record["seed"]
 
 
 def fleet_rows(fleets: dict[int, list[dict[str, Any]]]) -> list[dict[str, Any]]:

@@ -67,7 +67,7 @@ def test_the_fleet_table_pairs_each_size_with_the_next_smaller(fleets: list[Path
 
 
 def test_sweeps_that_differ_are_refused(fleets: list[Path], tmp_path: Path) -> None:
-    with pytest.raises(FleetError, match="a second sweep of 1 robot"):
+    with pytest.raises(FleetError, match="repeats episodes of another sweep of 1 robot"):
         read_fleets([fleets[0], fleets[0]])
     other = tmp_path / "other"
     assert (
@@ -77,3 +77,11 @@ def test_sweeps_that_differ_are_refused(fleets: list[Path], tmp_path: Path) -> N
         read_fleets([fleets[0], other])
     with pytest.raises(SweepError, match=r"--robots: must be in \[1, 8\]"):
         validate(SweepConfig(policies=("now",), domains=("II",), robots=0))
+
+
+def test_sweeps_of_one_size_with_other_policies_are_pooled(fleets: list[Path], tmp_path: Path):
+    extra = tmp_path / "uncertainty-2"
+    argv = ["evaluate", *SWEEP, "--policy", "uncertainty", "--robots", "2", "--out", str(extra)]
+    assert guideinit(argv) == 0
+    pooled = read_fleets([fleets[1], extra])[2]
+    assert {r["policy"] for r in pooled} == {"now", "vt", "uncertainty"} and len(pooled) == 9
