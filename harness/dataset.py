@@ -32,11 +32,11 @@ from harness import cli
 PROG = "guideinit dataset"
 
 
-def dataset_id(env_id: str, policy: str, version: int = 0) -> str:
-    """Minari's name for a policy's dataset on an env: ``guideinit/<env>/<policy>-v<version>``
-    (``env_id`` without its ``GuideInit-`` prefix; the policy's settings made name-safe)."""
-    name = re.sub(r"[^\w-]+", "_", policy).strip("_")
-    return f"guideinit/{env_id.removeprefix('GuideInit-')}/{name}-v{version}"
+def dataset_id(env: str, name: str, version: int = 0) -> str:
+    """Minari's name for a dataset on an env: ``guideinit/<env>/<name>-v<version>`` (``env``, an
+    env id, without its ``GuideInit-`` prefix; ``name``, a policy's say, made name-safe)."""
+    safe = re.sub(r"[^\w-]+", "_", name).strip("_")
+    return f"guideinit/{env.removeprefix('GuideInit-')}/{safe}-v{version}"
 
 
 def env_id_for(domain: str, version: str = LATEST) -> tuple[str, dict[str, Any]]:
@@ -104,9 +104,12 @@ def write_dataset(
     version: str = LATEST,
     progress: bool = True,
     author: str = "GuideInit",
+    name: str | None = None,
+    dataset_version: int = 0,
 ) -> Any:
     """Record ``episodes`` episodes of ``policy`` on ``domain`` into a Minari dataset below
-    ``out`` (``author``: who made it); returns the dataset (``MinariDataset``)."""
+    ``out`` (``author``: who made it; ``name`` and ``dataset_version``: its id's, by default the
+    policy's and 0); returns the dataset (``MinariDataset``)."""
     import gymnasium as gym
     import minari
     from tqdm.auto import tqdm
@@ -114,9 +117,9 @@ def write_dataset(
     import guide_env  # noqa: F401  (registers the ids)
     from harness import policies
 
-    env_id, kwargs = env_id_for(domain, version)
-    name = dataset_id(env_id, policy)
-    env = gym.make(env_id, **kwargs, **(world or {}))
+    env_name, kwargs = env_id_for(domain, version)
+    name = dataset_id(env_name, name or policy, dataset_version)
+    env = gym.make(env_name, **kwargs, **(world or {}))
     agent = policies.make(policy, env.unwrapped.world, seed=0)
     seeds = tqdm(range(episodes), desc=f"{name}: episodes", disable=not progress)
     buffers = [record_episode(env, agent, seed, k) for k, seed in enumerate(seeds)]
@@ -132,7 +135,7 @@ def write_dataset(
             author=author,
             description=(
                 f"{episodes} episodes (seeds 0-{episodes - 1}) of the GuideInit policy "
-                f"{policy!r} on {env_id}{' ' + str(kwargs) if kwargs else ''}; infos: the action "
+                f"{policy!r} on {env_name}{' ' + str(kwargs) if kwargs else ''}; infos: the action "
                 "mask, the reward's terms saved_time and deployment_cost, invalid_action"
             ),
             requirements=[f"guideinit=={_version()}"],
@@ -174,6 +177,11 @@ def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
     parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
     parser.add_argument("--out", type=Path, required=True, help="the datasets' root folder")
     parser.add_argument("--author", default="GuideInit", help="who made the dataset")
+    parser.add_argument(
+        "--name",
+        help="the dataset's name in its id (default: the policy's); one per world options",
+    )
+    parser.add_argument("--dataset-version", type=int, default=0, help="its id's version")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     cli.add_world_options(parser)
     cli.add_env_version(parser)
@@ -191,6 +199,10 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
         )
         return 2
     try:
+        if args.dataset_version < 0:
+            raise cli.ArgumentError(
+                f"argument --dataset-version: must be >= 0, got {args.dataset_version}"
+            )
         if not 1 <= args.episodes <= 100_000:
             raise cli.ArgumentError(
                 f"argument --episodes: must be in [1, 100000], got {args.episodes}"
@@ -208,6 +220,8 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
             args.env_version,
             progress=not args.no_progress,
             author=args.author,
+            name=args.name,
+            dataset_version=args.dataset_version,
         )
     except (cli.ArgumentError, ValueError, OSError) as exc:
         print(f"{cli.command_name(prog)}: error: {exc}", file=sys.stderr)

@@ -91,3 +91,6 @@ def test_an_existing_dataset_is_not_overwritten(root: Path, capsys) -> None:
     assert code == 2 and "already exists" in capsys.readouterr().err
     assert sorted(p.stat().st_mtime for p in root.rglob("*") if p.is_file()) == before
     assert os.environ.get("MINARI_DATASETS_PATH") != str(root)  # set only while writing
+    other = ["--name", "vt in place", "--dataset-version", "2", "--episodes", "1"]
+    assert guideinit(["dataset", "--policy", "vt", *ARGS, *other, "--out", str(root)]) == 0
+    assert (root / "guideinit" / "DomainII-v1" / "vt_in_place-v2").is_dir()
