@@ -100,7 +100,8 @@ class Robot:
         target at the approach's end."""
         if not self.can_initiate():
             raise RuntimeError(f"robot is {self.mode.name}, it cannot initiate guidance")
-        self._settle(step)
+        self.settle(step)
+        self.goal = -1  # it leaves its waiting point for the visitor
         steps = self.switch_steps if approach is None else len(approach) - 1
         self.mode = RobotMode.SWITCHING
         self.target = target
@@ -132,22 +133,15 @@ class Robot:
         (row 0: where it is now), staying available."""
         if not self.can_initiate():
             raise RuntimeError(f"robot is {self.mode.name}, it cannot move to wait")
-        self._settle(step)
+        self.settle(step)
         self.way, self.way_start, self.goal = way, step, goal
 
-    def _settle(self, step: int) -> None:
-        """A driving robot on its way to a waiting point stops there at ``step``."""
+    def settle(self, step: int) -> None:
+        """A driving robot on its way to a waiting point stops where it is at model step
+        ``step``, the way so far counted (before a switch or a new way, and at the end)."""
         if self.way is not None:
             self._walk(self.way, step - self.way_start)
             self.way = None
-        self.goal = -1
-
-    def settle(self, step: int) -> None:
-        """Count the way to a waiting point driven by model step ``step`` (the episode's end)
-        and stay there."""
-        goal = self.goal
-        self._settle(step)
-        self.goal = goal
 
     def _stop(self, step: int) -> None:
         """A driving robot's switch ends at ``step``: it stays where it has got to."""

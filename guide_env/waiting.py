@@ -43,45 +43,43 @@ def _poses(
     cells = geometry.centres
     targets = cells[:: -(-len(cells) // _TARGETS)]
     cos_half = np.cos(sensor_fov / 2.0)
+    sight = (targets, geometry.walls, sensor_range, cos_half)
+    at_home = np.array(home)[None]
     if declared:
         points = np.array([walkable_point(geometry, p) for p in declared])
     else:
         candidates = cells[:: -(-len(cells) // _CANDIDATES)]
-        sees, _ = _sight(candidates, targets, geometry.walls, sensor_range, cos_half)
-        home_sees = _seen_from(np.array(home), targets, geometry.walls, sensor_range, cos_half)
+        sees, _ = _sight(candidates, *sight)
+        home_sees = _sight(at_home[:, :2], *sight, at_home[:, 2])[0][0]
         points = candidates[_greedy_cover(sees, home_sees, DERIVED_POINTS)]
-    _, headings = _sight(points, targets, geometry.walls, sensor_range, cos_half)
+    _, headings = _sight(points, *sight)
     poses = np.column_stack([points, headings]) if len(points) else np.zeros((0, 3))
-    out = np.vstack([np.array(home)[None], poses])
+    out = np.vstack([at_home, poses])
     out.flags.writeable = False
     return out
 
 
 def _sight(
-    points: np.ndarray, targets: np.ndarray, walls: np.ndarray, sensor_range: float, cos_half: float
+    points: np.ndarray,
+    targets: np.ndarray,
+    walls: np.ndarray,
+    sensor_range: float,
+    cos_half: float,
+    headings: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Which ``targets`` a sensor at each of ``points`` sees when it faces what it sees in range
-    and sight (the mean direction to those), and that heading."""
+    """Which ``targets`` a sensor at each of ``points`` sees facing ``headings`` (by default:
+    the mean direction to what is in its range and sight), and those headings."""
     if not len(points):
         return np.zeros((0, len(targets)), dtype=bool), np.zeros(0)
     visible = line_of_sight(points, targets, walls, sensor_range)
     d = targets[None, :, :] - points[:, None, :]
-    mean = np.where(visible[..., None], d, 0.0).sum(axis=1)
-    headings = np.arctan2(mean[:, 1], mean[:, 0])
+    if headings is None:
+        mean = np.where(visible[..., None], d, 0.0).sum(axis=1)
+        headings = np.arctan2(mean[:, 1], mean[:, 0])
     axis = np.column_stack([np.cos(headings), np.sin(headings)])
     norm = np.hypot(d[..., 0], d[..., 1])
     ahead = np.einsum("ptk,pk->pt", d, axis) >= cos_half * norm
     return visible & ahead, headings
-
-
-def _seen_from(
-    pose: np.ndarray, targets: np.ndarray, walls: np.ndarray, sensor_range: float, cos_half: float
-) -> np.ndarray:
-    """Which ``targets`` a sensor at ``pose`` (x, y, heading) sees."""
-    visible = line_of_sight(pose[None, :2], targets, walls, sensor_range)[0]
-    d = targets - pose[:2]
-    ahead = d @ [np.cos(pose[2]), np.sin(pose[2])] >= cos_half * np.hypot(d[:, 0], d[:, 1])
-    return visible & ahead
 
 
 def _greedy_cover(sees: np.ndarray, covered: np.ndarray, n: int) -> list[int]:

@@ -132,6 +132,14 @@ WORLD_OPTIONS = (
 )
 
 
+def add_episode_world(parser: argparse.ArgumentParser) -> None:
+    """``--inflow``, ``--duration`` and ``--kappa`` of a command that runs one world (a replay,
+    a dataset): the world's fields that the paper's setting varies."""
+    parser.add_argument("--inflow", type=float, default=0.05, help="[1/s] (default 0.05)")
+    parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
+    parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
+
+
 def add_world_options(parser: argparse.ArgumentParser) -> None:
     """The world's options beyond the paper's setting (:data:`WORLD_OPTIONS`): how visitors
     answer the robot's offers, whether the robot drives to them, what its sensor sees and where

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import importlib
 import sys
-from importlib.metadata import PackageNotFoundError, version
+
+from guide_env import __version__
 
 # subcommand: (module with main(argv, prog), what it does)
 SUBCOMMANDS = {
@@ -42,10 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         print(usage())
         return 0
     if args[0] == "--version":
-        try:
-            print(f"guideinit {version('guideinit')}")
-        except PackageNotFoundError:  # run from a checkout that is not installed
-            print("guideinit (not installed)")
+        print(f"guideinit {__version__}")
         return 0
     name = args[0]
     if name not in SUBCOMMANDS:

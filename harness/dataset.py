@@ -114,7 +114,7 @@ def write_dataset(
     import minari
     from tqdm.auto import tqdm
 
-    import guide_env  # noqa: F401  (registers the ids)
+    import guide_env  # registers the ids; its version names the release
     from harness import policies
 
     env_name, kwargs = env_id_for(domain, version)
@@ -138,7 +138,7 @@ def write_dataset(
                 f"{policy!r} on {env_name}{' ' + str(kwargs) if kwargs else ''}; infos: the action "
                 "mask, the reward's terms saved_time and deployment_cost, invalid_action"
             ),
-            requirements=[f"guideinit=={_version()}"],
+            requirements=[f"guideinit=={guide_env.__version__}"],
         )
     env.close()
     return dataset
@@ -158,23 +158,12 @@ def datasets_root(folder: Path) -> Iterator[None]:
             os.environ["MINARI_DATASETS_PATH"] = before
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("guideinit")
-    except PackageNotFoundError:
-        return "0"
-
-
 def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--policy", default="vt", help="an agent name (default vt)")
     parser.add_argument("--domain", default="II", help="I, II, III or a map file (default II)")
     parser.add_argument("--episodes", type=int, default=100, help="episodes 0..N-1 (default 100)")
-    parser.add_argument("--inflow", type=float, default=0.05, help="[1/s] (default 0.05)")
-    parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
-    parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
+    cli.add_episode_world(parser)
     parser.add_argument("--out", type=Path, required=True, help="the datasets' root folder")
     parser.add_argument("--author", default="GuideInit", help="who made the dataset")
     parser.add_argument(

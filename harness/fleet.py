@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from harness.stats import describe, paired_differences
-from harness.sweep import load_records
+from harness.sweep import load_records, record_key
 
 # the sweeps' settings that must agree for their fleets to be compared
 SAME = ("world_config", "seeds", "first_seed", "agent_seed")
@@ -46,16 +46,12 @@ def read_fleets(folders: list[Path]) -> dict[int, list[dict[str, Any]]]:
             if config.get(name) != first.get(name):
                 raise FleetError(f"{folder}: {name} differs from {folders[0]}'s")
         records = fleets.setdefault(robots, [])
-        keys = {_key(r) for r in records}
+        keys = {record_key(r) for r in records}
         more = load_records(folder / "episodes.jsonl")
-        if any(_key(r) in keys for r in more):
+        if any(record_key(r) in keys for r in more):
             raise FleetError(f"{folder}: repeats episodes of another sweep of {robots} robot(s)")
         records.extend(more)
     return dict(sorted(fleets.items()))
-
-
-def _key(record: dict[str, Any]) -> tuple[Any, ...]:
-    return record["policy"], record["domain"], record["inflow"], record["seed"]
 
 
 def fleet_rows(fleets: dict[int, list[dict[str, Any]]]) -> list[dict[str, Any]]:

@@ -69,11 +69,9 @@ def parse_args(argv: list[str] | None, prog: str = PROG) -> argparse.Namespace:
         default="II",
         help="I, II, III, a map file or a generated building procedural:KIND:SEED",
     )
-    parser.add_argument("--inflow", type=float, default=0.05, help="[1/s]")
     parser.add_argument("--seed", type=int, default=0, help="the episode (evaluate.py's seed)")
     parser.add_argument("--robots", type=int, default=1, help="robots in the building (a fleet)")
-    parser.add_argument("--duration", type=float, default=1000.0, help="[s] arrival window")
-    parser.add_argument("--kappa", type=float, default=0.0, help="weight of deployed time")
+    cli.add_episode_world(parser)
     cli.add_observation_model(parser)
     cli.add_world_options(parser)
     cli.add_env_version(parser)
