@@ -15,6 +15,7 @@ from agents.algorithms import ALGOS
 from guide_env.config import Config
 from guide_env.domain import Domain, parse_domain
 from guide_env.versions import LATEST, env_id, version_of, version_overrides
+from guide_env.world import MAX_ROBOTS
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 # the run's own settings (environments, budget, evaluation, warm start) and their defaults;
@@ -60,6 +61,7 @@ class TrainSettings:
     world: Config = field(default_factory=Config)
     pool: int = TRAINING_POOL  # a family's (``procedural:KIND``) training pool: its maps
     pool_seed: int = 1  # and which pool (evaluate.py runs a family's pool 0: held out)
+    robots: int = 1  # > 1: one policy shared by a fleet's robots (agents/fleet_vec_env.py)
 
     @cached_property
     def parsed_domain(self) -> Domain:
@@ -95,6 +97,8 @@ class TrainSettings:
         del out["timesteps"], out["world"]
         if not self.family():  # one map: no pool (and the settings as runs before pools saved)
             del out["pool"], out["pool_seed"]
+        if self.robots == 1:  # one robot: the settings as runs before fleets saved them
+            del out["robots"]
         world, defaults = self.world.to_dict(), Config().to_dict()
         out["inflow"], out["kappa"] = world.pop("inflow"), world.pop("kappa")
         out["config"] = {k: v for k, v in world.items() if v != defaults[k]}
@@ -136,8 +140,28 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
     if settings.vec_env is not None:
         params["vec_env"] = settings.vec_env
     _check_pool(settings)
+    _check_robots(settings)
     _check_values(params, path)
     return params
+
+
+def _check_robots(settings: TrainSettings) -> None:
+    robots = settings.robots
+    if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= MAX_ROBOTS:
+        raise TrainError(
+            f"argument --robots: must be an integer in [1, {MAX_ROBOTS}], got {robots!r}"
+        )
+    if robots == 1:
+        return
+    if settings.family():
+        raise TrainError(
+            f"argument --robots: fleets train on one map, not a family ({settings.domain!r})"
+        )
+    if settings.vec_env not in (None, "native"):
+        raise TrainError(
+            f"argument --vec-env: a fleet ({robots} robots) steps its worlds in this process, "
+            f"so --vec-env {settings.vec_env} does not apply"
+        )
 
 
 def _check_values(params: dict[str, Any], path: Path) -> None:

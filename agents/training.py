@@ -44,6 +44,7 @@ from tqdm import tqdm
 import baselines
 from agents.algorithms import ALGOS, DescribedMaskablePPO, DescribedPPO
 from agents.curves import save_curves
+from agents.fleet_vec_env import fleet_vec_env
 from agents.run_folder import (
     evaluate_now,
     latest_checkpoint,
@@ -115,15 +116,17 @@ class EnvFactory:
 
 def reference_returns(settings: TrainSettings, n_episodes: int) -> dict[str, float]:
     """Mean return (net value, s) of the scripted reference policies on the validation
-    episodes: the lines a learning curve should rise above."""
-    worlds = EpisodeWorlds(settings)
+    episodes, per robot of the fleet (one agent of the policy each): the lines a learning
+    curve should rise above."""
+    worlds = EpisodeWorlds(settings, settings.robots)
     out = {}
     for name in REFERENCE_POLICIES:
         runs = []
         for s in validation_seeds(n_episodes):
             world = worlds(s)[0]
-            runs.append(baselines.run_episode(world, [baselines.make(name, world)], s))
-        out[name] = float(np.mean([r["net_value"] for r in runs]))
+            agents = [baselines.make(name, world, robot=r) for r in range(settings.robots)]
+            runs.append(baselines.run_episode(world, agents, s))
+        out[name] = float(np.mean([r["net_value"] for r in runs])) / settings.robots
     return out
 
 
@@ -185,7 +188,7 @@ def _vec_envs(
     50), so that every evaluation runs each of them once, all of them in one compiled call per
     decision (several times faster than one env taking them in turn)."""
     scale, n_eval = params["reward_scale"], params["n_eval_episodes"]
-    if params["vec_env"] == "native":
+    if params["vec_env"] == "native" or settings.robots > 1:
         train_env: VecEnv = native_vec_env(settings, scale, [f.seeds() for f in factories])
     elif params["vec_env"] == "subproc" and len(factories) > 1:
         train_env = SubprocVecEnv(factories, start_method="spawn")
@@ -202,8 +205,11 @@ def native_vec_env(
     settings: TrainSettings, reward_scale: float, seeds: list[Iterator[int]]
 ) -> VecEnv:
     """The learning problem of :class:`EnvFactory`'s environments, one per seed stream, in one
-    native vector env (with SB3's episode statistics)."""
+    native vector env, or for a fleet one world of its robots per stream (with SB3's episode
+    statistics)."""
     kwargs = {"choices_only": True, "autoreset_mode": SAME_STEP, "episode_seeds": seeds}
+    if settings.robots > 1:
+        return VecMonitor(fleet_vec_env(settings, reward_scale, seeds))
     if settings.family():  # a pool of generated maps: each world draws its own
         venv: GuidanceVectorEnv = ProceduralVectorEnv(len(seeds), **kwargs, **settings.env_kwargs())
     else:
@@ -269,14 +275,15 @@ def _callbacks(
     settings: TrainSettings, params: dict[str, Any], eval_env: VecEnv, out: Path, start: int
 ) -> tuple[CheckpointCallback, EvalCallback]:
     """The checkpoint and evaluation callbacks, the latter holding the run's evaluations up
-    to ``start`` (a resumed run's)."""
-    n_envs = params["n_envs"]
+    to ``start`` (a resumed run's). A fleet's every robot is an environment: SB3 counts them
+    all, and each validation episode is as many of its episodes."""
+    n_envs = params["n_envs"] * settings.robots
     every = max(params["checkpoint_freq"] // n_envs, 1)
     checkpoints = CheckpointCallback(every, str(out / "checkpoints"), name_prefix="model")
     warnings.filterwarnings("ignore", "Training and eval env are not of the same type")
     evaluation = ALGOS[settings.algo][2](
         eval_env,
-        n_eval_episodes=params["n_eval_episodes"],
+        n_eval_episodes=params["n_eval_episodes"] * settings.robots,
         eval_freq=max(params["eval_freq"] // n_envs, 1),
         log_path=str(out),
         best_model_save_path=str(out),

@@ -6,11 +6,13 @@ finished env is reset at once and its last observation is in ``info["terminal_ob
 Each env is one sub-environment of the learning problem :mod:`agents.wrappers` describes:
 rewards scaled, abort masked out. Sub-environments are not Python objects here, so
 ``get_attr``/``env_method`` answer for the few names SB3 and sb3-contrib ask for
-(``action_masks``, ``render_mode``), and ``env_is_wrapped`` is False.
+(``action_masks``, ``render_mode``), and ``env_is_wrapped`` is False (:class:`MaskedVecEnv`,
+which :mod:`agents.fleet_vec_env` builds on too).
 """
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -22,7 +24,60 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from guide_env.envs.vector import SAME_STEP, GuidanceVectorEnv
 
 
-class NativeVecEnv(VecEnv):
+class MaskedVecEnv(VecEnv):
+    """What SB3 and sb3-contrib ask of a ``VecEnv`` whose sub-environments are not Python
+    objects: the action masks, by :meth:`action_masks` (abort masked out), and the render mode."""
+
+    render_mode: str | None
+
+    @abstractmethod
+    def action_masks(self) -> np.ndarray:
+        """(num_envs, n_actions) bool: each sub-environment's valid actions, abort never."""
+
+    def has_attr(self, attr_name: str) -> bool:
+        return attr_name in ("action_masks", "render_mode")
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [self.render_mode for _ in self._get_indices(indices)]
+        if attr_name == "action_masks":
+            masks = self.action_masks()
+            return [lambda m=masks[i]: m for i in self._get_indices(indices)]
+        raise AttributeError(f"the {type(self).__name__}'s sub-environments have no {attr_name!r}")
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise AttributeError(
+            f"the {type(self).__name__}'s sub-environments cannot set {attr_name!r}"
+        )
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        if method_name != "action_masks":
+            raise AttributeError(
+                f"the {type(self).__name__}'s sub-environments have no method {method_name!r}"
+            )
+        masks = self.action_masks()
+        return [masks[i] for i in self._get_indices(indices)]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def _get_indices(self, indices: VecEnvIndices) -> Iterable[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return indices
+
+
+class NativeVecEnv(MaskedVecEnv):
     """SB3's view of a choices-only, same-step :class:`GuidanceVectorEnv`; rewards are
     multiplied by ``reward_scale``."""
 
@@ -79,46 +134,6 @@ class NativeVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         frames = self.venv.render()
         return list(frames) if frames is not None else [None] * self.num_envs
-
-    def has_attr(self, attr_name: str) -> bool:
-        return attr_name in ("action_masks", "render_mode")
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        if attr_name == "render_mode":
-            return [self.render_mode for _ in self._get_indices(indices)]
-        if attr_name == "action_masks":
-            masks = self.action_masks()
-            return [lambda m=masks[i]: m for i in self._get_indices(indices)]
-        raise AttributeError(f"the native vector env's sub-environments have no {attr_name!r}")
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError(f"the native vector env's sub-environments cannot set {attr_name!r}")
-
-    def env_method(
-        self,
-        method_name: str,
-        *method_args: Any,
-        indices: VecEnvIndices = None,
-        **method_kwargs: Any,
-    ) -> list[Any]:
-        if method_name != "action_masks":
-            raise AttributeError(
-                f"the native vector env's sub-environments have no method {method_name!r}"
-            )
-        masks = self.action_masks()
-        return [masks[i] for i in self._get_indices(indices)]
-
-    def env_is_wrapped(
-        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
-    ) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
-
-    def _get_indices(self, indices: VecEnvIndices) -> Iterable[int]:
-        if indices is None:
-            return range(self.num_envs)
-        if isinstance(indices, int):
-            return [indices]
-        return indices
 
 
 def env_info(info: dict[str, Any], i: int) -> dict[str, Any]:

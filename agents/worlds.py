@@ -16,9 +16,10 @@ from guide_env.world import DEFAULT_SLOTS, GuidanceWorld
 
 class EpisodeWorlds:
     """``worlds(episode)``: the world (reset by whoever runs the episode) and the observation
-    encoding of the training environments for that episode seed."""
+    encoding of the training environments for that episode seed; a world of ``robots`` robots
+    (a fleet trains on one map)."""
 
-    def __init__(self, settings: TrainSettings) -> None:
+    def __init__(self, settings: TrainSettings, robots: int = 1) -> None:
         self._pool: PoolWorlds | None = None
         if settings.family():
             specs, n_destinations = pool_of(
@@ -27,7 +28,7 @@ class EpisodeWorlds:
             self._pool = PoolWorlds(specs, settings.world, DEFAULT_SLOTS, n_destinations)
             self.map_hash: str | None = None  # a pool-trained model may run on any map
         else:
-            world = build_world(settings.parsed_domain, 1, config=settings.world)
+            world = build_world(settings.parsed_domain, robots, config=settings.world)
             self._one = (
                 world,
                 ObservationCodec(

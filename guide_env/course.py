@@ -1,9 +1,10 @@
-"""Keeping course to the next choice: the single-robot loop behind the environments'
-``choices_only`` mode, where decisions without a choice are run through in one call."""
+"""Keeping course to the next choice: the loops behind the environments' ``choices_only``
+mode, where decisions without a choice are run through (for one robot in one call)."""
 
 from __future__ import annotations
 
 from guide_env.actions import Action, Outcome
+from guide_env.robot import RobotMode
 
 
 class KeepingCourse:
@@ -37,6 +38,24 @@ class KeepingCourse:
             first, later = self.finish(*self.run(plan))
             ran += self.decision - before
             out += [first[0], *later]
+        return ran, out
+
+    def keep_course(self, until: int | None = None) -> tuple[int, list[list[Outcome]]]:
+        """Keep course, every robot, until some robot has a choice (:meth:`has_choice`) or
+        until decision ``until`` (default: the episode's end): a fleet's ``choices_only``
+        loop. Returns the decisions run and, in order, the first decision's outcomes (one per
+        robot) of each run of the kernel. While every robot is available nobody is deployed, so
+        a run goes on to where one could offer guidance; while one is busy, a run is one
+        decision, whose outcomes are every robot's own."""
+        until = self.n_decisions if until is None else until
+        keep = [Action.keep()] * self.n_robots
+        ran, out = 0, []
+        while self.decision < until and not any(map(self.has_choice, range(self.n_robots))):
+            before = self.decision
+            idle = all(r.mode == RobotMode.AVAILABLE for r in self.robots)
+            first, _ = self.finish(*self.run(self.begin(keep, until - before if idle else 1)))
+            ran += self.decision - before
+            out.append(first)
         return ran, out
 
     def _one_robot(self) -> None:

@@ -42,6 +42,7 @@ from guide_env.robot import RobotMode
 from guide_env.view import RobotView, ViewArgs, assign_slots, offerable, snapshot
 
 DEFAULT_SLOTS = 24  # observation slots of the environments
+MAX_ROBOTS = 8  # robots of a fleet at most, for the benchmark and training
 
 
 class GuidanceWorld(KeepingCourse):

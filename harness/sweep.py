@@ -26,7 +26,7 @@ from guide_env.build import build_world
 from guide_env.config import Config, as_ran
 from guide_env.domain import Domain, parse_domain, parse_domains
 from guide_env.maps.builtin import BUILTIN_DOMAINS
-from guide_env.world import GuidanceWorld
+from guide_env.world import MAX_ROBOTS, GuidanceWorld
 from harness import policies
 from harness.provenance import argument_files, map_hash, sha256
 
@@ -37,7 +37,6 @@ EPISODES_FILE = "episodes.jsonl"
 KEY_FIELDS: tuple[str, ...] = ("policy", "domain", "inflow", "seed")
 WALL_FIELDS: tuple[str, ...] = ("wall_time",)
 MAX_SEEDS = 10_000  # per cell; every key of a sweep is held in memory
-MAX_ROBOTS = 8  # robots of a fleet at most
 VALIDATION_SEED = VALIDATION_START  # the first held-out episode, apart from benchmark and training
 DEFAULT_MAPS = 30  # generated buildings per family (procedural:KIND) in a sweep
 # config.json's copies of world fields that its world_config holds too (kept for its readers)

@@ -62,6 +62,13 @@ def parse_args(argv: list[str] | None = None, prog: str = PROG) -> argparse.Name
         help="native: every environment in one compiled call per decision (default); subproc: "
         "one process per environment; dummy: all in this process, one after the other",
     )
+    parser.add_argument(
+        "--robots",
+        type=int,
+        default=1,
+        help="robots in each world: more than 1 trains one policy shared by every robot of a "
+        "fleet, each rewarded for its own services (default: 1)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--kappa", type=float, default=0.0, help="cost of robot deployed time")
     cli.add_world_options(parser)
@@ -96,6 +103,7 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
             world=cli.check_world(args.env_version, **world),
             pool=args.pool,
             pool_seed=args.pool_seed,
+            robots=args.robots,
         )
         with compile_notice():
             best = train(settings, args.out, progress_bar=not args.no_progress)
@@ -107,7 +115,8 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
         return 130
     print(f"best model: {best}")
     maps = " --maps 30" if settings.family() else ""
-    same = f"{maps}{cli.world_arguments(args)}"  # in the world it was trained in
+    fleet = f" --robots {args.robots}" if args.robots != 1 else ""
+    same = f"{maps}{fleet}{cli.world_arguments(args)}"  # in the world it was trained in
     evaluate = "python evaluate.py" if prog.endswith(".py") else "guideinit evaluate"
     print(f"evaluate it: {evaluate} --policy now ppo:{best} --domain {args.domain}{same}")
     return 0

@@ -35,6 +35,14 @@ Per agent and decision: the pedestrian seconds saved by the services this robot 
 seconds (``infos[agent]["reward_terms"]``). Summed
 over agents and decisions, the rewards are the episode's net value.
 
+With ``choices_only=True`` a step runs the decision, then keeps course for every robot through
+the decisions at which no robot has a choice (each busy, or available with no pedestrian it may
+offer guidance), until some robot has one or the episode ends; a reset likewise, handing over
+the last decision even without a choice. Each agent's reward is the sum of its rewards over
+those decisions, and ``infos[agent]["skipped_decisions"]`` counts them. Agents without a choice
+in a step are still asked for an action: their mask offers keeping course (and abort, while
+switching). With one robot, the episode is the Gymnasium environment's in the same mode.
+
 ## Episode end
 
 Every agent terminates at the same step, after the last decision (667 at the defaults: 1000 s);
@@ -45,11 +53,11 @@ services under way are carried through and paid in that step's rewards. Nothing 
 ## Arguments
 
 ``domain`` (``"I"``, ``"II"``, ``"III"``, a map file, a ``MapSpec`` or a ``Domain``), ``n_robots``
-(2), ``n_slots`` (24), ``render_mode`` (``None``, ``"rgb_array"`` or ``"human"``: a live window, the
-``render`` extra), ``version`` (``"v1"``; ``"v0"`` runs the first release, as the Gymnasium ids of
-that version do: :mod:`guide_env.versions`), ``config`` (a whole ``guide_env.config.Config``,
-whose version fields the ``version``'s override) and any field of ``Config`` (docs/MODEL.md
-section 9), which overrides both.
+(2), ``n_slots`` (24), ``choices_only`` (``False``), ``render_mode`` (``None``, ``"rgb_array"``
+or ``"human"``: a live window, the ``render`` extra), ``version`` (``"v1"``; ``"v0"`` runs the
+first release, as the Gymnasium ids of that version do: :mod:`guide_env.versions`), ``config``
+(a whole ``guide_env.config.Config``, whose version fields the ``version``'s override) and any
+field of ``Config`` (docs/MODEL.md section 9), which overrides both.
 ``reset(seed=...)`` seeds the generator that draws each episode's seed
 (``infos[agent]["episode_seed"]``);
 ``reset(options={"episode_seed": s})`` runs episode ``s`` itself, the one ``evaluate.py`` runs
@@ -72,6 +80,7 @@ from guide_env.domain import Domain
 from guide_env.envs.codec import ObservationCodec
 from guide_env.envs.rendering import Screens
 from guide_env.envs.reset_options import episode_seed
+from guide_env.envs.single import choice_step_info
 from guide_env.maps.model import MapSpec
 from guide_env.versions import LATEST, version_fields
 from guide_env.world import DEFAULT_SLOTS
@@ -92,8 +101,10 @@ class GuidanceParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         version: str = LATEST,
         config: Config | None = None,
+        choices_only: bool = False,
         **overrides: Any,
     ) -> None:
+        self.choices_only = bool(choices_only)
         self._screens = Screens(
             render_mode, self.metadata["render_modes"], self.metadata["render_fps"]
         )
@@ -136,10 +147,10 @@ class GuidanceParallelEnv(ParallelEnv):
         self.world.reset(seed_of_episode)
         self._started = True
         self.agents = list(self.possible_agents)
-        infos = {
-            a: {"episode_seed": seed_of_episode, "action_mask": self._mask(i)}
-            for i, a in enumerate(self.agents)
-        }
+        first: dict[str, Any] = {"episode_seed": seed_of_episode}
+        if self.choices_only:  # the last decision is handed over even if it offers no choice
+            first["skipped_decisions"] = self.world.keep_course(self.world.n_decisions - 1)[0]
+        infos = {a: {**first, "action_mask": self._mask(i)} for i, a in enumerate(self.agents)}
         if self._screens.live:
             self.render()
         return self._observations(), infos
@@ -157,10 +168,15 @@ class GuidanceParallelEnv(ParallelEnv):
             for i, a in enumerate(self.possible_agents)
         ]
         outcomes = self.world.decide(decoded)
-        done = self.world.done
+        skipped, later = self.world.keep_course() if self.choices_only else (0, [])
+        done, kappa = self.world.done, self.config.kappa
         rewards, infos = {}, {}
         for i, (agent, out) in enumerate(zip(self.possible_agents, outcomes, strict=True)):
-            rewards[agent], infos[agent] = out.step_info(self.config.kappa)
+            rewards[agent], infos[agent] = out.step_info(kappa)
+            if self.choices_only:
+                rewards[agent], infos[agent] = choice_step_info(
+                    rewards[agent], infos[agent], skipped, [o[i] for o in later], kappa
+                )
             infos[agent]["action_mask"] = self._mask(i)
             if done:
                 infos[agent]["metrics"] = self.world.metrics()
