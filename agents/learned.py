@@ -8,7 +8,9 @@ offered guidance, and it never aborts. Decisions are the policy's most likely ac
 episodes are deterministic.
 
 ``ppo:I``, ``ppo:II`` and ``ppo:III`` name the models shipped in ``agents/pretrained/``; plain
-``ppo`` picks the shipped model trained on the world's map, if there is one. A model trained on
+``ppo`` picks the shipped model trained on the world's map, if there is one. In a world of
+several robots both pick the model trained with a fleet (``train.py --robots N``, one policy
+shared by its robots) where one is shipped, and the one trained alone otherwise. A model trained on
 one map runs on that map only; one trained on a pool of generated buildings
 (``train.py --domain procedural:KIND``) runs on any map with no more destinations than its
 observations hold: ``ppo:procedural:rooms`` (and ``corridors``, ``open``) names the shipped one
@@ -65,7 +67,10 @@ class LearnedAgent(Agent):
         super().__init__(world, seed=seed, robot=robot)
         body = body_of(world.config)
         map_hash = world.spec.content_hash()
-        self.path = model_path(model, body) if model else shipped_model(map_hash, body)
+        fleet = world.n_robots > 1  # a shipped model trained with several robots, where one is
+        self.path = (
+            model_path(model, body, fleet) if model else shipped_model(map_hash, body, fleet)
+        )
         trained = load_model(self.path)
         self.policy = trained.policy
         self.masked = isinstance(self.policy, MaskableActorCriticPolicy)
@@ -109,7 +114,8 @@ class LearnedAgent(Agent):
         # domain's id names its model for the robot's body in the world it runs in
         if not value:
             return sorted(PRETRAINED_DIR.glob("*.zip"))
-        return list(dict.fromkeys(model_path(value, body) for body in BODIES))
+        paths = (model_path(value, body, fleet) for body in BODIES for fleet in (False, True))
+        return list(dict.fromkeys(paths))
 
     def act(self, view: RobotView) -> Action:
         mask = view.action_mask

@@ -77,6 +77,7 @@ BODIES = {
     ("drive", "line_of_sight", "in_place"): "_see",
 }
 """A shipped built-in domain's model file suffix per robot body (motion, sensing, waiting)."""
+FLEET_SUFFIX = "_fleet"  # a shipped model trained with several robots: ppo's pick for fleets
 
 
 def body_of(config: Config | dict[str, Any]) -> Body:
@@ -86,14 +87,21 @@ def body_of(config: Config | dict[str, Any]) -> Body:
     return fields["robot_motion"], fields["sensing"], fields["waiting"]
 
 
-def model_path(model: str, body: Body = PAPER_BODY) -> Path:
+def model_path(model: str, body: Body = PAPER_BODY, fleet: bool = False) -> Path:
     """The file a model argument names: a built-in domain id means its shipped model (the one
-    trained with the robot's ``body``, :data:`BODIES`, where one was), a family of generated
-    buildings (``procedural:KIND``) the shipped model trained on a pool of them."""
+    trained with the robot's ``body``, :data:`BODIES`, where one was; for a ``fleet``, the one
+    trained with several robots, where one was), a family of generated buildings
+    (``procedural:KIND``) the shipped model trained on a pool of them."""
     named = parse_domain(model)
     if named.builtin is not None and not Path(model).exists():
-        trained = PRETRAINED_DIR / f"domain_{named.builtin}{BODIES.get(body, '')}.zip"
-        return trained if trained.is_file() else PRETRAINED_DIR / f"domain_{named.builtin}.zip"
+        stem = f"domain_{named.builtin}"
+        suffix = BODIES.get(body, "")
+        names = [f"{stem}{suffix}{FLEET_SUFFIX}"] if fleet else []
+        names += [f"{stem}{suffix}", stem]
+        found = [
+            PRETRAINED_DIR / f"{n}.zip" for n in names if (PRETRAINED_DIR / f"{n}.zip").is_file()
+        ]
+        return found[0] if found else PRETRAINED_DIR / f"{stem}.zip"
     if named.is_family:
         return PRETRAINED_DIR / f"procedural_{named.kind}.zip"
     return Path(model)
@@ -110,16 +118,21 @@ def run_config(path: Path) -> dict:
     return {}
 
 
-def shipped_model(map_hash: str, body: Body = PAPER_BODY) -> Path:
+def shipped_model(map_hash: str, body: Body = PAPER_BODY, fleet: bool = False) -> Path:
     """The shipped model trained on the map with this content hash, with the robot's ``body``
-    (:func:`body_of`: how it moves and what it sees)."""
+    (:func:`body_of`: how it moves and what it sees); for a ``fleet``, the one trained with
+    several robots where one was, else the one trained alone."""
+    matches = []
     for path in sorted(PRETRAINED_DIR.glob("*.zip")):
         try:
             trained_on = read_description(path)["map_hash"]
         except ModelFileError as exc:
             raise _refused(path, exc) from None
-        if trained_on == map_hash and body_of(run_config(path).get("world_config", {})) == body:
-            return path
+        saved = run_config(path)
+        if trained_on == map_hash and body_of(saved.get("world_config", {})) == body:
+            matches.append((saved.get("settings", {}).get("robots", 1) > 1, path))
+    if matches:  # trained with several robots first for a fleet, trained alone first else
+        return min(matches, key=lambda m: m[0] != fleet)[1]
     how = ", ".join(f"{f}={v!r}" for f, v in zip(BODY_FIELDS, body, strict=True))
     how = "" if body == PAPER_BODY else f" with {how}"
     raise ValueError(

@@ -6,7 +6,8 @@ episodes, evaluates it periodically on held-out validation episodes, and keeps c
 best model, TensorBoard logs (``tensorboard --logdir OUT/tb``) and a learning curve in ``--out``
 (see ``agents/training.py`` for the folder's layout). Run the same command again to resume an
 interrupted run from its last checkpoint. Evaluate the result beside the scripted agents with
-``guideinit evaluate --policy now vt ppo:OUT/best_model.zip --domain II``.
+``guideinit evaluate --policy now vt ppo:OUT/best_model.zip --domain II``. With ``--robots N``
+one policy is trained for every robot of a fleet of N (:mod:`agents.fleet_vec_env`).
 """
 
 from __future__ import annotations

@@ -96,3 +96,73 @@ def test_render_before_reset_is_a_clear_error():
         GuidanceParallelEnv(domain="II", n_robots=1, render_mode="rgb_array").render()
     with pytest.raises(RuntimeError, match="reset"):
         gym.make("GuideInit-DomainII-v1", render_mode="rgb_array").unwrapped.render()
+
+
+def _first_offer(mask: np.ndarray) -> int:
+    """Guidance to the first slot the mask offers, else keep course."""
+    offers = np.flatnonzero(mask[1:-1])
+    return int(offers[0] + 1) if offers.size else 0
+
+
+@pytest.mark.parametrize("n_robots", [1, 2, 3])
+def test_parallel_api_choices_only(n_robots):
+    env = guide_env.parallel_env(domain="II", n_robots=n_robots, choices_only=True, **SHORT)
+    parallel_api_test(env, num_cycles=100)
+
+
+def test_one_robot_choices_only_is_the_gymnasium_env_in_that_mode():
+    par = GuidanceParallelEnv("III", n_robots=1, choices_only=True, duration=300.0, inflow=0.1)
+    one = gym.make("GuideInit-DomainIII-v1", choices_only=True, duration=300.0, inflow=0.1)
+    obs_p, info_p = par.reset(options={"episode_seed": 5})
+    obs_g, info_g = one.reset(options={"episode_seed": 5})
+    assert info_p["robot_0"]["skipped_decisions"] == info_g["skipped_decisions"]
+    rng, done, steps = np.random.default_rng(1), False, 0
+    while not done:
+        np.testing.assert_array_equal(obs_p["robot_0"], obs_g)
+        a = int(rng.choice(np.flatnonzero(one.unwrapped.action_masks()[:-1])))
+        obs_p, rew_p, term_p, _, info_p = par.step({"robot_0": a})
+        obs_g, rew_g, done, _, info_g = one.step(a)
+        assert rew_p["robot_0"] == rew_g and term_p["robot_0"] == done
+        assert info_p["robot_0"]["skipped_decisions"] == info_g["skipped_decisions"]
+        steps += 1
+    assert steps < par.world.n_decisions  # decisions without a choice were run through
+
+
+@pytest.mark.parametrize("domain,n_robots", [("II", 2), ("III", 3)])
+def test_a_fleet_choices_only_is_the_plain_env_keeping_course_where_no_robot_has_a_choice(
+    domain, n_robots
+):
+    """The same rule in both modes (first offer, else keep): the same episode; each step of the
+    choices-only env hands over a decision where some robot has a choice, and its rewards
+    are the plain env's summed over the decisions run through."""
+    kw = {"domain": domain, "n_robots": n_robots, "duration": 400.0, "inflow": 0.1}
+    fast, plain = guide_env.parallel_env(choices_only=True, **kw), guide_env.parallel_env(**kw)
+    fast.reset(options={"episode_seed": 4})
+    plain.reset(options={"episode_seed": 4})
+    agents = fast.possible_agents
+    owed = dict.fromkeys(agents, 0.0)  # the plain env's rewards since the last handed-over step
+    got: dict[str, float] = {}
+    decisions = fast_steps = 0
+    while plain.agents:
+        world = plain.world
+        offered = any(world.has_choice(k) for k in range(n_robots))
+        if fast.agents and fast.world.decision == world.decision:  # handed over here
+            assert offered or world.decision == world.n_decisions - 1  # a reset's last one
+            assert [r.target for r in fast.world.robots] == [r.target for r in world.robots]
+            picks = [_first_offer(plain.action_mask(a)) for a in agents]
+            assert picks == [_first_offer(fast.action_mask(a)) for a in agents]
+            assert all(abs(got[a] - owed[a]) < 1e-9 for a in got)  # the last step's, all paid
+            _, got, _, _, infos = fast.step(dict(zip(agents, picks, strict=True)))
+            fast_steps += 1
+            owed = dict.fromkeys(agents, 0.0)
+        else:
+            assert not offered  # run through only where no robot has a choice
+            picks = [0] * n_robots
+        _, rewards, _, _, _ = plain.step(dict(zip(agents, picks, strict=True)))
+        decisions += 1
+        for a in agents:
+            owed[a] += rewards[a]
+    assert all(abs(got[a] - owed[a]) < 1e-9 for a in agents)
+    assert fast.world.metrics() == plain.world.metrics()
+    assert 0 < fast_steps < decisions
+    assert infos["robot_0"]["metrics"]["net_value"] == plain.world.metrics()["net_value"]
