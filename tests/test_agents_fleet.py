@@ -58,7 +58,7 @@ def test_every_robot_of_every_world_is_one_environment_rewarded_for_its_own_serv
             assert len({bool(dones[i]) for i in rows}) == 1  # a world's robots end together
             if dones[3 * w] and w not in ended:
                 ended[w] = [infos[i] for i in rows]
-    for w, infos in ended.items():
+    for infos in ended.values():
         per_robot = [info["episode"]["r"] for info in infos]
         net = infos[0]["metrics"]["net_value"]  # the team's report
         assert sum(per_robot) == pytest.approx(net * SCALE, abs=1e-3)
