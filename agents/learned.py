@@ -28,15 +28,8 @@ from typing import ClassVar
 import torch as th
 from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
 
-from agents.model_file import (
-    BODIES,
-    PRETRAINED_DIR,
-    body_of,
-    load_model,
-    model_path,
-    run_config,
-    shipped_model,
-)
+from agents.model_file import PRETRAINED_DIR, load_model, run_config
+from agents.shipped_models import BODIES, body_of, model_path, shipped_model
 from agents.wrappers import has_choice
 from baselines.agent import Agent
 from guide_env.config import Config, as_ran
