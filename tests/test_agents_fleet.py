@@ -17,12 +17,16 @@ from sb3_contrib.common.maskable.utils import is_masking_supported
 from scenarios import TINY_HYPERPARAMS, training_files
 from stable_baselines3.common.vec_env import VecMonitor
 
+import baselines
 import evaluate
 from agents.fleet_vec_env import FleetVecEnv
+from agents.model_file import PRETRAINED_DIR
 from agents.policy import MaskableSlotActorCriticPolicy
 from agents.training import TrainError, TrainSettings, load_hyperparams, train
+from guide_env.build import build_world
 from guide_env.config import Config
 from guide_env.envs.parallel import GuidanceParallelEnv
+from harness import policies
 from harness.sweep import load_records
 
 WORLD = {"duration": 200.0, "inflow": 0.1}
@@ -154,3 +158,20 @@ def test_fleet_settings_are_checked(files) -> None:
         load_hyperparams(_settings(files, domain="procedural:rooms"))
     with pytest.raises(TrainError, match="--vec-env subproc does not apply"):
         load_hyperparams(_settings(files, vec_env="subproc"))
+
+
+@pytest.mark.parametrize("domain", ["II", "III"])
+def test_a_fleets_ppo_is_the_shipped_model_trained_with_a_fleet(domain: str) -> None:
+    """``ppo`` and ``ppo:<domain>`` with several robots: the model trained so, on every robot;
+    alone, the model trained alone. The fleet's model was trained with 2 and runs with any."""
+    fleet_model = PRETRAINED_DIR / f"domain_{domain}_fleet.zip"
+    assert json.loads(fleet_model.with_suffix(".json").read_text())["settings"]["robots"] == 2
+    for n_robots in (2, 3):
+        world = build_world(domain, n_robots, duration=200.0, inflow=0.1)
+        for name in ("ppo", f"ppo:{domain}"):
+            agents = [policies.make(name, world, robot=r) for r in range(n_robots)]
+            assert {a.path for a in agents} == {fleet_model}
+        metrics = baselines.run_episode(world, agents, seed=0)
+        assert metrics["guided"] > 0 and metrics["invalid_actions"] == 0
+    alone = policies.make("ppo", build_world(domain, 1))
+    assert alone.path == PRETRAINED_DIR / f"domain_{domain}.zip"
