@@ -140,12 +140,12 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
     if settings.vec_env is not None:
         params["vec_env"] = settings.vec_env
     _check_pool(settings)
-    _check_robots(settings)
+    _check_robots(settings, params["vec_env"])
     _check_values(params, path)
     return params
 
 
-def _check_robots(settings: TrainSettings) -> None:
+def _check_robots(settings: TrainSettings, vec_env: str) -> None:
     robots = settings.robots
     if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= MAX_ROBOTS:
         raise TrainError(
@@ -157,10 +157,10 @@ def _check_robots(settings: TrainSettings) -> None:
         raise TrainError(
             f"argument --robots: fleets train on one map, not a family ({settings.domain!r})"
         )
-    if settings.vec_env not in (None, "native"):
+    if vec_env != "native":
         raise TrainError(
             f"argument --vec-env: a fleet ({robots} robots) steps its worlds in this process, "
-            f"so --vec-env {settings.vec_env} does not apply"
+            f"so vec_env {vec_env} does not apply"
         )
 
 

@@ -188,7 +188,7 @@ def _vec_envs(
     50), so that every evaluation runs each of them once, all of them in one compiled call per
     decision (several times faster than one env taking them in turn)."""
     scale, n_eval = params["reward_scale"], params["n_eval_episodes"]
-    if params["vec_env"] == "native" or settings.robots > 1:
+    if params["vec_env"] == "native":  # a fleet's too
         train_env: VecEnv = native_vec_env(settings, scale, [f.seeds() for f in factories])
     elif params["vec_env"] == "subproc" and len(factories) > 1:
         train_env = SubprocVecEnv(factories, start_method="spawn")

@@ -156,7 +156,7 @@ def test_fleet_settings_are_checked(files) -> None:
             load_hyperparams(_settings(files, robots=robots))
     with pytest.raises(TrainError, match="fleets train on one map"):
         load_hyperparams(_settings(files, domain="procedural:rooms"))
-    with pytest.raises(TrainError, match="--vec-env subproc does not apply"):
+    with pytest.raises(TrainError, match="vec_env subproc does not apply"):
         load_hyperparams(_settings(files, vec_env="subproc"))
 
 
