@@ -8,7 +8,8 @@ from guide_env.robot import RobotMode
 
 
 class KeepingCourse:
-    """What a world of one robot adds for keeping course: a base of
+    """What a world adds for keeping course (:meth:`choose` and :meth:`advance_to_choice`
+    for one robot, :meth:`keep_course` for a fleet): a base of
     :class:`~guide_env.world.GuidanceWorld`, built on its ``begin``, ``run``, ``finish`` and
     ``has_choice``."""
 
