@@ -64,6 +64,7 @@ class FleetVecEnv(MaskedVecEnv):
     def reset(self) -> np.ndarray:
         for w in range(len(self.worlds)):
             self._reset_world(w)
+        self._reset_seeds()  # episodes come from the seed streams, not from seed()
         return self._obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:

@@ -140,8 +140,8 @@ def load_hyperparams(settings: TrainSettings) -> dict[str, Any]:
     if settings.vec_env is not None:
         params["vec_env"] = settings.vec_env
     _check_pool(settings)
-    _check_robots(settings, params["vec_env"])
     _check_values(params, path)
+    _check_robots(settings, params["vec_env"])
     return params
 
 

@@ -67,9 +67,8 @@ def shipped_model(map_hash: str, body: Body = PAPER_BODY, fleet: bool = False) -
             trained_on = read_description(path)["map_hash"]
         except ModelFileError as exc:
             raise refused(path, exc) from None
-        saved = run_config(path)
-        if trained_on == map_hash and body_of(saved.get("world_config", {})) == body:
-            matches.append((saved.get("settings", {}).get("robots", 1) > 1, path))
+        if trained_on == map_hash and body_of(run_config(path).get("world_config", {})) == body:
+            matches.append((path.stem.endswith(FLEET_SUFFIX), path))
     if matches:  # trained with several robots first for a fleet, trained alone first else
         return min(matches, key=lambda m: m[0] != fleet)[1]
     how = ", ".join(f"{f}={v!r}" for f, v in zip(BODY_FIELDS, body, strict=True))

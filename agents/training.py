@@ -150,7 +150,8 @@ def train(settings: TrainSettings, out: Path, progress_bar: bool = True) -> Path
             model.map_hash = map_hash
         else:
             model = _new_model(settings, params, venv, factories[0], out, map_hash, progress_bar)
-        if params["vec_env"] == "native":  # the probe and the warm start's envs took one thread
+        # the probe and the warm start's envs took one thread; a fleet's worlds step one by one
+        if params["vec_env"] == "native" and settings.robots == 1:
             numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         checkpoints, evaluation = _callbacks(settings, params, eval_env, out, start)
         if not evaluation.evaluations_timesteps:  # the curve's first point: before any update

@@ -98,10 +98,11 @@ def test_render_before_reset_is_a_clear_error():
         gym.make("GuideInit-DomainII-v1", render_mode="rgb_array").unwrapped.render()
 
 
-def _first_offer(mask: np.ndarray) -> int:
-    """Guidance to the first slot the mask offers, else keep course."""
+def _offer(mask: np.ndarray, k: int = 0) -> int:
+    """Guidance to the ``k``-th slot the mask offers (the last if fewer), else keep course:
+    robots of a fleet that pick apart."""
     offers = np.flatnonzero(mask[1:-1])
-    return int(offers[0] + 1) if offers.size else 0
+    return int(offers[min(k, offers.size - 1)] + 1) if offers.size else 0
 
 
 @pytest.mark.parametrize("n_robots", [1, 2, 3])
@@ -132,9 +133,9 @@ def test_one_robot_choices_only_is_the_gymnasium_env_in_that_mode():
 def test_a_fleet_choices_only_is_the_plain_env_keeping_course_where_no_robot_has_a_choice(
     domain, n_robots
 ):
-    """The same rule in both modes (first offer, else keep): the same episode; each step of the
-    choices-only env hands over a decision where some robot has a choice, and its rewards
-    are the plain env's summed over the decisions run through."""
+    """The same rule in both modes (robot k takes the k-th offer, else keeps course): the same
+    episode; each step of the choices-only env hands over a decision where some robot has a
+    choice, and its rewards are the plain env's summed over the decisions run through."""
     kw = {"domain": domain, "n_robots": n_robots, "duration": 400.0, "inflow": 0.1}
     fast, plain = guide_env.parallel_env(choices_only=True, **kw), guide_env.parallel_env(**kw)
     fast.reset(options={"episode_seed": 4})
@@ -142,16 +143,18 @@ def test_a_fleet_choices_only_is_the_plain_env_keeping_course_where_no_robot_has
     agents = fast.possible_agents
     owed = dict.fromkeys(agents, 0.0)  # the plain env's rewards since the last handed-over step
     got: dict[str, float] = {}
-    decisions = fast_steps = 0
+    decisions = fast_steps = together = 0
     while plain.agents:
         world = plain.world
         offered = any(world.has_choice(k) for k in range(n_robots))
         if fast.agents and fast.world.decision == world.decision:  # handed over here
             assert offered or world.decision == world.n_decisions - 1  # a reset's last one
             assert [r.target for r in fast.world.robots] == [r.target for r in world.robots]
-            picks = [_first_offer(plain.action_mask(a)) for a in agents]
-            assert picks == [_first_offer(fast.action_mask(a)) for a in agents]
-            assert all(abs(got[a] - owed[a]) < 1e-9 for a in got)  # the last step's, all paid
+            picks = [_offer(plain.action_mask(a), k) for k, a in enumerate(agents)]
+            assert picks == [_offer(fast.action_mask(a), k) for k, a in enumerate(agents)]
+            last = got or dict.fromkeys(agents, 0.0)  # before the first: the reset's, nothing
+            assert all(abs(last[a] - owed[a]) < 1e-9 for a in agents)  # the last step's, all paid
+            together += len({p for p in picks if p}) > 1  # services begun in one decision
             _, got, _, _, infos = fast.step(dict(zip(agents, picks, strict=True)))
             fast_steps += 1
             owed = dict.fromkeys(agents, 0.0)
@@ -164,5 +167,5 @@ def test_a_fleet_choices_only_is_the_plain_env_keeping_course_where_no_robot_has
             owed[a] += rewards[a]
     assert all(abs(got[a] - owed[a]) < 1e-9 for a in agents)
     assert fast.world.metrics() == plain.world.metrics()
-    assert 0 < fast_steps < decisions
+    assert 0 < fast_steps < decisions and together > 0
     assert infos["robot_0"]["metrics"]["net_value"] == plain.world.metrics()["net_value"]
