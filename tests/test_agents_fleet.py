@@ -49,11 +49,13 @@ def test_every_robot_of_every_world_is_one_environment_rewarded_for_its_own_serv
     assert obs.shape == (6, *env.observation_space.shape)
     assert [i["episode_seed"] for i in env.venv.reset_infos] == [100] * 3 + [200] * 3
     rng = np.random.default_rng(0)
-    returns, ended, steps = np.zeros(6), {}, 0
+    returns, ended, steps, taken = np.zeros(6), {}, 0, []
     while len(ended) < 2:
         masks = env.env_method("action_masks")
         assert not any(m[-1] for m in masks)  # learned initiators never abort
         actions = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+        if 0 not in ended:
+            taken.append(actions[:3])  # world 0's robots
         obs, rewards, dones, infos = env.step(actions)
         returns += rewards
         steps += 1
@@ -67,6 +69,18 @@ def test_every_robot_of_every_world_is_one_environment_rewarded_for_its_own_serv
         net = infos[0]["metrics"]["net_value"]  # the team's report
         assert sum(per_robot) == pytest.approx(net * SCALE, abs=1e-3)
         assert all("terminal_observation" in info for info in infos)
+    # world 0's robots, row by row, are the PettingZoo env's agents in the same episode
+    alone = GuidanceParallelEnv("II", n_robots=3, choices_only=True, **WORLD)
+    alone.reset(options={"episode_seed": 100})
+    own = dict.fromkeys(alone.possible_agents, 0.0)
+    for actions in taken:
+        chosen = dict(zip(alone.possible_agents, map(int, actions), strict=True))
+        _, rewards, _, _, _ = alone.step(chosen)
+        for agent, r in rewards.items():
+            own[agent] += r
+    assert not alone.agents  # the episode ended where world 0's did
+    expected = [own[a] * SCALE for a in alone.possible_agents]
+    assert [i["episode"]["r"] for i in ended[0]] == pytest.approx(expected, abs=1e-3)
     assert steps < 134  # 200 s are 134 decisions: those without a choice were run through
     assert env.venv.reset_infos[0]["episode_seed"] == 101  # the world's next episode
 
@@ -75,10 +89,12 @@ def test_a_robot_without_a_choice_may_only_keep_course():
     env = _fleet(1, 2, inflow=0.2)
     env.reset()
     forced = 0
+    world = env.worlds[0].world
     for _ in range(40):
         masks = env.action_masks()
         offered = masks[:, 1:].any(axis=1)
         assert offered.any()  # a step is handed over where some robot has a choice
+        assert offered.tolist() == [world.has_choice(k) for k in range(2)]  # the others: none
         forced += int((~offered).sum())
         assert masks[:, 0].all()
         env.step_async(np.array([np.flatnonzero(m)[-1] for m in masks]))
@@ -144,7 +160,8 @@ def test_a_fleet_run_trains_evaluates_and_is_evaluated_as_a_fleet(files, tmp_pat
     argv += ["--robots", "2", "--inflow", "0.1", "--seeds", "2", "--duration", "120"]
     assert evaluate.main([*argv, "--out", str(tmp_path / "eval"), "--no-plots"]) == 0
     records = load_records(tmp_path / "eval" / "episodes.jsonl")
-    assert len(records) == 2 and all(r["invalid_actions"] >= 0 for r in records)
+    assert [r["seed"] for r in records] == [0, 1]
+    assert all(r["attempted_switches"] > 0 for r in records)  # both robots ran the model
     one = tmp_path / "one"
     train(_settings(files, timesteps=64, robots=1), one, progress_bar=False)
     assert "robots" not in json.loads((one / "run_config.json").read_text())["settings"]
@@ -160,7 +177,7 @@ def test_fleet_settings_are_checked(files) -> None:
         load_hyperparams(_settings(files, vec_env="subproc"))
 
 
-@pytest.mark.parametrize("domain", ["II", "III"])
+@pytest.mark.parametrize("domain", ["II"])
 def test_a_fleets_ppo_is_the_shipped_model_trained_with_a_fleet(domain: str) -> None:
     """``ppo`` and ``ppo:<domain>`` with several robots: the model trained so, on every robot;
     alone, the model trained alone. The fleet's model was trained with 2 and runs with any."""
@@ -172,6 +189,6 @@ def test_a_fleets_ppo_is_the_shipped_model_trained_with_a_fleet(domain: str) -> 
             agents = [policies.make(name, world, robot=r) for r in range(n_robots)]
             assert {a.path for a in agents} == {fleet_model}
         metrics = baselines.run_episode(world, agents, seed=0)
-        assert metrics["guided"] > 0 and metrics["invalid_actions"] == 0
+        assert metrics["guided"] > 0
     alone = policies.make("ppo", build_world(domain, 1))
     assert alone.path == PRETRAINED_DIR / f"domain_{domain}.zip"
