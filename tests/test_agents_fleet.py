@@ -177,7 +177,7 @@ def test_fleet_settings_are_checked(files) -> None:
         load_hyperparams(_settings(files, vec_env="subproc"))
 
 
-@pytest.mark.parametrize("domain", ["II"])
+@pytest.mark.parametrize("domain", ["II", "III"])
 def test_a_fleets_ppo_is_the_shipped_model_trained_with_a_fleet(domain: str) -> None:
     """``ppo`` and ``ppo:<domain>`` with several robots: the model trained so, on every robot;
     alone, the model trained alone. The fleet's model was trained with 2 and runs with any."""

@@ -240,7 +240,7 @@ def test_the_saved_configuration_keeps_its_layout_and_reads_earlier_runs(trained
     assert run_config_differences(other, saved) == ["settings.seed", "world_config.kappa"]
 
 
-@pytest.mark.parametrize("domain", ["I", "II", "III", "II_fleet"])
+@pytest.mark.parametrize("domain", ["I", "II", "III", "II_fleet", "III_fleet"])
 def test_the_shipped_runs_configuration_is_what_their_settings_give(domain: str) -> None:
     """A shipped model's run configuration: its run would resume with these settings."""
     saved = json.loads((PRETRAINED_DIR / f"domain_{domain}.json").read_text())
