@@ -3,6 +3,7 @@
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 # Two rooms joined by a 2 m door, a pillar in the west room, a south entrance in the east room:
 # doors, a pillar corner and a dead-end corner give every case of the geometry.
@@ -111,3 +112,24 @@ def summary_records(inflow: float, extra: Callable[[int], dict]) -> list[dict]:
         for p in ("now", "vt")
         for s in range(3)
     ]
+
+
+def learn_briefly(env: Any, timesteps: int = 64) -> Any:
+    """A tiny MaskablePPO with the slot policy, trained for ``timesteps`` on the SB3 ``VecEnv``
+    ``env`` (16 steps per environment and rollout); returns the model."""
+    from sb3_contrib import MaskablePPO
+
+    from agents.policy import MaskableSlotActorCriticPolicy
+
+    model = MaskablePPO(
+        MaskableSlotActorCriticPolicy,
+        env,
+        n_steps=16,
+        batch_size=32,
+        n_epochs=1,
+        policy_kwargs={"hidden": 8, "n_slots": 24},
+        device="cpu",
+        seed=0,
+    )
+    model.learn(timesteps)
+    return model

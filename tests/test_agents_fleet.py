@@ -12,16 +12,14 @@ import pytest
 
 pytest.importorskip("sb3_contrib")  # the rl extra
 
-from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.utils import is_masking_supported
-from scenarios import TINY_HYPERPARAMS, training_files
+from scenarios import TINY_HYPERPARAMS, learn_briefly, training_files
 from stable_baselines3.common.vec_env import VecMonitor
 
 import baselines
 import evaluate
 from agents.fleet_vec_env import FleetVecEnv
 from agents.model_file import PRETRAINED_DIR
-from agents.policy import MaskableSlotActorCriticPolicy
 from agents.training import TrainError, TrainSettings, load_hyperparams, train
 from guide_env.build import build_world
 from guide_env.config import Config
@@ -119,19 +117,13 @@ def test_bad_fleets_are_refused():
 
 
 def test_maskable_ppo_learns_one_shared_policy_on_it():
+    """One rollout of 16 steps in 4 robot environments, then an update of the one policy."""
     env = _fleet(2, 2)
-    model = MaskablePPO(
-        MaskableSlotActorCriticPolicy,
-        env,
-        n_steps=16,
-        batch_size=32,
-        n_epochs=1,
-        policy_kwargs={"hidden": 8, "n_slots": 24},
-        device="cpu",
-        seed=0,
-    )
+    model = learn_briefly(env, timesteps=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(64)
-    assert model.num_timesteps == 64
+    assert model.num_timesteps == 64 and env.num_envs == 4
+    assert any(not (p == b).all() for p, b in zip(model.policy.parameters(), before, strict=True))
 
 
 @pytest.fixture(scope="module")

@@ -12,12 +12,11 @@ pytest.importorskip("sb3_contrib")  # the rl extra
 
 import gymnasium as gym
 from gymnasium.utils.env_checker import data_equivalence
-from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.utils import get_action_masks, is_masking_supported
+from scenarios import learn_briefly
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-from agents.policy import MaskableSlotActorCriticPolicy
 from agents.vec_env import NativeVecEnv
 from agents.wrappers import ChoicesOnly, EpisodeSeeds
 from guide_env.envs.vector import GuidanceVectorEnv
@@ -113,16 +112,4 @@ def test_only_a_choices_only_same_step_env_is_taken() -> None:
 
 
 def test_maskable_ppo_learns_on_it() -> None:
-    env = _native(4)
-    model = MaskablePPO(
-        MaskableSlotActorCriticPolicy,
-        env,
-        n_steps=16,
-        batch_size=32,
-        n_epochs=1,
-        policy_kwargs={"hidden": 8, "n_slots": 24},
-        device="cpu",
-        seed=0,
-    )
-    model.learn(64)
-    assert model.num_timesteps == 64
+    assert learn_briefly(_native(4)).num_timesteps == 64
