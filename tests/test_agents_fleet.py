@@ -159,7 +159,14 @@ def test_a_fleet_run_trains_evaluates_and_is_evaluated_as_a_fleet(files, tmp_pat
     assert "robots" not in json.loads((one / "run_config.json").read_text())["settings"]
 
 
-def test_fleet_settings_are_checked(files) -> None:
+def test_fleet_settings_are_checked(files, tmp_path: Path, capsys) -> None:
+    import train as train_cli
+
+    assert train_cli.main(["--robots", "9", "--out", str(tmp_path / "run")]) == 2
+    assert "train.py: error: argument --robots: must be an integer in [1, 8], got 9" in (
+        capsys.readouterr().err
+    )
+    assert not (tmp_path / "run").exists()  # refused before anything is written
     for robots in (0, 9, True):
         with pytest.raises(TrainError, match=r"--robots: must be an integer in \[1, 8\]"):
             load_hyperparams(_settings(files, robots=robots))
