@@ -47,15 +47,14 @@ def test_every_robot_of_every_world_is_one_environment_rewarded_for_its_own_serv
     assert obs.shape == (6, *env.observation_space.shape)
     assert [i["episode_seed"] for i in env.venv.reset_infos] == [100] * 3 + [200] * 3
     rng = np.random.default_rng(0)
-    returns, ended, steps, taken = np.zeros(6), {}, 0, []
+    ended, steps, taken = {}, 0, []
     while len(ended) < 2:
         masks = env.env_method("action_masks")
         assert not any(m[-1] for m in masks)  # learned initiators never abort
         actions = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
         if 0 not in ended:
             taken.append(actions[:3])  # world 0's robots
-        obs, rewards, dones, infos = env.step(actions)
-        returns += rewards
+        obs, _, dones, infos = env.step(actions)
         steps += 1
         for w in range(2):
             rows = range(3 * w, 3 * w + 3)
